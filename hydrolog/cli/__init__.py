@@ -1,0 +1,1 @@
+"""Click commands: the only package that imports click.  One module per command group."""

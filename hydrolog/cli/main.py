@@ -1,0 +1,70 @@
+"""The ``hydrolog`` entry point: a lazy click group, so ``hydrolog --help`` answers at once.
+
+Each command lives in its own module and is imported only when it runs (evo's lazy entry
+points).  Every :class:`hydrolog.errors.HydrologError` becomes one ``Error: ...`` line and
+exit code 1; ``--debug`` shows the traceback instead.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+
+import click
+
+#: command name -> (module, attribute, one-line help shown by ``hydrolog --help``)
+COMMANDS: dict[str, tuple[str, str, str]] = {
+    "simulate": ("hydrolog.cli.simulate", "simulate", "Run the closed-loop simulator and write a log."),
+    "inspect": ("hydrolog.cli.inspect", "inspect", "List what a log holds: channels, rates, ranges, gaps."),
+    "rig": ("hydrolog.cli.rig", "rig", "Rig description tools (URDF export)."),
+}
+
+
+class LazyGroup(click.Group):
+    def list_commands(self, ctx):
+        return sorted(COMMANDS)
+
+    def get_command(self, ctx, name):
+        if name not in COMMANDS:
+            return None
+        mod, attr, _ = COMMANDS[name]
+        return getattr(importlib.import_module(mod), attr)
+
+    def format_commands(self, ctx, formatter):
+        rows = [(name, COMMANDS[name][2]) for name in self.list_commands(ctx)]
+        with formatter.section("Commands"):
+            formatter.write_dl(rows)
+
+    def invoke(self, ctx):
+        from hydrolog.errors import HydrologError
+
+        try:
+            return super().invoke(ctx)
+        except HydrologError as err:
+            if ctx.obj and ctx.obj.get("debug"):
+                raise
+            click.echo(f"Error: {_one_line(err)}", err=True)
+            ctx.exit(1)
+
+
+def _one_line(err: Exception) -> str:
+    return " ".join(str(err).split()) or type(err).__name__
+
+
+@click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
+@click.option("--debug", is_flag=True, help="Show tracebacks instead of one-line errors.")
+@click.version_option(package_name="hydrolog")
+@click.pass_context
+def cli(ctx, debug):
+    """hydrolog: payload mass and tracking from hydraulic-manipulator logs."""
+    ctx.ensure_object(dict)
+    ctx.obj["debug"] = debug
+
+
+def main(argv=None):
+    """Console-script entry point."""
+    return cli.main(args=argv, prog_name="hydrolog")
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,341 @@
+"""Rig description: frozen dataclasses read from ``recipes/rigs/*.toml`` in one place.
+
+A :class:`Rig` holds every number of the reference rig (links, actuators, valves,
+hydraulics, sensors).  The core model is built from it (``rig.arm``, ``rig.actuators``);
+nothing else reads the TOML file.  Units are SI throughout.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+import types
+import typing
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+from typing import Any
+
+from hydrolog.errors import ConfigError
+
+RECIPES = Path(__file__).resolve().parent.parent / "recipes"
+
+
+@dataclass(frozen=True)
+class Link:
+    """A link as a uniform rod (paper section 2.1: centroid at the link's middle).
+
+    length : m, joint axis to next joint axis (for link 1: horizontal offset of joint 2)
+    mass : kg
+    radius : m, rod radius, only for the rotational inertia (a solid cylinder)
+    """
+
+    length: float
+    mass: float
+    radius: float
+
+
+@dataclass(frozen=True)
+class Actuator:
+    """A single-rod cylinder on a triangle mount, or a rotary actuator (joint 1).
+
+    Cylinder: pin-to-pin length ``l(q) = sqrt(a^2 + b^2 - 2 a b cos(q + phi0))``.
+    Rotary: an equivalent cylinder of lever ``lever`` (m/rad), ``l(q) = l_retracted + stroke/2 + lever q``.
+    """
+
+    kind: str  # "cylinder" or "rotary"
+    bore: float  # m, piston diameter (cylinder) / equivalent piston diameter (rotary)
+    rod: float  # m, rod diameter; 0 for a symmetric rotary actuator
+    stroke: float  # m, usable piston travel
+    l_retracted: float  # m, pin-to-pin length with the piston at x = 0
+    dead_volume_a: float  # m^3, cap-side hose and port volume
+    dead_volume_b: float  # m^3, rod-side hose and port volume
+    a: float = 0.0  # m, joint axis to base pin (cylinder)
+    b: float = 0.0  # m, joint axis to rod pin (cylinder)
+    phi0: float = 0.0  # rad, mount angle offset (cylinder)
+    lever: float = 0.0  # m/rad (rotary)
+    leakage: float = 0.0  # m^3/(s Pa), internal leakage across the piston
+
+
+@dataclass(frozen=True)
+class Valve:
+    """Proportional 4/3 valve with critical centre, eq. 5.
+
+    rated_flow : m^3/s at ``u_max`` and ``rated_dp`` total drop (two lands)
+    time_constant : s, first-order spool lag
+    """
+
+    rated_flow: float
+    rated_dp: float
+    u_max: float
+    time_constant: float
+
+    @property
+    def kq(self) -> float:
+        """Flow gain per land, m^3/(s V sqrt(Pa)): Q = kq u sqrt(dp_land)."""
+        return self.rated_flow / (self.u_max * (self.rated_dp / 2.0) ** 0.5)
+
+
+@dataclass(frozen=True)
+class Friction:
+    """Joint-level friction of eq. 1 and the constant offset D1c of eq. 6.
+
+    coulomb : N m; viscous : N m s/rad; offset : N m
+    """
+
+    coulomb: float
+    viscous: float
+    offset: float = 0.0
+
+
+@dataclass(frozen=True)
+class Joint:
+    name: str
+    q_min: float  # rad
+    q_max: float  # rad
+    link: Link
+    actuator: Actuator
+    valve: Valve
+    friction: Friction
+
+
+@dataclass(frozen=True)
+class Hydraulics:
+    bulk_modulus: float  # Pa
+    supply_pressure: float  # Pa, relief cracking pressure = working supply pressure
+    tank_pressure: float  # Pa, return line
+    pump_flow: float  # m^3/s, fixed-displacement pump
+    relief_gain: float  # m^3/(s Pa) above cracking pressure
+    line_volume: float  # m^3, pump-to-valves volume (hoses, filter)
+
+
+@dataclass(frozen=True)
+class Sensors:
+    angle_bits: int  # bits per turn
+    angle_noise: float  # rad, 1 sigma
+    pressure_max: float  # Pa, full scale
+    pressure_bits: int  # ADC bits over full scale
+    pressure_noise: float  # Pa, 1 sigma
+
+
+@dataclass(frozen=True)
+class Plant:
+    """How the physical rig differs from the model (used only by the simulator)."""
+
+    stribeck_ratio: float  # static / Coulomb friction
+    stribeck_velocity: float  # m/s at the cylinder
+    stiction_velocity: float  # m/s, smoothing width of sign(v)
+    valve_deadband: float  # V
+
+
+@dataclass(frozen=True)
+class Rig:
+    name: str
+    sample_time: float  # s
+    gravity: float  # m/s^2
+    base_height: float  # m, joint 2's axis above the base
+    load_distance: float  # m, load point past joint 4 along link 4
+    payload_max: float  # kg, upper bound of the payload's projection (eq. 36)
+    joints: tuple[Joint, ...]
+    hydraulics: Hydraulics
+    sensors: Sensors
+    plant: Plant
+    source: str = ""
+
+    @property
+    def n(self) -> int:
+        return len(self.joints)
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        return tuple(j.name for j in self.joints)
+
+    @cached_property
+    def arm(self):
+        """The rigid-body model (eq. 1, 3, 6-7) of this rig."""
+        from hydrolog.model.dynamics import Arm
+
+        return Arm.from_rig(self)
+
+    @cached_property
+    def actuators(self):
+        """Actuator geometry l(q), mu(q) and areas, vectorised over joints (eq. 2)."""
+        from hydrolog.model.actuators import ActuatorSet
+
+        return ActuatorSet.from_rig(self)
+
+    def replace(self, **changes) -> "Rig":
+        return dataclasses.replace(self, **changes)
+
+
+# ---------------------------------------------------------------- loading
+
+
+def _build(cls, data: Any, where: str, path: str):
+    """Build dataclass ``cls`` from a TOML table, naming the key on any error."""
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: '{where or 'top level'}' must be a table")
+    hints = typing.get_type_hints(cls)
+    known = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - known)
+    if unknown:
+        raise ConfigError(f"{path}: unknown key '{_join(where, unknown[0])}'")
+    kwargs = {}
+    for f in dataclasses.fields(cls):
+        key = _join(where, f.name)
+        if f.name not in data:
+            if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+                raise ConfigError(f"{path}: missing key '{key}'")
+            continue
+        kwargs[f.name] = _convert(hints[f.name], data[f.name], key, path)
+    return cls(**kwargs)
+
+
+def _join(where: str, name: str) -> str:
+    return f"{where}.{name}" if where else name
+
+
+def _convert(tp, value, key, path):
+    origin = typing.get_origin(tp)
+    if dataclasses.is_dataclass(tp):
+        return _build(tp, value, key, path)
+    if origin is tuple:
+        (inner, _) = typing.get_args(tp)
+        if not isinstance(value, list):
+            raise ConfigError(f"{path}: '{key}' must be an array")
+        return tuple(_convert(inner, v, f"{key}[{i}]", path) for i, v in enumerate(value))
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{path}: '{key}' must be a number, got {value!r}")
+        v = float(value)
+        if v != v:
+            raise ConfigError(f"{path}: '{key}' is NaN")
+        return v
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{path}: '{key}' must be an integer, got {value!r}")
+        return value
+    if tp is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{path}: '{key}' must be a string, got {value!r}")
+        return value
+    if origin in (typing.Union, types.UnionType):
+        return value
+    return value
+
+
+def _validate(rig: Rig, path: str) -> None:
+    def bad(key, why):
+        raise ConfigError(f"{path}: '{key}' {why}")
+
+    for name in ("sample_time", "gravity", "load_distance", "payload_max"):
+        if getattr(rig, name) <= 0:
+            bad(name, "must be positive")
+    if rig.n != 4:
+        bad("joints", f"must list 4 joints (a yaw joint and three pitch joints), got {rig.n}")
+    for i, j in enumerate(rig.joints):
+        w = f"joints[{i}]"
+        if not j.q_min < j.q_max:
+            bad(f"{w}.q_min", "must be below q_max")
+        for k in ("length", "mass", "radius"):
+            if getattr(j.link, k) <= 0:
+                bad(f"{w}.link.{k}", "must be positive")
+        act = j.actuator
+        if act.kind not in ("cylinder", "rotary"):
+            bad(f"{w}.actuator.kind", f"must be 'cylinder' or 'rotary', got {act.kind!r}")
+        for k in ("bore", "stroke", "l_retracted", "dead_volume_a", "dead_volume_b"):
+            if getattr(act, k) <= 0:
+                bad(f"{w}.actuator.{k}", "must be positive")
+        if not 0 <= act.rod < act.bore:
+            bad(f"{w}.actuator.rod", "must be in [0, bore)")
+        if act.kind == "cylinder" and (act.a <= 0 or act.b <= 0):
+            bad(f"{w}.actuator.a", "and b must be positive for a cylinder")
+        if act.kind == "rotary" and act.lever <= 0:
+            bad(f"{w}.actuator.lever", "must be positive for a rotary actuator")
+        for k in ("rated_flow", "rated_dp", "u_max", "time_constant"):
+            if getattr(j.valve, k) <= 0:
+                bad(f"{w}.valve.{k}", "must be positive")
+    h = rig.hydraulics
+    for k in ("bulk_modulus", "supply_pressure", "pump_flow", "relief_gain", "line_volume"):
+        if getattr(h, k) <= 0:
+            bad(f"hydraulics.{k}", "must be positive")
+    if not 0 <= h.tank_pressure < h.supply_pressure:
+        bad("hydraulics.tank_pressure", "must be in [0, supply_pressure)")
+    # every joint's range must fit in its actuator's stroke
+    from hydrolog.model.actuators import ActuatorSet
+
+    acts = ActuatorSet.from_rig(rig)
+    import numpy as np
+
+    for qq, end in ((np.array([j.q_min for j in rig.joints]), "q_min"),
+                    (np.array([j.q_max for j in rig.joints]), "q_max")):
+        x = acts.piston_position(qq)
+        mu = acts.mu(qq)
+        for i, j in enumerate(rig.joints):
+            if not (0.0 <= x[i] <= j.actuator.stroke):
+                bad(f"joints[{i}].{end}", f"puts the piston at {x[i]:.4f} m, outside the stroke [0, {j.actuator.stroke}]")
+            if mu[i] <= 0:
+                bad(f"joints[{i}].actuator.phi0", f"gives a non-positive moment arm at {end}")
+
+
+def load_rig(path: str | Path) -> Rig:
+    """Read a rig file.
+
+    Parameters
+    ----------
+    path : str or Path
+        A TOML file, or the name of one in ``recipes/rigs`` (``"lab4dof"``).
+
+    Raises
+    ------
+    ConfigError
+        The file is missing, is not TOML, or lacks a key (the message names it).
+    """
+    p = Path(path)
+    if not p.exists() and not p.suffix:
+        p = RECIPES / "rigs" / f"{path}.toml"
+    try:
+        with open(p, "rb") as fh:
+            data = tomllib.load(fh)
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such rig file") from None
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"{p}: not valid TOML: {err}") from err
+    except OSError as err:
+        raise ConfigError(f"{p}: {err}") from err
+    data = dict(data)
+    data.setdefault("source", str(p))
+    rig = _build(Rig, data, "", str(p))
+    _validate(rig, str(p))
+    return rig
+
+
+def rig_to_toml(rig: Rig, header: str = "") -> str:
+    """Serialise a rig back to TOML (used by ``hydrolog calibrate``)."""
+    lines = [f"# {ln}" for ln in header.splitlines()] if header else []
+    d = dataclasses.asdict(rig)
+    d.pop("source", None)
+    joints = d.pop("joints")
+
+    def val(v):
+        if isinstance(v, str):
+            return '"' + v.replace('\\', '\\\\').replace('"', '\\"') + '"'
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        return repr(float(v)) if isinstance(v, float) else repr(v)
+
+    tables = {k: v for k, v in d.items() if isinstance(v, dict)}
+    for k, v in d.items():
+        if not isinstance(v, dict):
+            lines.append(f"{k} = {val(v)}")
+    for k, v in tables.items():
+        lines.append(f"\n[{k}]")
+        lines += [f"{kk} = {val(vv)}" for kk, vv in v.items()]
+    for j in joints:
+        lines.append("\n[[joints]]")
+        subs = {k: v for k, v in j.items() if isinstance(v, dict)}
+        lines += [f"{k} = {val(v)}" for k, v in j.items() if not isinstance(v, dict)]
+        for k, v in subs.items():
+            lines.append(f"[joints.{k}]")
+            lines += [f"{kk} = {val(vv)}" for kk, vv in v.items()]
+    return "\n".join(lines) + "\n"
