@@ -125,7 +125,7 @@ class Arm:
 
     def gravity(self, q, load_mass=0.0):
         """G(q) = G_1(q) + G_t(q) m_t (eq. 3), shape (4,), N m."""
-        _, Jv = body_jacobians(self.geom, np.asarray(q, float), self._coeffs)
+        _, Jv, _ = body_jacobians(self.geom, np.asarray(q, float), self._coeffs)
         return self.g * self._weights(load_mass) @ Jv[:, 2, :]
 
     def coriolis(self, q, qd, load_mass=0.0):

@@ -1,0 +1,57 @@
+"""Rig files: loading, validation with messages naming the key, and the TOML round trip."""
+
+import pytest
+
+from hydrolog.errors import ConfigError
+from hydrolog.rig import RECIPES, load_rig, rig_to_toml
+
+
+def test_lab_rig_loads_by_name_and_path(rig):
+    assert rig.name == "lab4dof" and rig.n == 4
+    assert load_rig(RECIPES / "rigs" / "lab4dof.toml") == rig
+    assert rig.sample_time == 0.025
+    assert rig.hydraulics.pump_flow == pytest.approx(12 / 60000)
+
+
+def _text():
+    return (RECIPES / "rigs" / "lab4dof.toml").read_text()
+
+
+def test_missing_key_is_named(tmp_path):
+    p = tmp_path / "r.toml"
+    p.write_text(_text().replace("bore = 0.04             # m (DESIGN.md: 40/20 mm lab drive)\n", ""))
+    with pytest.raises(ConfigError, match=r"missing key 'joints\[1\]\.actuator\.bore'"):
+        load_rig(p)
+
+
+def test_unknown_key_and_bad_type_are_named(tmp_path):
+    p = tmp_path / "r.toml"
+    p.write_text(_text().replace("gravity = 9.81", "gravity = 9.81\ngravty = 1"))
+    with pytest.raises(ConfigError, match="unknown key 'gravty'"):
+        load_rig(p)
+    p.write_text(_text().replace("gravity = 9.81", 'gravity = "high"'))
+    with pytest.raises(ConfigError, match="'gravity' must be a number"):
+        load_rig(p)
+
+
+def test_bad_toml_and_missing_file(tmp_path):
+    p = tmp_path / "r.toml"
+    p.write_text("name = [")
+    with pytest.raises(ConfigError, match="not valid TOML"):
+        load_rig(p)
+    with pytest.raises(ConfigError, match="no such rig file"):
+        load_rig(tmp_path / "absent.toml")
+
+
+def test_joint_range_must_fit_the_stroke(tmp_path):
+    p = tmp_path / "r.toml"
+    p.write_text(_text().replace("q_max = 1.2", "q_max = 2.6"))
+    with pytest.raises(ConfigError, match=r"joints\[1\]\.q_max.*outside the stroke"):
+        load_rig(p)
+
+
+def test_toml_round_trip(rig, tmp_path):
+    p = tmp_path / "copy.toml"
+    p.write_text(rig_to_toml(rig, header="copy"))
+    again = load_rig(p)
+    assert again.replace(source="") == rig.replace(source="")
