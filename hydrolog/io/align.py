@@ -1,0 +1,169 @@
+"""Asynchronous channels onto one clock, with every irregularity found and reported.
+
+Readers hand over one :class:`Stream` per canonical channel (its own stamps, its values in
+SI).  :func:`assemble` puts them on the reference channel's clock (the joint angles' by
+default) and returns the canonical table plus the list of issues.  The policy, stated once:
+
+- out-of-order stamps: the stream is sorted by stamp (stable); reported with the count;
+- repeated stamps: the first sample at a stamp is kept, the others dropped; reported;
+- NaN values: kept as NaN (the estimator holds through them); reported with the count;
+- out-of-range values (outside the map entry's or the channel kind's plausible range): set
+  to NaN; reported with the count and the extreme value;
+- other channels on the reference clock: a sample at exactly the reference stamp is taken
+  as it is (so synchronous logs come through bit-exact); otherwise linear interpolation
+  between the two neighbouring samples when they are at most ``max_gap`` apart, and holding
+  the first / last sample for at most ``max_gap`` before / after the stream; anything
+  further is NaN, reported with the count;
+- gaps in the reference clock (a spacing above 1.5 times the median period) are reported
+  with their count and the longest; rows are not invented.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from hydrolog.errors import LogReadError
+from hydrolog.io.log import canonical_order
+
+
+@dataclass
+class Stream:
+    """Samples of one channel as the file holds them.
+
+    channel : canonical column name
+    t : ndarray (N,), stamps: int64 ns (ROS) or float64 s (MAT, CSV, CAN)
+    v : ndarray (N,), float64, SI unit
+    lo, hi : plausible range (SI); values outside become NaN
+    where : where it came from (topic and field...), for messages
+    """
+
+    channel: str
+    t: np.ndarray
+    v: np.ndarray
+    lo: float = -np.inf
+    hi: float = np.inf
+    where: str = ""
+
+
+def clean_stream(s: Stream, issues: list[str]) -> Stream:
+    """Sort, de-duplicate, range-check one stream (policy in the module docstring)."""
+    t = np.asarray(s.t)
+    v = np.asarray(s.v, dtype=float)
+    if len(t) != len(v):
+        raise LogReadError(f"{s.channel}: {len(t)} stamps but {len(v)} values")
+    if len(t) > 1:
+        d = np.diff(t)
+        n_back = int(np.count_nonzero(d < 0))
+        if n_back:
+            order = np.argsort(t, kind="stable")
+            t, v = t[order], v[order]
+            issues.append(f"{s.channel}: {n_back} out-of-order stamp(s); sorted by stamp")
+        keep = np.ones(len(t), bool)
+        keep[1:] = np.diff(t) != 0
+        n_rep = int(len(t) - keep.sum())
+        if n_rep:
+            t, v = t[keep], v[keep]
+            issues.append(f"{s.channel}: {n_rep} repeated stamp(s); kept the first sample of each")
+    n_nan = int(np.count_nonzero(np.isnan(v)))
+    if n_nan:
+        issues.append(f"{s.channel}: {n_nan} NaN value(s) kept as NaN")
+    with np.errstate(invalid="ignore"):
+        out = (v < s.lo) | (v > s.hi)
+    n_out = int(np.count_nonzero(out))
+    if n_out:
+        worst = v[out][np.argmax(np.abs(v[out]))]
+        issues.append(f"{s.channel}: {n_out} value(s) outside [{s.lo:g}, {s.hi:g}] "
+                      f"(extreme {worst:g}) set to NaN")
+        v = v.copy()
+        v[out] = np.nan
+    return Stream(s.channel, t, v, s.lo, s.hi, s.where)
+
+
+def onto_clock(ts: np.ndarray, vs: np.ndarray, tr: np.ndarray, max_gap) -> tuple[np.ndarray, int]:
+    """Values of (ts, vs) at the reference stamps ``tr``; returns (values (M,), n_unbridged).
+
+    ``ts`` sorted strictly increasing; stamps and ``max_gap`` in the same unit.  Exact stamp
+    matches are copied; interior points are interpolated linearly when the bracketing
+    samples are at most ``max_gap`` apart; points before / after the stream hold the end
+    sample for at most ``max_gap``; everything else is NaN (counted).
+    """
+    out = np.full(len(tr), np.nan)
+    if len(ts) == 0:
+        return out, len(tr)
+    j = np.searchsorted(ts, tr, side="left")           # ts[j-1] < tr <= ts[j]
+    jc = np.minimum(j, len(ts) - 1)
+    exact = (j < len(ts)) & (ts[jc] == tr)
+    out[exact] = vs[jc[exact]]
+    filled = exact.copy()
+    inner = np.flatnonzero(~exact & (j > 0) & (j < len(ts)))
+    if len(inner):
+        lo_i, hi_i = j[inner] - 1, j[inner]
+        t0 = ts[lo_i].astype(float)
+        t1 = ts[hi_i].astype(float)
+        ok = (t1 - t0) <= max_gap
+        w = (tr[inner].astype(float) - t0) / (t1 - t0)
+        val = vs[lo_i] + w * (vs[hi_i] - vs[lo_i])         # linear interpolation
+        out[inner[ok]] = val[ok]
+        filled[inner[ok]] = True
+    hold_b = ~exact & (j == 0) & ((ts[0] - tr).astype(float) <= max_gap)
+    out[hold_b] = vs[0]
+    hold_a = ~exact & (j >= len(ts)) & ((tr - ts[-1]).astype(float) <= max_gap)
+    out[hold_a] = vs[-1]
+    filled |= hold_b | hold_a
+    return out, int(len(tr) - np.count_nonzero(filled))
+
+
+def assemble(streams: dict[str, Stream], reference: str, max_gap: float, *, ns: bool,
+             issues: list[str], source: str = "log", rebase: bool = True
+             ) -> tuple[pd.DataFrame, float]:
+    """Canonical table from per-channel streams.
+
+    streams : channel -> Stream (as the file holds them)
+    reference : channel whose stamps are the rows
+    max_gap : s, interpolation bound
+    ns : stamps are int64 nanoseconds (else float seconds)
+    rebase : t counts from the first row (else float stamps are kept as they are, for
+        formats whose time row is already relative, so that t comes through bit-exact)
+    issues : list the findings are appended to
+
+    Returns (frame with ``t`` (s) and one column per stream in canonical order, the first
+    reference stamp in s).
+    """
+    if reference not in streams:
+        raise LogReadError(f"{source}: reference channel {reference} not found")
+    clean = {c: clean_stream(s, issues) for c, s in streams.items()}
+    ref = clean[reference].t
+    if len(ref) == 0:
+        raise LogReadError(f"{source}: channel {reference} ({clean[reference].where}) holds no samples")
+    gap = int(round(max_gap * 1e9)) if ns else float(max_gap)
+    if len(ref) > 2:
+        d = np.diff(ref).astype(float) / (1e9 if ns else 1.0)
+        period = float(np.median(d))
+        big = d > 1.5 * period
+        if big.any():
+            k = int(np.argmax(d))
+            t_at = float(ref[k] - ref[0]) / (1e9 if ns else 1.0)
+            issues.append(f"clock {reference}: {int(big.sum())} gap(s) wider than 1.5 x the "
+                          f"{period:.4g} s period, longest {d[k]:.4g} s at t = {t_at:.4g} s; "
+                          "rows are not filled in")
+    cols = {}
+    if ns:
+        cols["t"] = (ref - ref[0]).astype(float) / 1e9
+        t0 = float(ref[0]) / 1e9
+    else:
+        cols["t"] = ref.astype(float) - float(ref[0]) if rebase else ref.astype(float)
+        t0 = float(ref[0])
+    for c, s in clean.items():
+        if c == reference:
+            cols[c] = s.v
+            continue
+        vals, n_bad = onto_clock(s.t, s.v, ref, gap)
+        if n_bad:
+            issues.append(f"{c}: {n_bad} row(s) further than {max_gap:g} s from any sample "
+                          f"of {s.where or c}: NaN")
+        cols[c] = vals
+    frame = pd.DataFrame(cols)
+    return frame[canonical_order(frame.columns)], t0

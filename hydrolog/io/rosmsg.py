@@ -1,0 +1,274 @@
+"""What ROS-like containers share: decoded messages -> channel streams -> Log, and back.
+
+The MCAP reader (mcap library) and the bag reader (rosbags) both hand over decoded messages
+grouped by topic; :func:`log_from_messages` maps them to canonical channels with the map's
+topics and fields, puts them on one clock (:mod:`hydrolog.io.align`) and builds the Log.
+:func:`messages_from_log` is the writers' side: the default-map messages of every row, built
+with a rosbags typestore (the writers serialise them with the library of their format).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from typing import Any, Iterable
+
+import numpy as np
+
+from hydrolog.errors import LogReadError
+from hydrolog.io.align import Stream, assemble
+from hydrolog.io.channelmap import DEFAULT_RANGES, ChannelMap, ChannelSpec, channel_kind, map_label
+from hydrolog.io.log import Log, LogMeta
+
+JOINT_STATE = "sensor_msgs/msg/JointState"
+FLUID_PRESSURE = "sensor_msgs/msg/FluidPressure"
+FLOAT64_ARRAY = "std_msgs/msg/Float64MultiArray"
+STRING = "std_msgs/msg/String"
+
+#: message field named in a map -> the message type hydrolog's writers use for it
+TYPE_OF_FIELD = {"position": JOINT_STATE, "fluid_pressure": FLUID_PRESSURE, "data": FLOAT64_ARRAY}
+
+#: keys of LogMeta.extra that describe the file read, not the log (writers drop them)
+TRANSIENT_EXTRA = ("source_topics",)
+
+
+@dataclass(frozen=True)
+class TopicInfo:
+    """A topic (or CAN frame, MAT variable) as a container lists it."""
+
+    name: str
+    type: str
+    count: int
+    t_first: float | None = None   # s since the epoch (or file time)
+    t_last: float | None = None
+
+    @property
+    def rate(self) -> float | None:
+        if self.count > 1 and self.t_first is not None and self.t_last is not None \
+                and self.t_last > self.t_first:
+            return (self.count - 1) / (self.t_last - self.t_first)
+        return None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"name": self.name, "type": self.type, "count": self.count,
+                "rate_hz": self.rate, "t_first": self.t_first, "t_last": self.t_last}
+
+
+def describe_topics(topics: Iterable[TopicInfo]) -> str:
+    items = [f"{t.name} ({t.type}, {t.count} msgs)" for t in topics]
+    return ", ".join(items) if items else "no topics"
+
+
+def get_field(msg, path: str):
+    """``msg.a.b`` for objects (rosbags, mcap_ros2) and dicts (JSON)."""
+    cur = msg
+    for part in path.split("."):
+        cur = cur[part] if isinstance(cur, dict) else getattr(cur, part)
+    return cur
+
+
+def header_stamp_ns(msg) -> int | None:
+    """The header stamp in ns, or None for a message without a header."""
+    try:
+        st = get_field(msg, "header.stamp")
+    except (AttributeError, KeyError, TypeError):
+        return None
+    try:
+        sec = get_field(st, "sec")
+        nsec = get_field(st, "nanosec") if not (isinstance(st, dict) and "nsec" in st) else st["nsec"]
+    except (AttributeError, KeyError, TypeError):
+        return None
+    return int(sec) * 1_000_000_000 + int(nsec)
+
+
+def _value(msg, spec: ChannelSpec) -> float:
+    try:
+        f = get_field(msg, spec.field or "data")
+        if spec.select is None:
+            return float(f)
+        if isinstance(spec.select, int):
+            return float(f[spec.select]) if len(f) > spec.select else np.nan
+        names = list(get_field(msg, "name"))
+        return float(f[names.index(spec.select)]) if spec.select in names and \
+            names.index(spec.select) < len(f) else np.nan
+    except (AttributeError, KeyError, TypeError, ValueError, IndexError):
+        return np.nan
+
+
+def extra_labels(msg) -> list[str]:
+    """Column names carried by a /hydrolog/extra Float64MultiArray (layout.dim[0].label)."""
+    try:
+        dims = get_field(msg, "layout.dim")
+        label = get_field(dims[0], "label") if len(dims) else ""
+    except (AttributeError, KeyError, TypeError, IndexError):
+        return []
+    return [x for x in str(label).split(",") if x]
+
+
+def log_from_messages(by_topic: dict[str, list[tuple[int, Any]]], topics: list[TopicInfo],
+                      cmap: ChannelMap, *, path, fmt: str, meta_json: str | None = None,
+                      issues: list[str] | None = None) -> Log:
+    """Build the canonical Log from decoded messages.
+
+    by_topic : topic -> [(record time ns, decoded message), ...] in file order
+    topics : everything the file holds (for messages and ``meta.extra["source_topics"]``)
+    cmap : the channel map; meta_json : a stored LogMeta, if the file carries one
+    """
+    issues = list(issues or [])
+    have = {t.name for t in topics}
+    use_header = cmap.time.source == "header"
+    streams: dict[str, Stream] = {}
+    stamps_cache: dict[str, np.ndarray] = {}
+
+    def stamps(topic):
+        if topic not in stamps_cache:
+            msgs = by_topic.get(topic, [])
+            out = np.empty(len(msgs), dtype=np.int64)
+            for k, (rec, m) in enumerate(msgs):
+                h = header_stamp_ns(m) if use_header else None
+                out[k] = rec if h is None else h
+            stamps_cache[topic] = out
+        return stamps_cache[topic]
+
+    missing = []
+    for spec in cmap.channels:
+        if not spec.topic:
+            continue
+        msgs = by_topic.get(spec.topic, [])
+        if not msgs:
+            missing.append(spec)
+            continue
+        raw = np.fromiter((_value(m, spec) for _, m in msgs), float, len(msgs))
+        if np.all(np.isnan(raw)) and spec.select is not None:
+            missing.append(spec)
+            continue
+        lo, hi = spec.range
+        streams[spec.channel] = Stream(spec.channel, stamps(spec.topic), spec.to_si(raw), lo, hi,
+                                       spec.where())
+    req_missing = [s for s in missing if s.required]
+    if req_missing or cmap.time.reference not in streams:
+        need = ", ".join(f"{s.channel} ({s.where()})" for s in req_missing) or \
+            f"{cmap.time.reference} (the reference clock)"
+        others = [s.channel for s in missing if not s.required]
+        also = f"; also absent: {', '.join(others)}" if others else ""
+        raise LogReadError(f"{path}: cannot use this log with map '{cmap.name}': missing channels "
+                           f"{need}{also}; the file has: {describe_topics(topics)}")
+    for s in missing:
+        why = "not in the file" if s.topic not in have else f"has no element '{s.select}'"
+        issues.append(f"map entry {s.channel}: {s.where()}: {why}; channel absent")
+    exact_t = None
+    if cmap.extra_topic and by_topic.get(cmap.extra_topic):
+        msgs = by_topic[cmap.extra_topic]
+        labels = extra_labels(msgs[0][1])
+        ts = stamps(cmap.extra_topic)
+        data = np.full((len(msgs), len(labels)), np.nan)
+        for k, (_, m) in enumerate(msgs):
+            row = np.asarray(get_field(m, "data"), dtype=float)
+            n = min(len(row), len(labels))
+            data[k, :n] = row[:n]
+        for c, name in enumerate(labels):
+            if name == "t":
+                exact_t = (ts, data[:, c])
+            elif name not in streams:
+                lo, hi = DEFAULT_RANGES.get(channel_kind(name), (-np.inf, np.inf))
+                streams[name] = Stream(name, ts, data[:, c], lo, hi,
+                                       where=f"{cmap.extra_topic} '{name}'")
+    frame, t0 = assemble(streams, cmap.time.reference, cmap.time.max_gap, ns=True, issues=issues,
+                         source=str(path))
+    if exact_t is not None:
+        # hydrolog's writers carry the exact float64 t beside the ns stamps: use it when it
+        # belongs row for row to the reference clock (a synchronous hydrolog log)
+        ref_t = np.unique(streams[cmap.time.reference].t)
+        ts, tv = exact_t
+        if len(ts) == len(ref_t) and np.array_equal(np.sort(ts), ref_t):
+            frame["t"] = tv[np.argsort(ts, kind="stable")]
+    meta = LogMeta(start_time=t0, source=str(path), format=fmt, channel_map=map_label(cmap))
+    if meta_json:
+        try:
+            stored = LogMeta.from_dict(json.loads(meta_json))
+            meta = LogMeta.from_dict({**stored.to_dict(), "source": str(path), "format": fmt,
+                                      "channel_map": meta.channel_map,
+                                      "issues": list(stored.issues)})
+        except (json.JSONDecodeError, TypeError, AttributeError) as err:
+            issues.append(f"stored metadata unreadable ({err}); ignored")
+    t = frame["t"].to_numpy()
+    extra = {**meta.extra, "source_topics": {x.name: x.type for x in topics}}
+    period = meta.sample_period
+    if period is None and len(t) > 1:
+        period = float(np.median(np.diff(t)))
+    meta = LogMeta.from_dict({**meta.to_dict(), "extra": extra, "sample_period": period,
+                              "issues": list(meta.issues) + [i for i in issues if i not in meta.issues]})
+    return Log(frame, meta).validate()
+
+
+# ------------------------------------------------------------------ writers' side
+def _groups(cmap: ChannelMap, columns) -> dict[str, list[ChannelSpec]]:
+    out: dict[str, list[ChannelSpec]] = {}
+    for s in cmap.channels:
+        if s.topic and s.channel in columns:
+            out.setdefault(s.topic, []).append(s)
+    return out
+
+
+def meta_for_file(log: Log) -> str:
+    d = log.meta.to_dict()
+    d["extra"] = {k: v for k, v in d["extra"].items() if k not in TRANSIENT_EXTRA}
+    return json.dumps(d, default=str)
+
+
+def stamps_ns(log: Log) -> tuple[np.ndarray, int]:
+    """Absolute ns stamps of the rows (start_time + t) and the start in ns."""
+    start = int(round(log.meta.start_time * 1e9)) if log.meta.start_time is not None else 0
+    t = log.t
+    return start + np.round(t * 1e9).astype(np.int64), start
+
+
+def messages_from_log(log: Log, cmap: ChannelMap, typestore):
+    """Yield (topic, msgtype, stamp_ns, message) for every row, in time order.
+
+    Topics and fields follow ``cmap`` (the ROS default map); columns it does not place (m_true,
+    trace columns) and the exact float64 t go in ``cmap.extra_topic`` with their names in
+    layout.dim[0].label.
+    """
+    T = typestore.types
+    frame = log.frame
+    groups = _groups(cmap, frame.columns)
+    placed = {s.channel for g in groups.values() for s in g}
+    extra_cols = ["t"] + [c for c in frame.columns if c not in placed and c != "t"]
+    ns, _ = stamps_ns(log)
+    Header, Time = T["std_msgs/msg/Header"], T["builtin_interfaces/msg/Time"]
+    ros1 = "seq" in Header.__dataclass_fields__
+    plans = []
+    for topic, specs in groups.items():
+        kinds = {TYPE_OF_FIELD.get(s.field or "") for s in specs}
+        if len(kinds) != 1 or None in kinds:
+            raise LogReadError(f"map {cmap.name}: topic {topic} mixes fields the writer cannot build")
+        kind = kinds.pop()
+        vals = np.column_stack([s.from_si(frame[s.channel].to_numpy(float)) for s in specs])
+        plans.append((topic, kind, specs, vals))
+    xvals = frame[extra_cols].to_numpy(float) if cmap.extra_topic else None
+    empty = np.empty(0, float)
+    if cmap.extra_topic:
+        layout = T["std_msgs/msg/MultiArrayLayout"](
+            dim=[T["std_msgs/msg/MultiArrayDimension"](label=",".join(extra_cols),
+                                                       size=len(extra_cols), stride=len(extra_cols))],
+            data_offset=0)
+    for k in range(len(frame)):
+        st = int(ns[k])
+        hkw = {"stamp": Time(sec=st // 1_000_000_000, nanosec=st % 1_000_000_000), "frame_id": ""}
+        if ros1:
+            hkw["seq"] = k
+        header = Header(**hkw)
+        for topic, kind, specs, vals in plans:
+            if kind == JOINT_STATE:
+                msg = T[JOINT_STATE](header=header, name=[str(s.select) for s in specs],
+                                     position=vals[k].copy(), velocity=empty, effort=empty)
+            elif kind == FLUID_PRESSURE:
+                msg = T[FLUID_PRESSURE](header=header, fluid_pressure=float(vals[k, 0]), variance=0.0)
+            else:
+                msg = T[FLOAT64_ARRAY](layout=T["std_msgs/msg/MultiArrayLayout"](dim=[], data_offset=0),
+                                       data=vals[k].copy())
+            yield topic, kind, st, msg
+        if xvals is not None:
+            yield cmap.extra_topic, FLOAT64_ARRAY, st, T[FLOAT64_ARRAY](layout=layout,
+                                                                        data=xvals[k].copy())
