@@ -1,0 +1,463 @@
+"""DIARC (C2) and DIARC without payload compensation (C3): the backstepping design of section 3.1.
+
+One sample period of the controller, in the paper's notation (eq. numbers beside the code):
+
+Step I (eq. 10-17)
+    Z1 = q - q_d;  qd_eq = qd_d - k1 Z1;  Z2 = qd - qd_eq;  qdd_eq = qdd_d - k1 (qd - qd_d)
+    phi_1m^T theta = M qdd_eq + C(q, qd) qd_eq + G + Fc s(qd) + Fv qd + off     (eq. 13;
+        ``rig.arm.regressor(q, qd, qdd_eq, qd_c=qd_eq)`` with s(qd) as tanh(qd_eq / eps))
+    F_Ld = F_Lda1 + F_Lda2 + F_Lds1 + F_Lds2 with                               (eq. 15, 24, 29)
+        F_Lda1 = mu^-1 phi_1m^T theta_hat, F_Lda2 = -mu^-1 d1_hat,
+        F_Lds1 = -k2 mu^-1 Z2,             F_Lds2 = -mu^-1 k2s1 Z2
+Step II (eq. 18-22)
+    Z3 = F_L - F_Ld, F_L = pa A_a - pb A_b from the measured pressures         (eq. 16, 2)
+    dF_Ldc = dF_Ld/dq qd + dF_Ld/dqd qdd_hat + dF_Ld/dt                          (eq. 19)
+        one central difference of F_Ld along the motion (q + h qd, qd + h qdd_hat, t + h),
+        the reference moved along its own Taylor expansion; theta_hat and d1_hat held
+        (their rates are the incalculable part of eq. 19).
+    phi_2m^T theta_hat = -(A_a/V_a + A_b/V_b) C_l (pa - pb) - theta2 dF_Ldc   (eq. 8, 20:
+        the piston leakage of the rig file and the calculable part of theta2 F_Ld')
+    Q_Ld = Q_Lda1 + Q_Lda2 + Q_Lds1 + Q_Lds2 with                               (eq. 21, 24, 29)
+        Q_Lda1 = A_O mu qd - phi_2m^T theta_hat + Y_Q,  Y_Q = -mu Z2 omega1/omega2,
+        Q_Lda2 = -d2_hat,  Q_Lds1 = -(k3/theta2max) Z3,  Q_Lds2 = -k2s2 Z3
+    d_i_hat' = Proj(gamma_i Z_{i+1}) integrated over the sample time           (eq. 25)
+    U_v = inverse of eq. 5 (hydrolog.model.hydraulics.valve_voltage), saturated at +-u_max.
+
+The indirect part: theta_hat (payload, link masses, friction, offsets: ``rig.arm.param_names``)
+is the attribute of one :class:`hydrolog.estimation.PayloadEstimator` fed the same samples
+(until that package is present, the rig file's theta with no payload, behind the same names).
+C3 (section 4) is the same controller with theta_1 = m_t held at 0 in the control law.
+
+The controller sees only :class:`hydrolog.control.base.Sample`: velocities come from a
+deterministic alpha-beta-gamma tracker and the reference derivatives from a polynomial fit
+(hydrolog.control.filters), so replaying a log gives back its commands.
+
+Where the paper is silent or its units do not close, the choices are: s(qd) = tanh(qd_eq/eps)
+(the measured velocity's sign chatters at 25 ms); F_Lds2 carries mu^-1 like F_Lds1 so that
+k2s1 is a torque gain; k3 is given as a rate (see recipes/controllers/diarc.toml); the
+projection of eq. 25 acts per joint (diagonal gamma_i, per-joint bound d_iM).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from hydrolog.control.base import Sample
+from hydrolog.control.filters import FadingMemoryFilter, ReferenceDifferentiator
+from hydrolog.errors import ConfigError, ControlError
+from hydrolog.model import hydraulics as hyd
+
+RECIPES = Path(__file__).resolve().parents[2] / "recipes"
+DEFAULT_CONFIG = RECIPES / "controllers" / "diarc.toml"
+N = 4
+
+
+# ================================================================= configuration
+
+
+@dataclass(frozen=True)
+class DiarcGains:
+    """One gain set of Table 1's form, each shape (4,) (units in recipes/controllers/diarc.toml)."""
+
+    k1: tuple[float, ...]
+    k2: tuple[float, ...]
+    k3: tuple[float, ...]
+    gamma1: tuple[float, ...]
+    gamma2: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class DiarcConfig:
+    """Everything the DIARC controller is tuned by (read by :func:`load_diarc_config`)."""
+
+    gain_set: str
+    gains: DiarcGains
+    sets: tuple[tuple[str, DiarcGains], ...]
+    omega_ratio: float = 1.0
+    d1_max: tuple[float, ...] = (20.0, 40.0, 25.0, 10.0)
+    d2_max: tuple[float, ...] = (2e-4, 2e-4, 2e-4, 1e-4)
+    eta1: float = 2e4
+    eta2: float = 1e-2
+    nu1: tuple[float, ...] = (1.0,) * N
+    nu2: tuple[float, ...] = (1e-5,) * N
+    theta_max_scale: float = 0.3
+    beta_min_ratio: float = 0.7
+    velocity_bandwidth: float = 25.0
+    reference_window: int = 5
+    coulomb_velocity: float = 0.02
+    fd_step: float = 1e-4
+    use_estimator: bool = True
+    source: str = ""
+
+    def with_gain_set(self, name: str) -> "DiarcConfig":
+        """The same config with gain set ``name`` (``table1`` or ``retuned``)."""
+        sets = dict(self.sets)
+        if name not in sets:
+            raise ConfigError(f"{self.source or 'diarc config'}: no gain set '{name}'; "
+                              f"have {', '.join(sets)}")
+        return dataclasses.replace(self, gain_set=name, gains=sets[name])
+
+
+_VEC = ("k1", "k2", "k3", "gamma1", "gamma2")
+_COMMON_VEC = ("d1_max", "d2_max", "nu1", "nu2")
+_COMMON_FLOAT = ("omega_ratio", "eta1", "eta2", "theta_max_scale", "beta_min_ratio",
+                 "velocity_bandwidth", "coulomb_velocity", "fd_step")
+
+
+def _vector(tab, key, where, path):
+    v = tab.get(key)
+    if v is None:
+        raise ConfigError(f"{path}: missing key '{where}.{key}'")
+    if (not isinstance(v, list) or len(v) != N
+            or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v)):
+        raise ConfigError(f"{path}: '{where}.{key}' must be a list of {N} numbers, got {v!r}")
+    if not all(float(x) > 0 and math.isfinite(float(x)) for x in v):
+        raise ConfigError(f"{path}: '{where}.{key}' must be positive, got {v!r}")
+    return tuple(float(x) for x in v)
+
+
+def load_diarc_config(path=None) -> DiarcConfig:
+    """Read the DIARC gains and settings (default: recipes/controllers/diarc.toml).
+
+    Raises
+    ------
+    ConfigError
+        Missing file, bad TOML, a missing or malformed key (named in the message).
+    """
+    p = Path(path) if path is not None else DEFAULT_CONFIG
+    try:
+        with open(p, "rb") as fh:
+            data = tomllib.load(fh)
+    except FileNotFoundError:
+        raise ConfigError(f"{p}: no such controller config") from None
+    except (tomllib.TOMLDecodeError, OSError) as err:
+        raise ConfigError(f"{p}: {err}") from err
+    name = data.get("gains", "retuned")
+    sets = []
+    for key, tab in data.items():
+        if isinstance(tab, dict) and key != "common":
+            unknown = sorted(set(tab) - set(_VEC))
+            if unknown:
+                raise ConfigError(f"{p}: unknown key '{key}.{unknown[0]}'")
+            sets.append((key, DiarcGains(**{k: _vector(tab, k, key, p) for k in _VEC})))
+    if not sets:
+        raise ConfigError(f"{p}: no gain set (a table with {', '.join(_VEC)})")
+    common = data.get("common", {})
+    if not isinstance(common, dict):
+        raise ConfigError(f"{p}: 'common' must be a table")
+    fields = {f.name for f in dataclasses.fields(DiarcConfig)}
+    unknown = sorted(set(common) - fields)
+    if unknown:
+        raise ConfigError(f"{p}: unknown key 'common.{unknown[0]}'")
+    kw = {}
+    for k, v in common.items():
+        if k in _COMMON_VEC:
+            kw[k] = _vector(common, k, "common", p)
+        elif k in _COMMON_FLOAT:
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not float(v) > 0:
+                raise ConfigError(f"{p}: 'common.{k}' must be a positive number, got {v!r}")
+            kw[k] = float(v)
+        elif k == "reference_window":
+            if isinstance(v, bool) or not isinstance(v, int) or v < 2:
+                raise ConfigError(f"{p}: 'common.reference_window' must be an integer >= 2")
+            kw[k] = v
+        elif k == "use_estimator":
+            if not isinstance(v, bool):
+                raise ConfigError(f"{p}: 'common.use_estimator' must be true or false")
+            kw[k] = v
+    cfg = DiarcConfig(gain_set=sets[0][0], gains=sets[0][1], sets=tuple(sets), source=str(p), **kw)
+    return cfg.with_gain_set(name) if isinstance(name, str) else cfg
+
+
+# ================================================================= plain functions
+
+
+def step_one(q, qref, qd_hat, qd_d, qdd_d, k1):
+    """Step I errors (eq. 10-12).
+
+    Parameters
+    ----------
+    q, qref : ndarray, shape (4,), rad;  qd_hat, qd_d : rad/s;  qdd_d : rad/s^2;  k1 : 1/s
+
+    Returns
+    -------
+    Z1 (rad), qd_eq (rad/s), Z2 (rad/s), qdd_eq (rad/s^2), each shape (4,).
+    """
+    Z1 = q - qref  # eq. 10
+    qd_eq = qd_d - k1 * Z1  # eq. 11
+    Z2 = qd_hat - qd_eq  # eq. 11
+    qdd_eq = qdd_d - k1 * (qd_hat - qd_d)  # eq. 12: d/dt qd_eq
+    return Z1, qd_eq, Z2, qdd_eq
+
+
+def phi_1m(arm, q, qd, qd_eq, qdd_eq, coulomb_velocity):
+    """The regressor of eq. 13, shape (4, 17): phi_1m^T theta = M qdd_eq + C qd_eq + G + friction.
+
+    Coulomb columns use tanh(qd_eq / coulomb_velocity) for s(qd) (see module notes).
+    """
+    Y = arm.regressor(q, qd, qdd_eq, qd_c=qd_eq)
+    Y[:, 5:9] = np.diag(np.tanh(qd_eq / coulomb_velocity))  # eq. 13: Fc s(qd)
+    return Y
+
+
+def robust_gain(d_max, theta_m_norm, phi_row_norms, nu, eta):
+    """k_2s of eq. 29: (d_M + ||theta_M|| ||phi|| + nu)^2 / (4 eta), per joint, shape (4,)."""
+    return (np.asarray(d_max) + theta_m_norm * np.asarray(phi_row_norms) + np.asarray(nu)) ** 2 / (4.0 * eta)
+
+
+def virtual_force(Y, theta_hat, mu, Z2, d1_hat, k2, k2s1):
+    """F_Ld of eq. 15, 24, 29, shape (4,), N; also returns its four parts.
+
+    F_Lda1 = mu^-1 phi_1m^T theta_hat, F_Lda2 = -mu^-1 d1_hat, F_Lds1 = -k2 mu^-1 Z2,
+    F_Lds2 = -mu^-1 k2s1 Z2.
+    """
+    F_Lda1 = (Y @ theta_hat) / mu  # eq. 15
+    F_Lda2 = -d1_hat / mu  # eq. 24
+    F_Lds1 = -k2 * Z2 / mu  # eq. 15
+    F_Lds2 = -k2s1 * Z2 / mu  # eq. 29
+    return F_Lda1 + F_Lda2 + F_Lds1 + F_Lds2, (F_Lda1, F_Lda2, F_Lds1, F_Lds2)
+
+
+def virtual_flow(A_O, mu, qd, phi2m_theta, Z2, Z3, d2_hat, omega12, k3_si, k2s2):
+    """Q_Ld of eq. 21, 24, 29, shape (4,), m^2/s (the load flow of eq. 4-5).
+
+    Q_Lda1 = A_O mu qd - phi_2m^T theta_hat + Y_Q with Y_Q = -mu Z2 omega1/omega2;
+    Q_Lda2 = -d2_hat;  Q_Lds1 = -(k3/theta2max) Z3 (= -k3_si Z3);  Q_Lds2 = -k2s2 Z3.
+    """
+    Y_Q = -mu * Z2 * omega12  # eq. 21
+    Q_Lda1 = A_O * mu * qd - phi2m_theta + Y_Q  # eq. 21
+    Q_Lda2 = -d2_hat  # eq. 24
+    Q_Lds1 = -k3_si * Z3  # eq. 21
+    Q_Lds2 = -k2s2 * Z3  # eq. 29
+    return Q_Lda1 + Q_Lda2 + Q_Lds1 + Q_Lds2
+
+
+def project_d(d_hat, rate, d_max, dt):
+    """One sample of the discontinuous projection of eq. 25, per joint.
+
+    d_hat' = 0 where |d_hat| >= d_M and d_hat rate > 0 (pushing outwards); else rate.
+    Integrated over ``dt`` and kept inside [-d_M, d_M] (the discrete step may not cross it).
+
+    Parameters
+    ----------
+    d_hat, rate, d_max : ndarray, shape (4,) (rate = gamma_i Z_{i+1}, same unit as d_hat per s)
+    dt : float, s
+    """
+    d_hat = np.asarray(d_hat, float)
+    rate = np.asarray(rate, float)
+    d_max = np.asarray(d_max, float)
+    frozen = (np.abs(d_hat) >= d_max) & (d_hat * rate > 0)  # eq. 25, first case
+    new = np.where(frozen, d_hat, d_hat + dt * rate)  # eq. 25, second case
+    return np.clip(new, -d_max, d_max)
+
+
+def valve_command(Q_Ld, pa, pb, ps, pt, kq, V_a, V_b, A_a, A_b, u_max):
+    """U_v from Q_Ld through the inverse of eq. 5, saturated at +-u_max, shape (4,), V."""
+    return hyd.valve_voltage(Q_Ld, pa, pb, ps, pt, kq, V_a, V_b, A_a, A_b, u_max=u_max)
+
+
+# ================================================================= the controller
+
+
+def _fixed_theta_source(rig):
+    class _Fixed:
+        """Stand-in for the payload estimator: the rig file's theta, no payload."""
+
+        def __init__(self):
+            self.reset()
+
+        def reset(self):
+            self.theta_hat = rig.arm.theta(0.0)
+            self.m_hat = 0.0
+            self.ci95 = (float("nan"), float("nan"))
+            self.events = []
+
+        def update(self, sample):
+            return None
+
+    return _Fixed()
+
+
+def _make_estimator(rig, use_estimator: bool):
+    if not use_estimator:
+        return _fixed_theta_source(rig)
+    try:
+        from hydrolog.estimation import PayloadEstimator
+    except ImportError:
+        return _fixed_theta_source(rig)
+    return PayloadEstimator(rig)
+
+
+class DiarcController:
+    """C2 (``payload=True``) or C3 (``payload=False``) behind the Controller protocol.
+
+    Parameters
+    ----------
+    rig : hydrolog.rig.Rig (the model rig: what the controller believes)
+    config : DiarcConfig
+    payload : bool, False holds theta_1 = m_t at 0 in the control law (C3)
+    estimator : object with reset(), update(Sample) and theta_hat (17,), or None to build one
+    """
+
+    def __init__(self, rig, config: DiarcConfig, payload: bool = True, estimator=None):
+        self.rig = rig
+        self.config = config
+        self.payload = payload
+        self.name = "diarc" if payload else "diarc-noload"
+        self.arm = rig.arm
+        self.acts = rig.actuators
+        g = config.gains
+        self.k1, self.k2, self.k3 = (np.array(x) for x in (g.k1, g.k2, g.k3))
+        self.gamma1, self.gamma2 = np.array(g.gamma1), np.array(g.gamma2)
+        beta = rig.hydraulics.bulk_modulus
+        self.theta2 = 1.0 / beta  # eq. 6: theta_2 = beta_e^-1, nominal
+        self.theta2max = 1.0 / (config.beta_min_ratio * beta)
+        self.k3_si = self.k3 * self.theta2max  # k3/theta2max with k3 = rate * theta2max^2
+        mid = self.acts.stroke / 2
+        Va, Vb = self.acts.chamber_volumes(mid)
+        self.omega12 = config.omega_ratio * hyd.a_o(Va, Vb, self.acts.area_a, self.acts.area_b)
+        theta_nom = np.abs(self.arm.theta(0.0))
+        theta_m = config.theta_max_scale * theta_nom
+        theta_m[0] = rig.payload_max
+        self.theta_m_norm = float(np.linalg.norm(theta_m))  # ||theta_M|| of eq. 29
+        self.kq = np.array([j.valve.kq for j in rig.joints])
+        self.u_max = np.array([j.valve.u_max for j in rig.joints])
+        self.leak_max = (1.0 + config.theta_max_scale) * self.acts.leakage
+        self.estimator = estimator if estimator is not None else _make_estimator(rig, config.use_estimator)
+        self.reset()
+
+    # ------------------------------------------------------------ protocol
+    def reset(self) -> None:
+        c = self.config
+        self.tracker = FadingMemoryFilter(N, c.velocity_bandwidth, self.rig.sample_time)
+        self.refdiff = ReferenceDifferentiator(N, c.reference_window)
+        self.d1_hat = np.zeros(N)
+        self.d2_hat = np.zeros(N)
+        self.u = np.zeros(N)
+        self.t_last = None
+        self._diag: dict = {}
+        self.estimator.reset()
+
+    def theta_control(self) -> np.ndarray:
+        """The theta_hat the control law uses, shape (17,): C3 holds m_t at 0."""
+        th = np.array(self.estimator.theta_hat, float)
+        if not self.payload:
+            th[0] = 0.0  # section 4: theta_1 = 0
+        return th
+
+    def _force(self, q, qd, qref, qd_d, qdd_d, theta):
+        """F_Ld at one (state, reference) pair, with the current d1_hat; and its pieces."""
+        c = self.config
+        Z1, qd_eq, Z2, qdd_eq = step_one(q, qref, qd, qd_d, qdd_d, self.k1)
+        Y = phi_1m(self.arm, q, qd, qd_eq, qdd_eq, c.coulomb_velocity)
+        mu = self.acts.mu(q)
+        k2s1 = robust_gain(c.d1_max, self.theta_m_norm, np.linalg.norm(Y, axis=1), c.nu1, c.eta1)
+        F_Ld, parts = virtual_force(Y, theta, mu, Z2, self.d1_hat, self.k2, k2s1)
+        return F_Ld, Z1, Z2, qd_eq, k2s1, parts
+
+    def step(self, sample: Sample) -> np.ndarray:
+        """Valve voltages for this sample, shape (4,), V (held through non-finite samples)."""
+        c = self.config
+        t = float(sample.t)
+        q, pa, pb, qref = (np.asarray(x, float) for x in (sample.q, sample.pa, sample.pb, sample.qref))
+        self.estimator.update(sample)
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(pa)) and np.all(np.isfinite(pb))
+                and np.all(np.isfinite(qref)) and math.isfinite(t)):
+            self._diag = {"held": 1.0}
+            return self.u.copy()
+        dt = self.rig.sample_time if self.t_last is None else t - self.t_last
+        if not dt > 0:
+            raise ControlError(f"time does not increase at t = {t} s")
+        self.t_last = t
+        _, qd_hat, qdd_hat = self.tracker.update(q, dt)
+        qd_d, qdd_d, qddd_d = self.refdiff.update(t, qref)
+        theta = self.theta_control()
+
+        # ---- step I (eq. 10-17)
+        F_Ld, Z1, Z2, qd_eq, k2s1, parts = self._force(q, qd_hat, qref, qd_d, qdd_d, theta)
+        # ---- eq. 19: calculable part of dF_Ld/dt, a central difference along the motion
+        h = c.fd_step
+        fwd = []
+        for s in (h, -h):
+            qs = q + s * qd_hat
+            qds = qd_hat + s * qdd_hat
+            rs = qref + s * qd_d + s * s / 2 * qdd_d + s**3 / 6 * qddd_d
+            rds = qd_d + s * qdd_d + s * s / 2 * qddd_d
+            rdds = qdd_d + s * qddd_d
+            fwd.append(self._force(qs, qds, rs, rds, rdds, theta)[0])
+        dF_Ldc = (fwd[0] - fwd[1]) / (2 * h)  # eq. 19
+
+        # ---- step II (eq. 18-22)
+        acts = self.acts
+        F_L = acts.force(pa, pb)  # eq. 2
+        Z3 = F_L - F_Ld  # eq. 16
+        mu = acts.mu(q)
+        Va, Vb = acts.chamber_volumes(acts.piston_position(q))
+        A_O = hyd.a_o(Va, Vb, acts.area_a, acts.area_b)  # eq. 4
+        leak_col = -(acts.area_a / Va + acts.area_b / Vb) * (pa - pb)
+        phi2m_theta = leak_col * acts.leakage - self.theta2 * dF_Ldc  # eq. 8, 20
+        # eq. 29 with ||theta_M|| ||phi_2m|| taken term by term (|phi_j| theta_M,j summed: also a
+        # bound of |phi_2m^T theta~|, and a meaningful one when theta_2 ~ 1e-9 sits beside C_l ~ 1e-13)
+        phi2_bound = np.abs(leak_col) * self.leak_max + np.abs(dF_Ldc) * self.theta2max
+        k2s2 = robust_gain(c.d2_max, 1.0, phi2_bound, c.nu2, c.eta2)  # eq. 29
+        Q_Ld = virtual_flow(A_O, mu, qd_hat, phi2m_theta, Z2, Z3, self.d2_hat, self.omega12,
+                            self.k3_si, k2s2)  # eq. 21
+        ps = self.rig.hydraulics.supply_pressure
+        if sample.ps is not None and math.isfinite(float(sample.ps)):
+            ps = float(sample.ps)
+        pt = self.rig.hydraulics.tank_pressure
+        u = valve_command(Q_Ld, pa, pb, ps, pt, self.kq, Va, Vb, acts.area_a, acts.area_b, self.u_max)
+
+        # ---- eq. 25: fast dynamic compensation, integrated over the sample time
+        self.d1_hat = project_d(self.d1_hat, self.gamma1 * Z2, c.d1_max, dt)
+        self.d2_hat = project_d(self.d2_hat, self.gamma2 * Z3, c.d2_max, dt)
+        self.u = u
+        self._diag = {"Z1": Z1, "Z2": Z2, "Z3": Z3, "F_Ld": F_Ld, "F_L": F_L, "Q_Ld": Q_Ld,
+                      "dF_Ldc": dF_Ldc, "d1_hat": self.d1_hat.copy(), "d2_hat": self.d2_hat.copy(),
+                      "qd_hat": qd_hat, "qd_d": qd_d, "k2s1": k2s1, "k2s2": k2s2,
+                      "F_Lda1": parts[0], "m_hat": float(theta[0]) if self.payload else 0.0}
+        return u.copy()
+
+    def diagnostics(self) -> dict:
+        return dict(self._diag)
+
+
+def _build(rig, payload: bool, options: dict) -> DiarcController:
+    opts = dict(options)
+    config = opts.pop("config", None)
+    if config is None or isinstance(config, (str, Path)):
+        config = load_diarc_config(config)
+    gain_set = opts.pop("gains", None)
+    if gain_set is not None:
+        config = config.with_gain_set(gain_set)
+    estimator = opts.pop("estimator", None)
+    gain_over = {k: tuple(float(x) for x in np.broadcast_to(np.asarray(opts.pop(k), float), (N,)))
+                 for k in _VEC if k in opts}
+    if gain_over:
+        config = dataclasses.replace(config, gains=dataclasses.replace(config.gains, **gain_over))
+    fields = {f.name for f in dataclasses.fields(DiarcConfig)}
+    bad = sorted(set(opts) - fields)
+    if bad:
+        raise ControlError(f"unknown DIARC option(s) {', '.join(bad)}; "
+                           f"known: config, gains, estimator, {', '.join(_VEC + tuple(sorted(fields)))}")
+    if opts:
+        config = dataclasses.replace(config, **opts)
+    if rig.n != N:
+        raise ControlError(f"DIARC is written for {N} joints, the rig has {rig.n}")
+    return DiarcController(rig, config, payload=payload, estimator=estimator)
+
+
+def make_diarc(rig, **options) -> DiarcController:
+    """C2: DIARC with payload compensation (options: config, gains, estimator, DiarcConfig fields)."""
+    return _build(rig, True, options)
+
+
+def make_diarc_noload(rig, **options) -> DiarcController:
+    """C3: DIARC with theta_1 = m_t held at 0 (section 4)."""
+    return _build(rig, False, options)
