@@ -59,6 +59,32 @@ def describe_topics(topics: Iterable[TopicInfo]) -> str:
     return ", ".join(items) if items else "no topics"
 
 
+def compact(channels: Iterable[str]) -> str:
+    """``['q1', 'q2', 'q3', 'q4', 'ps']`` -> ``'q1-4, ps'``."""
+    import re
+
+    groups: dict[str, list[int]] = {}
+    order: list[str] = []
+    for c in channels:
+        m = re.fullmatch(r"([a-z_]+?)(\d+)", c)
+        key, num = (m.group(1), int(m.group(2))) if m else (c, None)
+        if key not in groups:
+            groups[key] = []
+            order.append(key)
+        if num is not None:
+            groups[key].append(num)
+    parts = []
+    for key in order:
+        nums = sorted(groups[key])
+        if not nums:
+            parts.append(key)
+        elif nums == list(range(nums[0], nums[-1] + 1)) and len(nums) > 1:
+            parts.append(f"{key}{nums[0]}-{nums[-1]}")
+        else:
+            parts.extend(f"{key}{n}" for n in nums)
+    return ", ".join(parts)
+
+
 def get_field(msg, path: str):
     """``msg.a.b`` for objects (rosbags, mcap_ros2) and dicts (JSON)."""
     cur = msg
@@ -147,12 +173,14 @@ def log_from_messages(by_topic: dict[str, list[tuple[int, Any]]], topics: list[T
                                        spec.where())
     req_missing = [s for s in missing if s.required]
     if req_missing or cmap.time.reference not in streams:
-        need = ", ".join(f"{s.channel} ({s.where()})" for s in req_missing) or \
-            f"{cmap.time.reference} (the reference clock)"
-        others = [s.channel for s in missing if not s.required]
-        also = f"; also absent: {', '.join(others)}" if others else ""
+        need = req_missing or [s for s in missing if s.channel == cmap.time.reference]
+        others = [s for s in missing if not s.required]
+        also = (f"; also absent: {compact([s.channel for s in others])} "
+                f"({', '.join(dict.fromkeys(s.topic for s in others))})") if others else ""
         raise LogReadError(f"{path}: cannot use this log with map '{cmap.name}': missing channels "
-                           f"{need}{also}; the file has: {describe_topics(topics)}")
+                           f"{compact([s.channel for s in need]) or cmap.time.reference} "
+                           f"({', '.join(dict.fromkeys(s.topic for s in need))}){also}; "
+                           f"the file has: {describe_topics(topics)}")
     for s in missing:
         why = "not in the file" if s.topic not in have else f"has no element '{s.select}'"
         issues.append(f"map entry {s.channel}: {s.where()}: {why}; channel absent")

@@ -1,0 +1,160 @@
+"""ROS 1 bags, ROS 2 bag folders (sqlite3 and mcap storage) and bare .db3, through rosbags.
+
+Reading uses ``rosbags.highlevel.AnyReader`` with a default typestore (ROS 2 Humble for ROS 2,
+Noetic for ROS 1) for bags that carry no type definitions.  Writing uses the rosbags Writers
+with messages per the default map; the LogMeta goes in one std_msgs/String message on
+``/hydrolog/meta`` (the map's ``meta_topic``), which every ROS tool can show.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+from hydrolog.errors import HydrologError, LogReadError, LogWriteError
+from hydrolog.io.channelmap import resolve_map
+from hydrolog.io.log import Log
+from hydrolog.io.rosmsg import STRING, TopicInfo, log_from_messages, messages_from_log, meta_for_file
+
+
+def _kind(path: Path) -> str:
+    return "bag" if path.suffix.lower() == ".bag" else ("db3" if path.is_file() else "ros2")
+
+
+def _typestore(path: Path):
+    from rosbags.typesys import Stores, get_typestore
+
+    return get_typestore(Stores.ROS1_NOETIC if _kind(path) == "bag" else Stores.ROS2_HUMBLE)
+
+
+def _reader(path: Path):
+    from rosbags.highlevel import AnyReader
+
+    return AnyReader([path], default_typestore=_typestore(path))
+
+
+def _wrap(path: Path, err: Exception) -> LogReadError:
+    what = {"bag": "ROS 1 bag", "ros2": "ROS 2 bag", "db3": "ROS 2 sqlite3 file"}[_kind(path)]
+    return LogReadError(f"{path}: not a readable {what}: {type(err).__name__}: {err}")
+
+
+def _topics(reader) -> list[TopicInfo]:
+    """Per-topic type and count; the time range is the bag's (per-topic ranges would need a scan)."""
+    t0 = reader.start_time / 1e9 if reader.message_count else None
+    t1 = reader.end_time / 1e9 if reader.message_count else None
+    out = []
+    for name, info in sorted(reader.topics.items()):
+        n = int(info.msgcount or 0)
+        out.append(TopicInfo(name, info.msgtype or "?", n, t0 if n else None, t1 if n else None))
+    return out
+
+
+def bag_topics(path) -> list[TopicInfo]:
+    """Topics, types and message counts of a bag (the time range is the bag's)."""
+    path = Path(path)
+    try:
+        with _reader(path) as r:
+            return _topics(r)
+    except HydrologError:
+        raise
+    except Exception as err:  # noqa: BLE001 - any library failure on a bad file is a read error
+        raise _wrap(path, err) from err
+
+
+def read_bag_log(path, channel_map=None) -> Log:
+    """Read a ROS 1 bag, ROS 2 bag folder or .db3 into the canonical Log."""
+    path = Path(path)
+    cmap = resolve_map(channel_map, "ros_default")
+    want = set(cmap.topics()) | ({cmap.extra_topic, cmap.meta_topic} - {None})
+    by_topic: dict[str, list] = {}
+    meta_json = None
+    issues: list[str] = []
+    try:
+        with _reader(path) as r:
+            topics = _topics(r)
+            conns = [c for c in r.connections if c.topic in want]
+            for conn, stamp, raw in (r.messages(connections=conns) if conns else ()):
+                try:
+                    msg = r.deserialize(raw, conn.msgtype)
+                except Exception as err:  # noqa: BLE001
+                    raise _wrap(path, err) from err
+                if conn.topic == cmap.meta_topic:
+                    meta_json = getattr(msg, "data", None)
+                    continue
+                by_topic.setdefault(conn.topic, []).append((stamp, msg))
+    except HydrologError:
+        raise
+    except Exception as err:  # noqa: BLE001
+        raise _wrap(path, err) from err
+    return log_from_messages(by_topic, topics, cmap, path=path, fmt=_kind(path), meta_json=meta_json,
+                             issues=issues)
+
+
+def _write(log: Log, path: Path, make_writer, typestore, channel_map=None):
+    cmap = resolve_map(channel_map, "ros_default")
+    path = Path(path)
+    parent = path.parent if str(path.parent) else Path(".")
+    tmpdir = Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=parent))
+    tmp = tmpdir / path.name
+    try:
+        with make_writer(tmp) as w:
+            conns = {}
+            ns_first = None
+            for topic, typ, stamp, msg in messages_from_log(log, cmap, typestore):
+                if topic not in conns:
+                    conns[topic] = w.add_connection(topic, typ, typestore=typestore)
+                ns_first = stamp if ns_first is None else ns_first
+                w.write(conns[topic], stamp, _serialize(typestore, msg, typ, path))
+            if cmap.meta_topic:
+                c = w.add_connection(cmap.meta_topic, STRING, typestore=typestore)
+                meta = typestore.types[STRING](data=meta_for_file(log))
+                w.write(c, ns_first or 0, _serialize(typestore, meta, STRING, path))
+        if path.exists():
+            if path.is_dir():
+                if not (path / "metadata.yaml").is_file():
+                    raise LogWriteError(f"{path}: exists and is not a ROS 2 bag; not overwriting")
+                shutil.rmtree(path)
+        os.replace(tmp, path)
+    except HydrologError:
+        raise
+    except Exception as err:  # noqa: BLE001 - rosbags WriterError, OSError...
+        raise LogWriteError(f"{path}: {type(err).__name__}: {err}") from err
+    finally:
+        shutil.rmtree(tmpdir, ignore_errors=True)
+
+
+def _serialize(typestore, msg, typ, path):
+    if _kind(path) == "bag":
+        return typestore.serialize_ros1(msg, typ)
+    return typestore.serialize_cdr(msg, typ)
+
+
+def write_ros1_bag(log: Log, path, channel_map=None) -> None:
+    """ROS 1 bag (``.bag``) per the default map."""
+    from rosbags.rosbag1 import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    _write(log, Path(path), Writer, get_typestore(Stores.ROS1_NOETIC), channel_map)
+
+
+def _ros2(storage):
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    plugin = {"mcap": StoragePlugin.MCAP, "sqlite3": StoragePlugin.SQLITE3}[storage]
+    return lambda p: Writer(p, version=9, storage_plugin=plugin)
+
+
+def write_ros2_bag_mcap(log: Log, path, channel_map=None) -> None:
+    """ROS 2 bag folder, MCAP storage (the ROS 2 default since Iron)."""
+    from rosbags.typesys import Stores, get_typestore
+
+    _write(log, Path(path), _ros2("mcap"), get_typestore(Stores.ROS2_HUMBLE), channel_map)
+
+
+def write_ros2_bag_sqlite3(log: Log, path, channel_map=None) -> None:
+    """ROS 2 bag folder, sqlite3 storage."""
+    from rosbags.typesys import Stores, get_typestore
+
+    _write(log, Path(path), _ros2("sqlite3"), get_typestore(Stores.ROS2_HUMBLE), channel_map)
