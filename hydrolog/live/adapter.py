@@ -1,0 +1,298 @@
+"""CAN frames <-> hydrolog samples, through cantools and the rig's DBC.
+
+The DBC is the whole description of the bus: which frames carry which signals, at which
+scaling.  A *route* ties one DBC signal to one canonical channel (``q1``, ``pa3``, ``ps``,
+``qref2``, ``u4``) with the factor to SI.  Routes come from a channel map
+(``message``/``signal`` entries, :mod:`hydrolog.io.channelmap`) when one is given, else from
+the signal names themselves (a signal named like a canonical channel, in the unit its DBC
+entry states).
+
+Sensor frames are the messages that carry ``q``, ``pa``, ``pb``, ``ps`` or ``qref``; the
+command frame is the message that carries ``u1..un``.  One sample is assembled per period,
+once every sensor frame of that period is in (:func:`assemble_sample`,
+:class:`SampleAssembler`).  What the controller sees is the decoded (scaled) value, so a
+recorded live log replays to the same commands.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable, Mapping
+
+import numpy as np
+
+from hydrolog.control.base import Sample
+from hydrolog.errors import ConfigError, LiveError
+
+#: DBC unit string -> factor to SI (value_SI = value * factor)
+UNIT_FACTORS: dict[str, float] = {
+    "rad": 1.0, "mrad": 1e-3, "deg": np.pi / 180.0,
+    "pa": 1.0, "kpa": 1e3, "mpa": 1e6, "bar": 1e5, "mbar": 1e2,
+    "v": 1.0, "mv": 1e-3, "kg": 1.0, "g": 1e-3, "s": 1.0, "ms": 1e-3,
+}
+
+SENSOR_KINDS = ("q", "pa", "pb", "ps", "qref")
+
+
+def channel_kind(channel: str) -> str:
+    """``'pa3'`` -> ``'pa'``, ``'ps'`` -> ``'ps'``."""
+    m = re.fullmatch(r"([a-z_]+?)(\d+)", channel)
+    return m.group(1) if m else channel
+
+
+@dataclass(frozen=True)
+class Route:
+    """One DBC signal as one canonical channel.
+
+    message, signal : DBC names; channel : canonical column (``q1``...)
+    factor : float, decoded DBC value * factor = SI value
+    """
+
+    message: str
+    signal: str
+    channel: str
+    factor: float = 1.0
+
+
+class FrameError(LiveError):
+    """A frame that cannot be decoded (wrong length, bad content)."""
+
+
+def routes_from_dbc(db, n: int) -> list[Route]:
+    """Routes by signal name: a DBC signal named ``q1`` (any case) is channel ``q1``.
+
+    Raises
+    ------
+    ConfigError
+        A routed signal's unit is unknown.
+    """
+    wanted = {f"{k}{i}" for k in ("q", "pa", "pb", "qref", "u") for i in range(1, n + 1)} | {"ps"}
+    routes = []
+    for msg in db.messages:
+        for sig in msg.signals:
+            ch = sig.name.lower()
+            if ch not in wanted:
+                continue
+            unit = (sig.unit or "").strip().lower()
+            if unit not in UNIT_FACTORS:
+                raise ConfigError(f"DBC signal {msg.name}.{sig.name}: unknown unit '{sig.unit}'; "
+                                  f"known: {', '.join(sorted(UNIT_FACTORS))}")
+            routes.append(Route(msg.name, sig.name, ch, UNIT_FACTORS[unit]))
+    return routes
+
+
+def routes_from_map(channel_map, db) -> list[Route]:
+    """Routes from a channel map's CAN entries (``message``, ``signal``, ``unit``, ``scale``)."""
+    routes = []
+    for spec in channel_map.channels:
+        if not spec.message:
+            continue
+        try:
+            db.get_message_by_name(spec.message).get_signal_by_name(spec.signal)
+        except KeyError:
+            raise ConfigError(f"{channel_map.source or channel_map.name}: the DBC has no signal "
+                              f"{spec.message}.{spec.signal} (for {spec.channel})") from None
+        if spec.offset != 0.0:
+            raise ConfigError(f"{channel_map.source}: live mode takes no offset on {spec.channel}")
+        routes.append(Route(spec.message, spec.signal, spec.channel, spec.scale * spec.factor))
+    return routes
+
+
+class CanCodec:
+    """The DBC as the live loop needs it: decode sensor frames, encode valve commands.
+
+    Parameters
+    ----------
+    db : cantools Database
+    n : int, number of joints
+    routes : list of Route, or None to route by signal name
+    source : str, the DBC's path, for messages
+    """
+
+    def __init__(self, db, n: int = 4, routes: Iterable[Route] | None = None, source: str = ""):
+        self.db = db
+        self.n = n
+        self.source = source or "DBC"
+        self.routes = list(routes) if routes is not None else routes_from_dbc(db, n)
+        by_channel = {r.channel: r for r in self.routes}
+        need = [f"{k}{i}" for k in ("q", "pa", "pb") for i in range(1, n + 1)]
+        missing = [c for c in need if c not in by_channel]
+        if missing:
+            raise ConfigError(f"{self.source}: no DBC signal for {', '.join(missing)} "
+                              f"(a signal named like the channel, or a map entry)")
+        u_routes = [by_channel.get(f"u{i}") for i in range(1, n + 1)]
+        if any(r is None for r in u_routes):
+            raise ConfigError(f"{self.source}: no DBC signal for the valve commands u1..u{n}")
+        cmd_msgs = {r.message for r in u_routes}
+        if len(cmd_msgs) != 1:
+            raise ConfigError(f"{self.source}: valve commands u1..u{n} must sit in one message, "
+                              f"found {', '.join(sorted(cmd_msgs))}")
+        self.command = db.get_message_by_name(cmd_msgs.pop())
+        self._u_routes = u_routes
+        # sensor messages: every message that carries a sensor channel, keyed by frame id
+        self._by_message: dict[str, list[Route]] = {}
+        for r in self.routes:
+            self._by_message.setdefault(r.message, []).append(r)
+        self.sensor_ids: frozenset[int] = frozenset(
+            db.get_message_by_name(m).frame_id for m, rs in self._by_message.items()
+            if any(channel_kind(r.channel) in SENSOR_KINDS for r in rs))
+        self._id_routes = {db.get_message_by_name(m).frame_id: (db.get_message_by_name(m), rs)
+                           for m, rs in self._by_message.items()}
+        self.channels: tuple[str, ...] = tuple(sorted(
+            {r.channel for r in self.routes if channel_kind(r.channel) in SENSOR_KINDS}))
+        self.has_qref = all(f"qref{i}" in by_channel for i in range(1, n + 1))
+        self.has_ps = "ps" in by_channel
+
+    @classmethod
+    def from_dbc(cls, path, n: int = 4, channel_map=None) -> "CanCodec":
+        """Load a DBC file (wrapping cantools' errors into ConfigError naming the file)."""
+        import cantools
+
+        path = Path(path)
+        try:
+            db = cantools.database.load_file(str(path))
+        except FileNotFoundError:
+            raise ConfigError(f"{path}: no such DBC file") from None
+        except Exception as err:  # cantools raises ParseError, UnsupportedDatabaseFormatError...
+            raise ConfigError(f"{path}: not a readable DBC: {err}") from err
+        routes = routes_from_map(channel_map, db) if channel_map is not None else None
+        return cls(db, n=n, routes=routes, source=str(path))
+
+    # ---------------------------------------------------------------- decode
+    def knows(self, frame_id: int) -> bool:
+        return frame_id in self._id_routes
+
+    def is_command(self, frame_id: int) -> bool:
+        return frame_id == self.command.frame_id
+
+    def decode(self, frame_id: int, data: bytes) -> dict[str, float]:
+        """Decode one frame into canonical channels in SI units.
+
+        Raises
+        ------
+        FrameError
+            The frame's length is not the DBC's, or cantools cannot decode it.
+        """
+        msg, routes = self._id_routes[frame_id]
+        if len(data) != msg.length:
+            raise FrameError(f"frame {msg.name} (0x{frame_id:X}) has {len(data)} bytes, "
+                             f"the DBC says {msg.length}")
+        try:
+            raw = msg.decode(bytes(data), decode_choices=False, scaling=True)
+        except Exception as err:  # cantools.database.errors.DecodeError and friends
+            raise FrameError(f"frame {msg.name} (0x{frame_id:X}) cannot be decoded: {err}") from err
+        return {r.channel: float(raw[r.signal]) * r.factor for r in routes}
+
+    # ---------------------------------------------------------------- encode
+    def encode_command(self, u) -> bytes:
+        """Valve voltages u (n,) V -> the command frame's payload (DBC scaling, rounded)."""
+        values = {s.name: 0.0 for s in self.command.signals}
+        for r, ui in zip(self._u_routes, np.asarray(u, float)):
+            values[r.signal] = float(ui) / r.factor
+        try:
+            return self.command.encode(values, scaling=True, padding=True, strict=True)
+        except Exception as err:  # cantools EncodeError: value outside the DBC's range
+            raise LiveError(f"{self.source}: cannot encode valve command {list(np.round(u, 4))}: {err}") from err
+
+    def decode_command(self, data: bytes) -> np.ndarray:
+        """The command frame's payload -> u (n,) V, as the valve receives it."""
+        d = self.decode(self.command.frame_id, data)
+        return np.array([d[f"u{i}"] for i in range(1, self.n + 1)])
+
+    def encode_sensors(self, values: Mapping[str, float]) -> list[tuple[int, bytes]]:
+        """Canonical SI values -> [(frame_id, payload)] of every sensor frame (the emulator's side).
+
+        Values are clipped into each signal's DBC range, as a sensor's output saturates.
+        """
+        out = []
+        for fid in sorted(self.sensor_ids):
+            msg, routes = self._id_routes[fid]
+            d = {s.name: 0.0 for s in msg.signals}
+            for r in routes:
+                if r.channel in values:
+                    sig = msg.get_signal_by_name(r.signal)
+                    v = float(values[r.channel]) / r.factor
+                    lo = sig.minimum if sig.minimum is not None else -np.inf
+                    hi = sig.maximum if sig.maximum is not None else np.inf
+                    d[r.signal] = min(max(v, lo), hi)
+            out.append((fid, msg.encode(d, scaling=True, padding=True, strict=False)))
+        return out
+
+    def message_name(self, frame_id: int) -> str:
+        return self._id_routes[frame_id][0].name
+
+
+def assemble_sample(values: Mapping[str, float], n: int, t: float) -> Sample:
+    """One period's decoded values -> a :class:`Sample` (textbook form).
+
+    Parameters
+    ----------
+    values : mapping channel -> SI value, holding q1..qn, pa1..pan, pb1..pbn, and optionally
+        ps and qref1..qrefn
+    n : int, joints
+    t : float, s, the period's time
+
+    Returns
+    -------
+    Sample with q, pa, pb, qref of shape (n,) (rad, Pa, Pa, rad); qref is q when the bus
+    carries no reference (observe-only on a rig that does not send one).
+    """
+    col = lambda k: np.array([values[f"{k}{i}"] for i in range(1, n + 1)], dtype=float)  # noqa: E731
+    q = col("q")
+    qref = col("qref") if f"qref{n}" in values else q.copy()
+    ps = values.get("ps")
+    return Sample(t=float(t), q=q, pa=col("pa"), pb=col("pb"), qref=qref,
+                  ps=None if ps is None else float(ps))
+
+
+class SampleAssembler:
+    """Collects one period's sensor frames and hands out one Sample per period.
+
+    A period is complete when every sensor frame of the DBC is in.  A frame that arrives a
+    second time before its period is complete means the period lost a frame: the incomplete
+    period is dropped (counted in ``incomplete``) and a new one starts with that frame.
+
+    Time: ``t = k * period``.  With ``clock="count"`` (lock-step) k counts complete periods;
+    with ``clock="timestamp"`` k also skips the periods in which nothing arrived (from the
+    receive time of each period's first frame), so a lost period keeps the clock right.
+    """
+
+    def __init__(self, codec: CanCodec, period: float, clock: str = "count"):
+        if clock not in ("count", "timestamp"):
+            raise ConfigError(f"unknown sample clock '{clock}' (count or timestamp)")
+        self.codec = codec
+        self.period = period
+        self.clock = clock
+        self.reset()
+
+    def reset(self) -> None:
+        self.k = -1
+        self.incomplete = 0
+        self._pending: dict[int, dict[str, float]] = {}
+        self._first_ts: float | None = None
+        self._prev_ts: float | None = None
+
+    def push(self, frame_id: int, values: Mapping[str, float], timestamp: float = 0.0) -> Sample | None:
+        """Add one decoded sensor frame; return the Sample when its period is complete."""
+        if frame_id in self._pending:
+            self.incomplete += 1
+            self._pending = {}
+            if self.clock == "count":
+                self.k += 1  # the lost period still took its time
+        if not self._pending:
+            self._first_ts = timestamp
+        self._pending[frame_id] = dict(values)
+        if len(self._pending) < len(self.codec.sensor_ids):
+            return None
+        if self.clock == "timestamp" and self._prev_ts is not None:
+            self.k += max(1, int(round((self._first_ts - self._prev_ts) / self.period)))
+        else:
+            self.k += 1
+        self._prev_ts = self._first_ts
+        merged: dict[str, float] = {}
+        for fid in sorted(self._pending):
+            merged.update(self._pending[fid])
+        self._pending = {}
+        return assemble_sample(merged, self.codec.n, self.k * self.period)

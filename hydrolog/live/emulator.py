@@ -1,0 +1,251 @@
+"""The rig emulator: the simulated plant speaking the rig's DBC on a CAN bus.
+
+Each period the emulator reads the plant's sensors (:meth:`hydrolog.sim.plant.Plant.measure`,
+noise and quantization from the seed), sends the sensor frames (angles, chamber pressures,
+supply pressure, and the scenario's reference angles, as a rig's trajectory generator would),
+then applies the valve command it receives for the next period (zero-order hold) and steps
+the plant by one period.
+
+Two pacings:
+
+- real time: one period per 25 ms of wall time; the last command received before the
+  period's end is held over the next period (no command: the previous one is held);
+- lock-step: the emulator advances one period as soon as it has the command for the
+  previous one, so a live loop and the emulator run in step, as fast as they compute
+  (faster than real time for the tests and the acceptance run).  No command within
+  ``command_timeout`` s of wall time ends the run.
+
+Faults for the safety tests (``Fault(kind, t)``, from ``"kind@t"``): ``silence`` stops sending
+at t; ``bad_length`` sends the chamber-pressure frame one byte short at t; ``angle_range``
+sends joint 1's angle far beyond its limit at t; ``error_frame`` sends a CAN error frame at t.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Iterable, Mapping
+
+import numpy as np
+import pandas as pd
+
+from hydrolog.errors import ConfigError
+from hydrolog.live.adapter import CanCodec, channel_kind
+
+FAULT_KINDS = ("silence", "bad_length", "angle_range", "error_frame")
+
+
+@dataclass(frozen=True)
+class Fault:
+    """An injected fault: ``kind`` (one of FAULT_KINDS) from time ``t`` (s of scenario time)."""
+
+    kind: str
+    t: float
+
+    @classmethod
+    def parse(cls, text: str) -> "Fault":
+        """``"silence@1.5"`` -> Fault("silence", 1.5)."""
+        kind, sep, t = text.partition("@")
+        kind = kind.strip()
+        if kind not in FAULT_KINDS:
+            raise ConfigError(f"--fault: unknown kind '{kind}'; known: {', '.join(FAULT_KINDS)}")
+        try:
+            tt = float(t) if sep else 0.0
+        except ValueError:
+            raise ConfigError(f"--fault: '{text}' is not KIND@SECONDS") from None
+        if not np.isfinite(tt) or tt < 0:
+            raise ConfigError(f"--fault: time must be >= 0 s, got {t}")
+        return cls(kind, tt)
+
+
+def sensor_values(meas, qref, n: int) -> dict[str, float]:
+    """A plant measurement and the reference -> canonical channel values (SI)."""
+    v = {}
+    for i in range(n):
+        v[f"q{i + 1}"] = float(meas.q[i])
+        v[f"pa{i + 1}"] = float(meas.pa[i])
+        v[f"pb{i + 1}"] = float(meas.pb[i])
+        v[f"qref{i + 1}"] = float(qref[i])
+    v["ps"] = float(meas.ps)
+    return v
+
+
+@dataclass(frozen=True)
+class EmulatorResult:
+    """What the emulator did, per period.
+
+    t : ndarray (K,), s;  u : ndarray (K, n), V, the command held over [t, t + T)
+    m_true : ndarray (K,), kg;  q : ndarray (K, n), rad, the plant's true angles at t
+    stats : periods, frames_sent, commands_received, stop_reason, wall_s, realtime_factor,
+        late_periods (real time: periods whose frames went out late)
+    """
+
+    t: np.ndarray
+    u: np.ndarray
+    m_true: np.ndarray
+    q: np.ndarray
+    stats: Mapping[str, Any] = field(default_factory=dict)
+
+    def to_frame(self) -> pd.DataFrame:
+        n = self.u.shape[1] if self.u.ndim == 2 else 0
+        d = {"t": self.t}
+        d.update({f"q{i + 1}": self.q[:, i] for i in range(n)})
+        d.update({f"u{i + 1}": self.u[:, i] for i in range(n)})
+        d["m_true"] = self.m_true
+        return pd.DataFrame(d)
+
+
+class RigEmulator:
+    """A simulated rig on a CAN bus.
+
+    Parameters
+    ----------
+    bus : can.BusABC
+    codec : CanCodec (the same DBC as the live side)
+    plant : hydrolog.sim.plant.Plant (already reset at the start pose)
+    trajectory : object with evaluate(t) -> (q, qd, qdd), each (N, n) rad (a scenario's P2P)
+    load : object with mass_at(t) -> kg (a scenario's LoadSchedule)
+    period : float, s
+    seed : int or None, sensor noise seed (None: exact readings)
+    lockstep : bool
+    command_timeout : float, s of wall time to wait for a command in lock-step
+    faults : iterable of Fault
+    """
+
+    def __init__(self, bus, codec: CanCodec, plant, trajectory, load, period: float, *, seed: int | None = 0,
+                 lockstep: bool = True, command_timeout: float = 2.0, faults: Iterable[Fault] = (),
+                 clock: Callable[[], float] = time.perf_counter):
+        self.bus = bus
+        self.codec = codec
+        self.plant = plant
+        self.trajectory = trajectory
+        self.load = load
+        self.period = float(period)
+        self.seed = seed
+        self.lockstep = lockstep
+        self.command_timeout = command_timeout
+        self.faults = tuple(faults)
+        self.clock = clock
+        self.n = codec.n
+        self.ready = threading.Event()  # set once the emulator listens (for in-process runs)
+
+    @classmethod
+    def from_scenario(cls, bus, codec, rig, scenario, *, load_mass=None, load_schedule=None, rig_seed=None,
+                      seed=0, ideal=False, **kw) -> "RigEmulator":
+        """The emulator of ``scenario`` on the lab's rig (``rig_seed`` None) or another seed."""
+        from hydrolog.sim.perturb import LAB_RIG_SEED, nominal_rig, perturb_rig
+        from hydrolog.sim.plant import Plant
+        from hydrolog.sim.trajectory import LoadSchedule
+
+        load = scenario.load
+        if load_schedule is not None:
+            load = load_schedule
+        elif load_mass is not None:
+            load = LoadSchedule.constant(load_mass)
+        physical = nominal_rig(rig) if ideal else perturb_rig(rig, LAB_RIG_SEED if rig_seed is None else rig_seed)
+        q0 = scenario.trajectory.evaluate(np.array([0.0]))[0][0]
+        plant = Plant(physical, float(load.mass_at(0.0)), payload_radius=scenario.payload_radius,
+                      ideal=ideal, q0=q0)
+        return cls(bus, codec, plant, scenario.trajectory, load, rig.sample_time,
+                   seed=None if ideal else seed, **kw)
+
+    # ------------------------------------------------------------------ frames
+    def _frames(self, values: dict[str, float], t: float):
+        """(frames, silent, error): the sensor frames of this period, with the faults applied."""
+        import can
+
+        active = {f.kind for f in self.faults if t >= f.t - 1e-9}
+        if "silence" in active:
+            return [], True
+        if "angle_range" in active:
+            j = self.plant.rig.joints[0]
+            values = dict(values, q1=j.q_max + 0.5)
+        frames = []
+        for fid, data in self.codec.encode_sensors(values):
+            if "bad_length" in active and any(channel_kind(r.channel) in ("pa", "pb")
+                                              for r in self.codec.routes
+                                              if r.message == self.codec.message_name(fid)):
+                data = data[:-1]
+            frames.append(can.Message(arbitration_id=fid, data=data, is_extended_id=fid > 0x7FF))
+        if "error_frame" in active:
+            frames.insert(0, can.Message(is_error_frame=True, arbitration_id=0, data=b""))
+        return frames, False
+
+    def _wait_command(self, deadline: float, stop):
+        """The last valve command received before ``deadline`` (wall s), or None."""
+        u = None
+        while True:
+            left = deadline - self.clock()
+            if left <= 0 or (stop is not None and stop.is_set()):
+                return u
+            msg = self.bus.recv(timeout=min(left, 0.05))
+            if msg is None or msg.is_error_frame or not self.codec.is_command(msg.arbitration_id):
+                continue
+            u = self.codec.decode_command(bytes(msg.data))
+            self.commands += 1
+            if self.lockstep:
+                return u
+
+    # ------------------------------------------------------------------ run
+    def run(self, duration: float, stop=None) -> EmulatorResult:
+        """Emulate ``duration`` s (or until ``stop`` is set / no command in lock-step)."""
+        rng = None if self.seed is None else np.random.default_rng(self.seed)
+        T = self.period
+        K = int(round(duration / T))
+        ts, us, ms, qs = [], [], [], []
+        u = np.zeros(self.n)
+        self.commands = 0
+        sent = 0
+        late = 0
+        reason = "done"
+        wall0 = self.clock()
+        self.ready.set()
+        for k in range(K):
+            if stop is not None and stop.is_set():
+                reason = "stopped"
+                break
+            t = k * T
+            if not self.lockstep:
+                tick = wall0 + k * T
+                wait = tick - self.clock()
+                if wait > 0:
+                    time.sleep(wait)
+                elif wait < -0.5 * T:
+                    late += 1
+            self.plant.set_load(float(self.load.mass_at(t)))
+            meas = self.plant.measure(rng)
+            qref = self.trajectory.evaluate(np.array([t]))[0][0]
+            frames, silent = self._frames(sensor_values(meas, qref, self.n), t)
+            for f in frames:
+                self.bus.send(f)
+                sent += 1
+            deadline = self.clock() + (self.command_timeout if self.lockstep else
+                                       max(0.0, wall0 + (k + 1) * T - self.clock()))
+            if silent:
+                # a silent rig stops talking; it still applies what it hears, then ends
+                got = self._wait_command(self.clock() + self.command_timeout, stop)
+                if got is not None:
+                    u = got
+                reason = "silent (fault injected)"
+                ts.append(t), us.append(u.copy()), ms.append(self.plant.load_mass), qs.append(self.plant.state.q.copy())
+                break
+            got = self._wait_command(deadline, stop)
+            if got is None and self.lockstep:
+                ts.append(t), us.append(u.copy()), ms.append(self.plant.load_mass), qs.append(self.plant.state.q.copy())
+                reason = f"no valve command within {self.command_timeout:g} s"
+                break
+            if got is not None:
+                u = got
+            ts.append(t), us.append(u.copy()), ms.append(self.plant.load_mass), qs.append(self.plant.state.q.copy())
+            self.plant.step(u, T)
+        wall = self.clock() - wall0
+        n = self.n
+        t_arr = np.array(ts)
+        sim_s = len(ts) * T
+        stats = {"periods": len(ts), "frames_sent": sent, "commands_received": self.commands,
+                 "stop_reason": reason, "wall_s": wall,
+                 "realtime_factor": sim_s / wall if wall > 0 else None, "late_periods": late,
+                 "lockstep": self.lockstep}
+        return EmulatorResult(t=t_arr, u=np.array(us).reshape(-1, n), m_true=np.array(ms),
+                              q=np.array(qs).reshape(-1, n), stats=stats)

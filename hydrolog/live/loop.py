@@ -1,0 +1,402 @@
+"""The live step loop: CAN frames in, one Sample per period, controller and estimator, command out.
+
+The loop calls the very objects that open-loop replay calls (``make_controller`` and
+:class:`hydrolog.estimation.PayloadEstimator`): a DIARC controller carries its own estimator
+(``controller.estimator``), which the loop then only reads; with PID the loop feeds a
+separate estimator after the controller's step, as replay does.
+
+Per sample (:func:`live_step`, the textbook form): range checks, ``controller.step``,
+saturation and rate limit, estimator update.  :class:`LiveLoop` adds the bus around it:
+receive, decode (:class:`hydrolog.live.adapter.CanCodec`), assemble
+(:class:`hydrolog.live.adapter.SampleAssembler`), encode, send, watchdog, record.
+
+Safety (issue 7): nothing is sent before the first complete sample; a watchdog trip, a
+period overrun, an out-of-range sample, a malformed frame, an error frame or a bus exception
+sends one command frame of 0 V on every valve at once (within the same period) and stops
+the loop with ``stats["fault"]`` true and ``stats["stop_reason"]`` saying why.  A normal end
+(duration, stop event, Ctrl-C) also leaves the valves at 0 V.  ``--observe-only`` sends no
+frame at all, ever.
+
+What is recorded is what the controller saw (decoded, scaled values: a recorded log replays
+to the same commands), ``u1..un`` = the controller's command (V), ``usent1..n`` = what went
+on the bus after saturation, rate limit and the DBC's quantization, and the estimate.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Mapping
+
+import numpy as np
+import pandas as pd
+
+from hydrolog.control.base import Sample
+from hydrolog.errors import LiveError
+from hydrolog.live.adapter import CanCodec, SampleAssembler
+from hydrolog.live.safety import Safety
+from hydrolog.live.watchdog import Watchdog
+
+
+# ====================================================================== one sample, plain
+
+
+def live_step(sample: Sample, controller, estimator, safety: Safety, *, observe_only=False,
+              estimator_in_controller=False):
+    """One period of live mode without the bus.
+
+    Parameters
+    ----------
+    sample : Sample (decoded, SI)
+    controller : Controller or None (observe-only)
+    estimator : object with update(Sample), or None
+    safety : Safety (its rate limiter keeps the last command)
+    observe_only : bool, no command at all
+    estimator_in_controller : bool, the controller updates the estimator itself in step()
+
+    Returns
+    -------
+    (reason, u_cmd, u_send) : str or None; ndarray (n,) V or None; ndarray (n,) V or None.
+        ``reason`` set means stop: nothing was stepped.
+    """
+    reason = safety.check(sample)
+    if reason is not None:
+        return reason, None, None
+    u_cmd = u_send = None
+    if not observe_only:
+        u_cmd = np.asarray(controller.step(sample), float).copy()
+        u_send = safety.limit(u_cmd)
+    if estimator is not None and not (estimator_in_controller and not observe_only):
+        estimator.update(sample)
+    return None, u_cmd, u_send
+
+
+def estimator_for(controller, rig, observe_only: bool):
+    """(estimator, inside_controller): the controller's own PayloadEstimator if it has one,
+    else a new one (None when hydrolog.estimation is not available in this build)."""
+    own = getattr(controller, "estimator", None) if controller is not None else None
+    if own is not None and hasattr(own, "update") and hasattr(own, "m_hat"):
+        return own, True
+    try:
+        from hydrolog.estimation import PayloadEstimator
+    except ImportError:
+        return None, False
+    return PayloadEstimator(rig), False
+
+
+# ====================================================================== recording
+
+
+class _Recorder:
+    """Rows of fixed width in growing numpy chunks (no per-sample dicts)."""
+
+    def __init__(self, columns: list[str], chunk: int = 4096):
+        self.columns = list(columns)
+        self.index = {c: i for i, c in enumerate(self.columns)}
+        self._chunks: list[np.ndarray] = []
+        self._chunk = chunk
+        self._cur = np.full((chunk, len(columns)), np.nan)
+        self._n = 0  # rows in _cur
+
+    def new_row(self) -> np.ndarray:
+        if self._n == self._chunk:
+            self._chunks.append(self._cur)
+            self._cur = np.full((self._chunk, len(self.columns)), np.nan)
+            self._n = 0
+        self._n += 1
+        return self._cur[self._n - 1]
+
+    def last_row(self) -> np.ndarray | None:
+        if self._n:
+            return self._cur[self._n - 1]
+        return self._chunks[-1][-1] if self._chunks else None
+
+    def table(self) -> np.ndarray:
+        return np.vstack(self._chunks + [self._cur[: self._n]])
+
+    def __len__(self) -> int:
+        return len(self._chunks) * self._chunk + self._n
+
+
+# ====================================================================== result
+
+
+@dataclass(frozen=True)
+class LiveResult:
+    """What a live run recorded.
+
+    table : ndarray (N, len(columns)) of every sample (SI units; NaN where absent)
+    columns : tuple of column names: t, q1..n, pa, pb, ps, qref (what the controller saw),
+        u1..n (controller command, V), usent1..n (sent on the bus, V), m_hat, m_lo, m_hi (kg),
+        loop_ms (decode + step + encode of that sample, ms)
+    stats : mapping: samples, frames_received, frames_sent, incomplete_periods, stop_reason,
+        fault (bool), wall_s, log_s, realtime_factor, loop_ms_mean, loop_ms_p99, loop_ms_max,
+        mass_kg, ci95_kg, events, observe_only
+    """
+
+    table: np.ndarray
+    columns: tuple[str, ...]
+    stats: Mapping[str, Any] = field(default_factory=dict)
+
+    def to_frame(self) -> pd.DataFrame:
+        frame = pd.DataFrame(self.table, columns=list(self.columns))
+        return frame.dropna(axis=1, how="all") if len(frame) else frame
+
+    def to_log(self, meta_extra: Mapping[str, Any] | None = None):
+        """The record as a hydrolog Log (meta.extra["kind"] = "live")."""
+        from hydrolog.io.log import Log, LogMeta
+
+        extra = {"kind": "live", "events": list(self.stats.get("events", [])),
+                 "live": {k: v for k, v in self.stats.items() if k != "events"}}
+        extra.update(meta_extra or {})
+        frame = self.to_frame()
+        return Log(frame, LogMeta(start_time=self.stats.get("start_time"), source="live",
+                                  format="live", rig=self.stats.get("rig"),
+                                  sample_period=self.stats.get("period"), extra=extra))
+
+
+# ====================================================================== the loop
+
+
+class LiveLoop:
+    """Live mode on one CAN bus.
+
+    Parameters
+    ----------
+    bus : can.BusABC (any python-can interface)
+    codec : CanCodec (the DBC)
+    rig : hydrolog.rig.Rig (sample time, limits)
+    controller : Controller or None (observe-only)
+    config : hydrolog.live.config.LiveConfig
+    observe_only : bool, estimate only, send nothing
+    lockstep : bool, the other side advances one period per command (the emulator's lock-step
+        mode): the watchdog counts wall seconds (``safety.lockstep_timeout``), not periods,
+        and the sample clock counts periods
+    clock : callable -> s, monotonic (time.perf_counter)
+    """
+
+    def __init__(self, bus, codec: CanCodec, rig, controller, config, *, observe_only=False,
+                 lockstep=False, clock: Callable[[], float] = time.perf_counter):
+        if controller is None and not observe_only:
+            raise LiveError("live mode needs a controller unless it only observes")
+        self.bus = bus
+        self.codec = codec
+        self.rig = rig
+        self.controller = None if observe_only else controller
+        self.config = config
+        self.observe_only = observe_only
+        self.lockstep = lockstep
+        self.clock = clock
+        self.period = rig.sample_time
+        s = config.safety
+        self.safety = Safety(rig, s)
+        self.watchdog = Watchdog(self.period, s.watchdog_periods, s.overrun_factor,
+                                 timeout=s.lockstep_timeout if lockstep else None)
+        self.assembler = SampleAssembler(codec, self.period, clock="count" if lockstep else "timestamp")
+        self.estimator, self._est_inside = estimator_for(self.controller, rig, observe_only)
+        n = rig.n
+        cols = ["t"] + [f"{k}{i}" for k in ("q", "pa", "pb") for i in range(1, n + 1)]
+        if codec.has_ps:
+            cols.append("ps")
+        if codec.has_qref:
+            cols += [f"qref{i}" for i in range(1, n + 1)]
+        cols += [f"u{i}" for i in range(1, n + 1)] + [f"usent{i}" for i in range(1, n + 1)]
+        cols += ["m_hat", "m_lo", "m_hi", "loop_ms"]
+        self._columns = cols
+        self.n = n
+
+    # ------------------------------------------------------------------ bus helpers
+    def _send(self, u) -> np.ndarray:
+        """Encode and send ``u``; returns what the valve receives (decoded back)."""
+        import can
+
+        data = self.codec.encode_command(u)
+        self.bus.send(can.Message(arbitration_id=self.codec.command.frame_id, data=data,
+                                  is_extended_id=self.codec.command.is_extended_frame))
+        self.frames_sent += 1
+        return self.codec.decode_command(data)
+
+    def _zero_valves(self) -> str | None:
+        """Send 0 V on every valve (if anything was ever sent); returns an error text or None."""
+        if self.observe_only or self.frames_sent == 0:
+            return None
+        try:
+            self._send(np.zeros(self.n))
+            self.safety.reset()
+        except Exception as err:  # the bus may be the thing that failed
+            return f"could not send the 0 V command: {err}"
+        return None
+
+    # ------------------------------------------------------------------ run
+    def run(self, *, duration: float | None = None, max_samples: int | None = None, stop=None,
+            on_status: Callable[[dict], None] | None = None) -> LiveResult:
+        """Run until ``duration`` s of samples, ``max_samples``, ``stop.is_set()``, Ctrl-C or a fault.
+
+        Returns a LiveResult whatever the ending (a fault is in its stats, not raised), so the
+        caller can write the record before it reports the fault.
+        """
+        import can
+
+        if self.controller is not None:
+            self.controller.reset()
+        if self.estimator is not None and not self._est_inside:
+            self.estimator.reset()
+        self.safety.reset()
+        self.assembler.reset()
+        rec = _Recorder(self._columns)
+        ix = rec.index
+        n = self.n
+        self.frames_sent = 0
+        frames_in = 0
+        fault = False
+        reason = ""
+        wall0 = self.clock()
+        start_time = time.time()
+        self.watchdog.start(wall0)
+        last_status = wall0
+        compute = []
+
+        def stop_for(why: str, is_fault: bool = True):
+            nonlocal fault, reason
+            fault = is_fault
+            err = self._zero_valves()
+            reason = why if err is None else f"{why}; {err}"
+
+        try:
+            while True:
+                if stop is not None and stop.is_set():
+                    stop_for("stopped", is_fault=False)
+                    break
+                try:
+                    msg = self.bus.recv(timeout=self.watchdog.wait_budget(self.clock()))
+                except (can.CanError, OSError, ValueError) as err:
+                    stop_for(f"bus error: {err}")
+                    break
+                now = self.clock()
+                if msg is None:
+                    if self.watchdog.expired(now):
+                        stop_for(self.watchdog.reason())
+                        break
+                    continue
+                if msg.is_error_frame:
+                    stop_for(f"bus error: error frame received (data {bytes(msg.data).hex() or 'none'})")
+                    break
+                if msg.is_remote_frame or not self.codec.knows(msg.arbitration_id):
+                    continue
+                frames_in += 1
+                try:
+                    if self.codec.is_command(msg.arbitration_id):
+                        # someone else's command (observe-only on a running rig): record it
+                        u_seen = self.codec.decode_command(bytes(msg.data))
+                        row = rec.last_row()
+                        if self.observe_only and row is not None:
+                            row[ix["u1"]: ix["u1"] + n] = u_seen
+                        continue
+                    values = self.codec.decode(msg.arbitration_id, bytes(msg.data))
+                except LiveError as err:
+                    stop_for(f"malformed frame: {err}")
+                    break
+                sample = self.assembler.push(msg.arbitration_id, values, msg.timestamp)
+                if sample is None:
+                    if self.watchdog.expired(now):
+                        stop_for(self.watchdog.reason())
+                        break
+                    continue
+                # ---------------------------------------------------- one complete sample
+                t0 = self.clock()
+                why, u_cmd, u_want = live_step(sample, self.controller, self.estimator, self.safety,
+                                               observe_only=self.observe_only,
+                                               estimator_in_controller=self._est_inside)
+                if why is not None:
+                    self._record(rec, ix, sample, None, None, np.nan)
+                    stop_for(why)
+                    break
+                u_sent = None
+                if u_want is not None:
+                    try:
+                        u_sent = self._send(u_want)
+                    except LiveError as err:
+                        self._record(rec, ix, sample, u_cmd, None, np.nan)
+                        stop_for(str(err))
+                        break
+                    except (can.CanError, OSError) as err:
+                        self._record(rec, ix, sample, u_cmd, None, np.nan)
+                        stop_for(f"bus error on send: {err}")
+                        break
+                elapsed = self.clock() - t0
+                compute.append(elapsed)
+                self._record(rec, ix, sample, u_cmd, u_sent, elapsed)
+                self.watchdog.feed(self.clock())
+                if self.watchdog.overran(elapsed):
+                    stop_for(f"period overrun: decode + step + encode took {elapsed * 1e3:.1f} ms, "
+                             f"budget {self.watchdog.overrun_factor * self.period * 1e3:.1f} ms")
+                    break
+                if (duration is not None and sample.t >= duration - 1e-9) or \
+                        (max_samples is not None and len(rec) >= max_samples):
+                    stop_for("done", is_fault=False)
+                    break
+                if on_status is not None and now - last_status >= self.config.status_every:
+                    last_status = now
+                    on_status(self._status(rec, compute, now - wall0))
+        except KeyboardInterrupt:
+            stop_for("interrupted (Ctrl-C)", is_fault=False)
+        wall = self.clock() - wall0
+        table = rec.table()
+        log_s = float(table[-1, 0] + self.period) if len(table) else 0.0
+        ms = np.array(compute) * 1e3 if compute else np.array([np.nan])
+        st = self._status(rec, compute, wall)
+        stats = {
+            "samples": len(table), "frames_received": frames_in, "frames_sent": self.frames_sent,
+            "incomplete_periods": self.assembler.incomplete, "stop_reason": reason, "fault": fault,
+            "wall_s": wall, "log_s": log_s, "realtime_factor": log_s / wall if wall > 0 else None,
+            "loop_ms_mean": float(np.mean(ms)), "loop_ms_p99": float(np.percentile(ms, 99)),
+            "loop_ms_max": float(np.max(ms)), "mass_kg": st["m_hat"], "ci95_kg": st["ci95"],
+            "events": st["events"], "observe_only": self.observe_only, "lockstep": self.lockstep,
+            "period": self.period, "rig": self.rig.name, "start_time": start_time,
+            "controller": getattr(self.controller, "name", None),
+        }
+        return LiveResult(table=table, columns=tuple(self._columns), stats=stats)
+
+    # ------------------------------------------------------------------ helpers
+    def _estimate(self):
+        e = self.estimator
+        if e is None:
+            return np.nan, (np.nan, np.nan), []
+        lo, hi = getattr(e, "ci95", (np.nan, np.nan))
+        return float(e.m_hat), (float(lo), float(hi)), list(getattr(e, "events", []))
+
+    def _record(self, rec, ix, sample: Sample, u_cmd, u_sent, elapsed):
+        n = self.n
+        row = rec.new_row()
+        row[0] = sample.t
+        row[ix["q1"]: ix["q1"] + n] = sample.q
+        row[ix["pa1"]: ix["pa1"] + n] = sample.pa
+        row[ix["pb1"]: ix["pb1"] + n] = sample.pb
+        if "ps" in ix and sample.ps is not None:
+            row[ix["ps"]] = sample.ps
+        if "qref1" in ix:
+            row[ix["qref1"]: ix["qref1"] + n] = sample.qref
+        if u_cmd is not None:
+            row[ix["u1"]: ix["u1"] + n] = u_cmd
+        if u_sent is not None:
+            row[ix["usent1"]: ix["usent1"] + n] = u_sent
+        m, (lo, hi), _ = self._estimate()
+        row[ix["m_hat"]], row[ix["m_lo"]], row[ix["m_hi"]] = m, lo, hi
+        row[ix["loop_ms"]] = elapsed * 1e3
+
+    def _status(self, rec, compute, wall) -> dict:
+        m, ci, events = self._estimate()
+        ms = np.array(compute[-200:]) * 1e3 if compute else np.array([np.nan])
+        last = rec.last_row()
+        return {"t": float(last[0]) if last is not None else 0.0, "samples": len(rec),
+                "m_hat": m, "ci95": ci, "events": events, "loop_ms_mean": float(np.mean(ms)),
+                "loop_ms_max": float(np.max(ms)), "period_ms": self.period * 1e3, "wall_s": wall}
+
+
+def format_status(st: Mapping[str, Any]) -> str:
+    """One status line: time, payload estimate with its interval, loop timing."""
+    lo, hi = st["ci95"]
+    m = st["m_hat"]
+    mass = "m_hat   n/a" if not np.isfinite(m) else f"m_hat {m:6.2f} kg [{lo:6.2f}, {hi:6.2f}]"
+    return (f"t {st['t']:8.2f} s  {mass}  loop {st['loop_ms_mean']:5.2f} ms mean "
+            f"{st['loop_ms_max']:5.2f} max / {st['period_ms']:.0f} ms  {st['samples']} samples")

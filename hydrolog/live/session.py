@@ -1,0 +1,115 @@
+"""Putting live mode together: open a python-can bus, build the codec, run the loop.
+
+:func:`run_live` is what ``hydrolog live --can`` calls; :func:`run_emulated` runs live mode
+against the rig emulator in one process on python-can's virtual bus (the emulator in a
+thread), in lock-step, so a scenario runs faster than real time.
+"""
+
+from __future__ import annotations
+
+import threading
+import uuid
+from dataclasses import dataclass
+from typing import Any, Callable
+
+from hydrolog.errors import LiveError
+from hydrolog.live.adapter import CanCodec
+from hydrolog.live.config import LiveConfig, dbc_path
+from hydrolog.live.loop import LiveLoop, LiveResult
+
+
+def open_bus(interface: str, channel, **kwargs):
+    """``can.Bus(interface=..., channel=...)``, its errors as LiveError naming the bus."""
+    import can
+
+    try:
+        return can.Bus(interface=interface, channel=channel, **kwargs)
+    except (can.CanError, OSError, ValueError, ImportError, NotImplementedError) as err:
+        raise LiveError(f"CAN bus {interface}:{channel}: cannot open: {err}") from err
+
+
+def make_codec(rig, config: LiveConfig, dbc=None, channel_map=None) -> CanCodec:
+    """The CanCodec of ``dbc`` (a path or a recipes/dbc name; default the settings' DBC)."""
+    cmap = None
+    if channel_map is not None:
+        from hydrolog.io.channelmap import load_map
+
+        cmap = load_map(channel_map)
+        if dbc is None and cmap.dbc:
+            dbc = cmap.dbc_path()
+    return CanCodec.from_dbc(dbc_path(dbc or config.dbc), n=rig.n, channel_map=cmap)
+
+
+def run_live(bus, codec: CanCodec, rig, controller, config: LiveConfig, *, observe_only=False,
+             lockstep=False, duration=None, max_samples=None, stop=None,
+             on_status: Callable[[dict], None] | None = None) -> LiveResult:
+    """One live run on an open bus (see :class:`hydrolog.live.loop.LiveLoop`)."""
+    loop = LiveLoop(bus, codec, rig, controller, config, observe_only=observe_only, lockstep=lockstep)
+    return loop.run(duration=duration, max_samples=max_samples, stop=stop, on_status=on_status)
+
+
+@dataclass(frozen=True)
+class EmulatedRun:
+    """A live run against the in-process emulator: ``live`` (LiveResult), ``emulator``
+    (EmulatorResult), ``channel`` (the virtual bus channel used)."""
+
+    live: LiveResult
+    emulator: Any
+    channel: str
+
+
+def run_emulated(rig, scenario, controller, config: LiveConfig, codec: CanCodec, *, duration=None,
+                 load_mass=None, load_schedule=None, rig_seed=None, seed=0, ideal=False,
+                 observe_only=False, lockstep=True, faults=(), channel=None, live_bus=None,
+                 on_status=None) -> EmulatedRun:
+    """Live mode against the rig emulator on python-can's virtual bus, in one process.
+
+    Parameters
+    ----------
+    rig : Rig (the model the controller uses; the emulator perturbs it by ``rig_seed``)
+    scenario : hydrolog.sim.Scenario; duration : s (default: the scenario's)
+    controller : Controller or None (observe-only)
+    lockstep : bool; the emulator waits for each command (observe-only forces real time)
+    faults : iterable of hydrolog.live.emulator.Fault
+    channel : virtual bus channel (default: a fresh unique one)
+    live_bus : a bus to use on the live side instead of a new virtual one (fault tests)
+    """
+    from hydrolog.live.emulator import RigEmulator
+
+    duration = float(scenario.duration if duration is None else duration)
+    lockstep = lockstep and not observe_only
+    channel = channel or f"hydrolog-{uuid.uuid4().hex[:12]}"
+    own_bus = live_bus is None
+    bus = open_bus("virtual", channel) if own_bus else live_bus
+    emu_bus = open_bus("virtual", channel)
+    stop = threading.Event()
+    emu = RigEmulator.from_scenario(emu_bus, codec, rig, scenario, load_mass=load_mass,
+                                    load_schedule=load_schedule, rig_seed=rig_seed, seed=seed,
+                                    ideal=ideal, lockstep=lockstep,
+                                    command_timeout=config.emulator.command_timeout, faults=faults)
+    box: dict[str, Any] = {}
+
+    def emulate():
+        try:
+            box["result"] = emu.run(duration, stop=stop)
+        except BaseException as err:  # reported in the main thread
+            box["error"] = err
+            emu.ready.set()
+
+    # build the loop (controller, estimator) before the emulator starts its clock
+    loop = LiveLoop(bus, codec, rig, controller, config, observe_only=observe_only, lockstep=lockstep)
+    th = threading.Thread(target=emulate, name="hydrolog-rig-emulator", daemon=True)
+    th.start()
+    emu.ready.wait(10.0)
+    try:
+        n_samples = int(round(duration / rig.sample_time))
+        live = loop.run(max_samples=n_samples, on_status=on_status)
+    finally:
+        stop.set()
+        th.join(timeout=config.emulator.command_timeout + 5.0)
+        emu_bus.shutdown()
+        if own_bus:
+            bus.shutdown()
+    if "error" in box:
+        raise LiveError(f"rig emulator failed: {box['error']}") from box["error"]
+    return EmulatedRun(live=live, emulator=box.get("result"), channel=channel)
