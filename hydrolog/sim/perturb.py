@@ -1,0 +1,83 @@
+"""The physical rig: the nominal rig file perturbed the way a real machine differs from it.
+
+DESIGN.md ("The reference rig and the honest simulator"): link masses and inertias +-10 %,
+friction +-30 %, bulk modulus +-20 %, valve gains +-10 %, drawn deterministically from a rig
+seed.  :data:`LAB_RIG_SEED` stands for "the lab's rig": every run without ``--rig-seed``
+comes from this one machine, as in a lab.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from hydrolog.rig import Rig
+
+#: the rig seed of "the lab's rig" (the machine every default run is made on)
+LAB_RIG_SEED = 7
+
+#: relative half-widths of the uniform perturbations (DESIGN.md)
+MASS_SPREAD = 0.10  # link masses
+INERTIA_SPREAD = 0.10  # link rotational inertias about their centroids
+FRICTION_SPREAD = 0.30  # Coulomb and viscous friction
+BULK_SPREAD = 0.20  # bulk modulus
+VALVE_SPREAD = 0.10  # valve flow gains (rated flow)
+
+
+@dataclass(frozen=True)
+class PhysicalRig:
+    """The machine the simulator runs: a rig plus what a rig file cannot say.
+
+    rig : Rig, with perturbed link masses, friction, bulk modulus and valve rated flows
+    inertia_scale : ndarray, shape (4,), 1: factor on each link's rotational inertia about its
+        centroid (the model's uniform-rod inertia times this)
+    seed : int or None: the rig seed it was drawn with (None: the nominal rig)
+    """
+
+    rig: Rig
+    inertia_scale: np.ndarray
+    seed: int | None
+
+
+def nominal_rig(rig: Rig) -> PhysicalRig:
+    """The rig exactly as its file says (``--ideal``)."""
+    return PhysicalRig(rig=rig, inertia_scale=np.ones(rig.n), seed=None)
+
+
+def perturb_rig(rig: Rig, seed: int = LAB_RIG_SEED) -> PhysicalRig:
+    """Draw the physical rig for ``seed`` (deterministic: same seed, same machine).
+
+    Parameters
+    ----------
+    rig : Rig, the nominal rig
+    seed : int
+
+    Returns
+    -------
+    PhysicalRig
+    """
+    rng = np.random.default_rng([int(seed), 0x48594452])  # "HYDR": a stream of its own
+
+    def draw(spread, size=None):
+        return 1.0 + spread * rng.uniform(-1.0, 1.0, size)
+
+    n = rig.n
+    f_mass, f_inertia = draw(MASS_SPREAD, n), draw(INERTIA_SPREAD, n)
+    f_coulomb, f_viscous = draw(FRICTION_SPREAD, n), draw(FRICTION_SPREAD, n)
+    f_valve = draw(VALVE_SPREAD, n)
+    f_bulk = draw(BULK_SPREAD)
+    joints = []
+    for i, j in enumerate(rig.joints):
+        joints.append(dataclasses.replace(
+            j,
+            link=dataclasses.replace(j.link, mass=j.link.mass * f_mass[i]),
+            friction=dataclasses.replace(j.friction, coulomb=j.friction.coulomb * f_coulomb[i],
+                                         viscous=j.friction.viscous * f_viscous[i]),
+            valve=dataclasses.replace(j.valve, rated_flow=j.valve.rated_flow * f_valve[i]),
+        ))
+    hyd = dataclasses.replace(rig.hydraulics, bulk_modulus=rig.hydraulics.bulk_modulus * f_bulk)
+    physical = dataclasses.replace(rig, joints=tuple(joints), hydraulics=hyd,
+                                   name=f"{rig.name}#seed{seed}")
+    return PhysicalRig(rig=physical, inertia_scale=f_inertia, seed=int(seed))
