@@ -1,0 +1,168 @@
+"""Offline batch least squares on the same filtered regressors as RLS (the reference), the
+excitation figure, and the identification behind ``hydrolog calibrate``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from hydrolog.errors import EstimationError
+
+
+def batch_ls(Phi, y, theta0=None, P0=None):
+    """Least squares ``min |y - Phi theta|^2 (+ (theta - theta0)^T P0^-1 (theta - theta0))``.
+
+    Parameters
+    ----------
+    Phi : ndarray, shape (K, m, n) or (M, n), weighted regressor rows
+    y : ndarray, shape (K, m) or (M,), weighted torques
+    theta0 : (n,), P0 : (n,) optional prior (the initial state of RLS: with it the batch
+        solution equals RLS without forgetting exactly)
+
+    Returns
+    -------
+    theta : (n,); cov : (n, n) = s^2 (A^T A)^-1 (naive, white residuals); s2 : residual variance
+    """
+    A = np.asarray(Phi, float).reshape(-1, np.shape(Phi)[-1])
+    b = np.asarray(y, float).reshape(-1)
+    ok = np.all(np.isfinite(A), 1) & np.isfinite(b)
+    A, b = A[ok], b[ok]
+    n = A.shape[1]
+    if A.shape[0] < n:
+        raise EstimationError(f"batch least squares needs at least {n} rows, got {A.shape[0]}")
+    H = A.T @ A
+    g = A.T @ b
+    if theta0 is not None:
+        Pinv = 1.0 / np.asarray(P0, float)
+        H = H + np.diag(Pinv)
+        g = g + Pinv * np.asarray(theta0, float)
+    theta = np.linalg.solve(H, g)
+    r = b - A @ theta
+    dof = max(A.shape[0] - n, 1)
+    s2 = float(r @ r) / dof
+    return theta, s2 * np.linalg.inv(H), s2
+
+
+def vif(A, j: int = 0) -> float:
+    """Variance inflation of column ``j`` of ``A`` (M, n) against the others (uncentred):
+    ``(A^T A)_jj [(A^T A)^-1]_jj``.  1 = orthogonal; large = collinear."""
+    H = A.T @ A
+    try:
+        Hi = np.linalg.inv(H)
+    except np.linalg.LinAlgError:
+        return float("inf")
+    return float(H[j, j] * Hi[j, j])
+
+
+def _weighted(y, Phi, mask, est, cols):
+    w = est.w
+    fixed = [i for i in range(17) if i not in cols]
+    yy = (y[mask] - np.einsum("kij,j->ki", Phi[mask][:, :, fixed], est.theta_rig[fixed])) * w
+    A = Phi[mask][:, :, cols] * w[None, :, None]
+    return A.reshape(-1, len(cols)), yy.reshape(-1)
+
+
+def excitation_report(y, Phi, learnt, est) -> dict:
+    """How well the log excites the payload against what is estimated, over the learnt samples.
+
+    ``payload_excitation`` = 1 / VIF of the payload column against the other estimated columns
+    (weighted rows, whole log).  Also the VIF if constant offsets were estimated too and if
+    everything of eq. 6 were, and a sentence for the user.
+    """
+    from hydrolog.estimation.estimator import GROUPS
+
+    mask = np.asarray(learnt, bool)
+    if mask.sum() < 20:
+        return {"payload_excitation": 0.0, "vif": None, "vif_with_offsets": None, "vif_all": None,
+                "message": "too few usable samples to judge the excitation"}
+    E = [int(i) for i in est.E]
+    with_off = sorted(set(E) | set(GROUPS["off"]))
+    A, _ = _weighted(y, Phi, mask, est, E)
+    v = vif(A, 0)
+    A2, _ = _weighted(y, Phi, mask, est, with_off)
+    v2 = vif(A2, 0)
+    A3, _ = _weighted(y, Phi, mask, est, list(range(17)))
+    v3 = vif(A3, 0)
+    exc = 1.0 / v if np.isfinite(v) and v > 0 else 0.0
+    if exc < 0.1:
+        msg = (f"poor: the payload is nearly collinear with the other estimated parameters "
+               f"(variance inflation {v:.0f}); the estimate may wander; add motion through "
+               f"different poses and speeds")
+    elif v2 > 10 * max(v, 1.0):
+        msg = (f"good for the chosen parameters (VIF {v:.1f}); estimating constant torque offsets "
+               f"too would inflate the payload's variance {v2:.0f}-fold (offset vs payload gravity "
+               f"collinearity over this motion), so take offsets from a calibrated rig file")
+    else:
+        msg = f"good (variance inflation {v:.1f})"
+    return {"payload_excitation": exc, "vif": v, "vif_with_offsets": v2, "vif_all": v3,
+            "message": msg}
+
+
+def hac_payload_variance(A, r, Hinv, lags: int) -> float:
+    """Newey-West (Bartlett) variance of the payload's LS estimate for autocorrelated residuals.
+
+    A : (K, m, n) weighted rows per sample; r : (K, m) residuals; Hinv : (n, n) = (A^T A)^-1.
+    """
+    s = np.einsum("kin,ki->kn", A, r) @ Hinv[:, 0]  # per-sample influence on theta_0
+    s = s - s.mean()
+    K = len(s)
+    v = float(s @ s)
+    for L in range(1, min(lags, K - 1) + 1):
+        v += 2.0 * (1.0 - L / (lags + 1)) * float(s[L:] @ s[:-L])
+    return v
+
+
+def calibrate(log, rig, config=None):
+    """Identify link masses, friction and offsets from an empty-arm log (m_t = 0).
+
+    Batch least squares with bounds (scipy.optimize.lsq_linear: masses and friction >= 0) on
+    the filtered regressors of the estimator (same filters, same weights).
+
+    Returns
+    -------
+    rig_out : Rig with the identified link masses, friction (Coulomb, viscous) and offsets
+    report : dict with the nominal and identified values, the residual RMS per joint (N m),
+        the number of samples, and the payload mass that the log itself suggests (should be 0)
+    """
+    from scipy.optimize import lsq_linear
+
+    from hydrolog.estimation.estimator import PayloadEstimator, _log_arrays, log_regressors
+
+    t, q, pa, pb = _log_arrays(log)
+    if "m_true" in log.frame.columns:
+        mt = log.frame["m_true"].to_numpy(float)
+        if np.nanmax(np.abs(mt)) > 0:
+            raise EstimationError(f"{log.meta.source or 'log'}: calibrate needs an empty-arm log, "
+                                  f"but m_true reaches {np.nanmax(mt):g} kg")
+    est = PayloadEstimator(rig, config)
+    y, Phi, good, start, learnable = log_regressors(est, t, q, pa, pb)
+    if learnable.sum() < 200:
+        raise EstimationError(f"{log.meta.source or 'log'}: only {int(learnable.sum())} usable "
+                              f"samples; calibration needs a longer empty-arm run")
+    cols = list(range(1, 17))
+    w = est.w
+    A = (Phi[learnable][:, :, cols] * w[None, :, None]).reshape(-1, len(cols))
+    b = (y[learnable] * w).reshape(-1)
+    lo = np.concatenate([np.full(12, 0.0), np.full(4, -np.inf)])
+    # scale columns so the solver sees comparable magnitudes
+    sc = np.linalg.norm(A, axis=0)
+    sc[sc == 0] = 1.0
+    res = lsq_linear(A / sc, b, bounds=(lo * sc, np.full(16, np.inf)), method="bvls")
+    theta = res.x / sc
+    r = (b - A @ theta).reshape(-1, 4) / w
+    names = rig.arm.param_names[1:]
+    joints = []
+    for i, j in enumerate(rig.joints):
+        link = dataclasses.replace(j.link, mass=float(theta[i]))
+        fr = dataclasses.replace(j.friction, coulomb=float(theta[4 + i]), viscous=float(theta[8 + i]),
+                                 offset=float(theta[12 + i]))
+        joints.append(dataclasses.replace(j, link=link, friction=fr))
+    rig_out = dataclasses.replace(rig, joints=tuple(joints))
+    nominal = rig.arm.theta(0.0)[1:]
+    report = {"identified": dict(zip(names, map(float, theta))),
+              "nominal": dict(zip(names, map(float, nominal))),
+              "residual_rms_Nm": [float(v) for v in np.sqrt(np.mean(r**2, 0))],
+              "samples": int(learnable.sum()), "log": str(log.meta.source or "")}
+    return rig_out, report

@@ -1,0 +1,555 @@
+"""The online payload estimator: filtered regressor (eq. 30-32), RLS (eq. 34-36), gain reset
+(eq. 37-38) and the payload's 95 % interval, one sample at a time.
+
+Measured torque from the chamber pressures, ``tau = mu(q) (pa A_a - pb A_b)`` (eq. 2).  Angles
+and torques first pass the velocity filter ``F_v = 1/(sigma_v s + 1)``: ``q_v = F_v[q]`` and
+``qd_v = s F_v[q]`` are then an exact position/velocity pair (qd_v is the derivative of q_v),
+so the regressor is evaluated on a consistent trajectory and compared with ``F_v[tau]``
+(the filter and the dynamics commute to second order in sigma_v, where mixing a lagged
+velocity with unlagged torques would err to first order).  Per body the filtered column
+
+    phi_b = s/(sigma s + 1)[M_b qd] + 1/(sigma s + 1)[G_b - C_b^T qd]        (eq. 32)
+
+(see :mod:`hydrolog.estimation.regressor`), the friction columns ``1/(sigma s+1)[tanh(qd/eps)]``,
+``1/(sigma s+1)[qd]`` and the offsets ``1/(sigma s+1)[1]``; the torque filtered alike.  The
+parameters that are not estimated (a config choice) are taken from the rig file and their
+part is subtracted from the filtered torque.
+
+Interval: the RLS gain P is the inverse of the exponentially weighted information, so the
+payload's variance is ``s^2 P_11 / (1 + lambda)`` (the weighted-LS sandwich with weights
+lambda^k), with ``s^2`` the weighted residual variance.  The filtered 40 Hz residuals are
+strongly autocorrelated, which a naive interval ignores; the variance is multiplied by the
+integrated autocorrelation time of the payload score ``phi_t^T e`` estimated by batch means
+(Flegal and Jones 2010; the effective-sample-size correction), and an optional systematic
+part is added in quadrature (``ci_floor_kg``, ``ci_floor_rel``).
+
+Excitation: ``1 / (R_11 P_11)`` with R_11 the payload's own weighted information: the share
+of the payload's information that the other estimated parameters do not explain (one over
+the variance inflation factor).  1 is perfect; near 0 the payload is collinear with the
+others (a constant offset over point-to-point motion, DESIGN.md) and the estimate wanders.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from hydrolog.errors import EstimationError
+from hydrolog.estimation.config import ESTIMATE_SETS, EstimatorConfig, load_estimator_config
+from hydrolog.estimation.detect import LoadChangeDetector
+from hydrolog.estimation.filters import FirstOrderFilter, foh_coeffs, lowpass_array
+from hydrolog.estimation.regressor import BodyTerms
+from hydrolog.estimation.rls import RLS
+
+#: indices of eq. 6's parameter groups among the 17 columns of Arm.regressor
+GROUPS = {"m_t": [0], "m": [1, 2, 3, 4], "Fc": [5, 6, 7, 8], "Fv": [9, 10, 11, 12],
+          "off": [13, 14, 15, 16]}
+N_CH = 56  # filtered channels: tau (4), p_b (5x4), G_b - k_b (5x4), tanh (4), qd (4), ones (4)
+Z95 = 1.959963984540054
+
+
+def raw_channels(q, qd, tau, bt: BodyTerms, eps: float):
+    """The unfiltered channels of the regressor, shape (N, 56).
+
+    q, qd : (N, 4) rad, rad/s; tau : (N, 4) N m.  Layout: tau, p_b = M_b qd (bodies 0..4),
+    G_b - C_b^T qd (bodies 0..4), tanh(qd/eps), qd, ones.
+    """
+    q = np.atleast_2d(q)
+    qd = np.atleast_2d(qd)
+    N = q.shape[0]
+    p, k, G = bt.compute(q, qd)
+    x = np.empty((N, N_CH))
+    x[:, 0:4] = tau
+    x[:, 4:24] = p.reshape(N, 20)
+    x[:, 24:44] = (G - k).reshape(N, 20)
+    x[:, 44:48] = np.tanh(qd / eps)
+    x[:, 48:52] = qd
+    x[:, 52:56] = 1.0
+    return x
+
+
+def filtered_regressor(x, xf, sigma: float):
+    """Filtered torque and regressor of eq. 32 from raw and filtered channels.
+
+    x, xf : (N, 56).  Returns y : (N, 4) N m and Phi : (N, 4, 17) in Arm.param_names order.
+    """
+    N = x.shape[0]
+    body = ((x[:, 4:24] - xf[:, 4:24]) / sigma + xf[:, 24:44]).reshape(N, 5, 4)  # eq. 32
+    Phi = np.zeros((N, 4, 17))
+    Phi[:, :, 0] = body[:, 4]  # payload m_t
+    Phi[:, :, 1:5] = np.swapaxes(body[:, :4], 1, 2)  # link masses
+    d = np.arange(4)
+    Phi[:, d, 5 + d] = xf[:, 44:48]
+    Phi[:, d, 9 + d] = xf[:, 48:52]
+    Phi[:, d, 13 + d] = xf[:, 52:56]
+    return xf[:, 0:4], Phi
+
+
+@dataclass(frozen=True)
+class EstimatorStep:
+    """What one update gives.
+
+    t : s; m_hat : kg; ci95 : (lo, hi) kg; theta_hat : (17,) in Arm.param_names order;
+    excitation : 0..1; updated : whether RLS learnt from this sample; event : a load-change
+    event dict or None.
+    """
+
+    t: float
+    m_hat: float
+    ci95: tuple[float, float]
+    theta_hat: np.ndarray
+    excitation: float
+    updated: bool
+    event: dict | None = None
+
+
+class PayloadEstimator:
+    """Online payload-mass estimator; one object for replay, the simulator, live mode and DIARC.
+
+    Parameters
+    ----------
+    rig : hydrolog.rig.Rig, whose link masses, friction and offsets are used for what is not
+        estimated and as starting values (a calibrated rig file from ``hydrolog calibrate``)
+    config : EstimatorConfig or None (recipes/estimators/default.toml)
+    """
+
+    def __init__(self, rig, config: EstimatorConfig | None = None):
+        self.rig = rig
+        self.cfg = (config or load_estimator_config()).validate()
+        cfg = self.cfg
+        self.arm = rig.arm
+        self.acts = rig.actuators
+        self.bt = BodyTerms(self.arm)
+        self.ts = float(rig.sample_time)
+        self.param_names = self.arm.param_names
+        self.theta_rig = self.arm.theta(0.0)
+        est = sorted(i for g in ESTIMATE_SETS[cfg.estimate] for i in GROUPS[g])
+        self.E = np.array(est, int)
+        self.X = np.array([i for i in range(17) if i not in est], int)
+        m_max = rig.payload_max if cfg.payload_max is None else cfg.payload_max
+        self.m_max = float(m_max)
+        p0 = np.empty(17)
+        p0[GROUPS["m_t"]] = cfg.p0_mass
+        p0[GROUPS["m"]] = cfg.p0_link
+        p0[GROUPS["Fc"]] = cfg.p0_coulomb
+        p0[GROUPS["Fv"]] = cfg.p0_viscous
+        p0[GROUPS["off"]] = cfg.p0_offset
+        lo = np.full(17, -np.inf)
+        hi = np.full(17, np.inf)
+        lo[0], hi[0] = 0.0, self.m_max  # eq. 36: payload in [0, m_max]
+        lo[1:13] = 0.0  # link masses and friction are not negative
+        theta0 = self.theta_rig.copy()
+        theta0[0] = 0.0  # the paper starts every estimate at 0
+        self.theta0 = theta0
+        self.w = 1.0 / np.asarray(cfg.torque_scale, float)  # eq. 34's nu: row weights
+        self.rls = RLS(theta0[self.E], p0[self.E], bound=cfg.bound_factor * p0[self.E],
+                       lo=lo[self.E], hi=hi[self.E])
+        self.detector = LoadChangeDetector.from_config(cfg)
+        self._T = cfg.forgetting_time if cfg.forgetting_time and math.isfinite(cfg.forgetting_time) else 0.0
+        self._block = max(2, int(round(cfg.ci_block / self.ts)))
+        self._fixed = self.theta_rig[self.X]
+        self._lam_cache = (None, 1.0)
+        self.reset()
+
+    # ---------------------------------------------------------------- state
+    def reset(self) -> None:
+        """Forget everything: filters, RLS, detector, interval statistics, counters, events."""
+        self.rls.reset()
+        self.detector.reset()
+        self._fq = FirstOrderFilter(self.cfg.sigma_v)
+        self._fx = FirstOrderFilter(self.cfg.sigma)
+        self._t_prev = None
+        self._t_seen = None
+        self._t_init = None
+        self._just_started = False
+        self._gap = False
+        self.events: list[dict] = []
+        self.skipped = 0  # samples with NaN channels
+        self.dropped = 0  # samples missing from the time axis (gaps in t)
+        self.gaps = 0
+        self.n_updates = 0
+        self.m_hat = float(self.theta0[0])
+        self.theta_hat = self.theta0.copy()
+        self.ci95 = (0.0, self.m_max)
+        self.excitation = 0.0
+        self._R00 = 1.0 / self.rls.P0[0]
+        self._s2 = None
+        self._u2 = None
+        self._b2 = None
+        self._bsum = 0.0
+        self._bn = 0
+        self.kappa = float(self._block)
+        self.last_dm = 0.0
+
+    # ---------------------------------------------------------------- one sample
+    def update(self, sample) -> EstimatorStep:
+        """Take one sample (hydrolog.control.base.Sample or alike: t, q, pa, pb).
+
+        A sample with any NaN in t, q, pa or pb is skipped (counted, estimate held) and the
+        filters restart at rest on the next good sample; a step in t longer than
+        ``gap_factor`` sample periods counts the missing samples and restarts likewise.
+        """
+        t = float(sample.t)
+        q = np.asarray(sample.q, float)
+        pa = np.asarray(sample.pa, float)
+        pb = np.asarray(sample.pb, float)
+        if not (math.isfinite(t) and np.all(np.isfinite(q)) and np.all(np.isfinite(pa))
+                and np.all(np.isfinite(pb))):
+            self.skipped += 1
+            self._gap = True
+            if math.isfinite(t):
+                self._t_seen = t
+            return self._step(t if math.isfinite(t) else float("nan"), False, None)
+        tau = self.acts.torque(q, pa, pb)  # eq. 2
+        dt = None if self._t_prev is None else t - self._t_prev
+        qt = np.concatenate([q, tau])
+        if self._restart(t, dt):
+            qtv = self._fq.init(qt)
+            qd = np.zeros(4)
+            x = raw_channels(qtv[:4], qd, qtv[4:], self.bt, self.cfg.coulomb_eps)[0]
+            xf = self._fx.init(x)
+        else:
+            qtv = self._fq.step(qt, dt)
+            qd = (q - qtv[:4]) / self.cfg.sigma_v  # velocity: s/(sigma_v s+1)[q] = d/dt q_v
+            x = raw_channels(qtv[:4], qd, qtv[4:], self.bt, self.cfg.coulomb_eps)[0]
+            xf = self._fx.step(x, dt)
+        self._t_prev = t
+        self._t_seen = t
+        event = None
+        learnt = False
+        if t - self._t_init >= self.cfg.warmup - 1e-12 and dt is not None and not self._just_started:
+            y, Phi = filtered_regressor(x[None], xf[None], self.cfg.sigma)
+            event = self._learn(t, dt, y[0], Phi[0])
+            learnt = True
+        self._just_started = False
+        return self._step(t, learnt, event)
+
+    def _restart(self, t, dt) -> bool:
+        """Decide whether this good sample starts a new run (start, after NaN, after a gap)."""
+        lim = self.cfg.gap_factor * self.ts
+        restart = dt is None or self._gap or dt <= 0 or dt > lim
+        if self._t_seen is not None and t - self._t_seen > lim:
+            self.dropped += max(0, int(round((t - self._t_seen) / self.ts)) - 1)
+        if restart:
+            if self._t_prev is not None:
+                self.gaps += 1
+                self.detector.hold_off()
+            self._t_init = t
+            self._gap = False
+            self._just_started = True
+        return restart
+
+    def _step(self, t, learnt, event) -> EstimatorStep:
+        return EstimatorStep(t=t, m_hat=self.m_hat, ci95=self.ci95, theta_hat=self.theta_hat.copy(),
+                             excitation=self.excitation, updated=learnt, event=event)
+
+    def _lam(self, dt: float) -> float:
+        if self._T <= 0:
+            return 1.0
+        if dt != self._lam_cache[0]:
+            self._lam_cache = (dt, math.exp(-dt / self._T))  # lambda = exp(-alpha h), eq. 34
+        return self._lam_cache[1]
+
+    def _learn(self, t: float, dt: float, y, Phi) -> dict | None:
+        """RLS, detection and interval statistics on one filtered sample.
+
+        y : (4,) N m filtered torque; Phi : (4, 17) filtered regressor.
+        """
+        w = self.w
+        rls = self.rls
+        yE = w * (y - Phi[:, self.X] @ self._fixed)
+        PhiE = Phi[:, self.E] * w[:, None]
+        lam = self._lam(dt)
+        if rls.bound is not None and np.any(np.diagonal(rls.P) > rls.bound):
+            lam = 1.0  # covariance bound of eq. 34
+        e = rls.update(PhiE, yE, lam)
+        self.n_updates += 1
+        phi0 = PhiE[:, 0]
+        g = float(phi0 @ phi0)
+        u = float(phi0 @ e)  # payload score
+        dm = u / g if g > 1e-9 else 0.0
+        self.last_dm = dm
+        self._R00 = lam * self._R00 + g
+        event = None
+        m_hat = float(rls.theta[0])
+        if self.cfg.detect and self.detector.step(dm, dt, m_hat):  # eq. 37
+            event = {"t": t, "kind": "load_change", "residual_kg": dm, "m_before_kg": m_hat}
+            self.events.append(event)
+            rls.reset_gain(0)  # eq. 38: Gamma_1 <- Gamma_bar_1
+            self._R00 = 1.0 / rls.P0[0]
+        # interval statistics: residual variance and batch-means autocorrelation time
+        ee = float(e @ e) / e.shape[0]
+        if self._s2 is None:
+            self._s2, self._u2 = ee, u * u
+        else:
+            self._s2 = lam * self._s2 + (1.0 - lam) * ee
+            self._u2 = lam * self._u2 + (1.0 - lam) * u * u
+        self._bsum += u
+        self._bn += 1
+        B = self._block
+        if self._bn == B:
+            bm = self._bsum / B
+            lb = lam**B
+            self._b2 = bm * bm if self._b2 is None else lb * self._b2 + (1.0 - lb) * bm * bm
+            self._bsum = 0.0
+            self._bn = 0
+            if self._u2 > 0:
+                self.kappa = min(max(B * self._b2 / self._u2, 1.0), float(B))
+        P00 = float(rls.P[0, 0])
+        var = self.kappa * self._s2 * P00 / (1.0 + lam)
+        m_hat = float(rls.theta[0])
+        sysm = self.cfg.ci_floor_kg + self.cfg.ci_floor_rel * m_hat
+        half = Z95 * math.sqrt(var + sysm * sysm)
+        self.m_hat = m_hat
+        self.ci95 = (max(m_hat - half, 0.0), min(m_hat + half, self.m_max))
+        self.theta_hat[self.E] = rls.theta
+        self.excitation = min(1.0, 1.0 / (self._R00 * P00)) if P00 > 0 else 0.0
+        return event
+
+    def summary_counts(self) -> dict:
+        return {"skipped_samples": self.skipped, "dropped_samples": self.dropped, "gaps": self.gaps,
+                "updates": self.n_updates}
+
+
+# ---------------------------------------------------------------- whole logs
+
+
+@dataclass(frozen=True)
+class EstimationResult:
+    """The estimator's output over a log.
+
+    t : (N,) s; m_hat, m_lo, m_hi : (N,) kg; theta : (N, 17) in ``param_names`` order;
+    excitation : (N,); events : list of dicts; stats : the ``estimate --json`` mapping;
+    log : the input Log; param_names : the 17 names.
+    """
+
+    t: np.ndarray
+    m_hat: np.ndarray
+    m_lo: np.ndarray
+    m_hi: np.ndarray
+    theta: np.ndarray
+    excitation: np.ndarray
+    events: list
+    stats: dict[str, Any]
+    log: Any
+    param_names: tuple[str, ...]
+    y: np.ndarray | None = field(default=None, repr=False)
+    Phi: np.ndarray | None = field(default=None, repr=False)
+    learnt: np.ndarray | None = field(default=None, repr=False)
+
+    def to_frame(self) -> pd.DataFrame:
+        """t, m_hat, m_lo, m_hi, theta_<name> for every parameter, excitation."""
+        d = {"t": self.t, "m_hat": self.m_hat, "m_lo": self.m_lo, "m_hi": self.m_hi}
+        for i, n in enumerate(self.param_names):
+            d[f"theta_{n}"] = self.theta[:, i]
+        d["excitation"] = self.excitation
+        return pd.DataFrame(d)
+
+    def to_trace(self):
+        """A Log with the input columns plus the estimator's (interfaces.md "Trace")."""
+        from hydrolog.io.log import Log
+
+        fr = self.to_frame().drop(columns="t")
+        base = self.log.frame.drop(columns=[c for c in fr.columns if c in self.log.frame.columns])
+        frame = pd.concat([base.reset_index(drop=True), fr], axis=1)
+        extra = dict(self.log.meta.extra)
+        extra.update({"kind": "trace", "events": list(self.events),
+                      "estimation": {k: v for k, v in self.stats.items() if k != "events"}})
+        return Log(frame, self.log.meta).with_meta(extra=extra)
+
+
+def _log_arrays(log):
+    log.require_estimation()
+    t = log.t
+    q = log.block("q")
+    pa = log.block("pa")
+    pb = log.block("pb")
+    if q.shape[1] != 4:
+        raise EstimationError(f"{log.meta.source or 'log'}: the estimator needs 4 joints, the log has {q.shape[1]}")
+    return t, q, pa, pb
+
+
+def run_per_sample(est: PayloadEstimator, t, q, pa, pb):
+    """Feed every sample to ``est.update``; returns trace arrays (reference path)."""
+    from hydrolog.control.base import Sample
+
+    N = len(t)
+    out = _alloc(N)
+    for i in range(N):
+        s = est.update(Sample(t=t[i], q=q[i], pa=pa[i], pb=pb[i], qref=q[i]))
+        _record(out, i, est, s.updated)
+    return out
+
+
+def _alloc(N):
+    return {"m_hat": np.empty(N), "m_lo": np.empty(N), "m_hi": np.empty(N),
+            "theta": np.empty((N, 17)), "excitation": np.empty(N), "learnt": np.zeros(N, bool)}
+
+
+def _record(out, i, est, learnt):
+    out["m_hat"][i] = est.m_hat
+    out["m_lo"][i], out["m_hi"][i] = est.ci95
+    out["theta"][i] = est.theta_hat
+    out["excitation"][i] = est.excitation
+    out["learnt"][i] = learnt
+
+
+def _lowpass_run(x, sigma, dts):
+    """1/(sigma s+1) over one run, from rest on x[0]; uniform steps use lfilter."""
+    if len(x) == 1:
+        return x.copy()
+    if np.ptp(dts) <= 1e-12 * dts[0]:
+        return lowpass_array(x, sigma, float(dts[0]))
+    y = np.empty_like(x)
+    y[0] = x[0]
+    for k in range(1, len(x)):
+        a, b0, b1 = foh_coeffs(sigma, float(dts[k - 1]))
+        y[k] = a * y[k - 1] + b0 * x[k - 1] + b1 * x[k]
+    return y
+
+
+def _runs(est: PayloadEstimator, t, good):
+    """(start, stop) index pairs of the runs of good, evenly spaced samples."""
+    N = len(t)
+    runs = []
+    i = 0
+    lim = est.cfg.gap_factor * est.ts
+    while i < N:
+        if not good[i]:
+            i += 1
+            continue
+        j = i + 1
+        while j < N and good[j] and 0 < t[j] - t[j - 1] <= lim:
+            j += 1
+        runs.append((i, j))
+        i = j
+    return runs
+
+
+def log_regressors(est: PayloadEstimator, t, q, pa, pb):
+    """Filtered torque and regressor of every sample, computed per run at once.
+
+    Returns y : (N, 4) N m, Phi : (N, 4, 17), good : (N,) bool, start : (N,) bool (a run
+    starts here: filters restart at rest), learnable : (N,) bool (past the warm-up).
+    Rows that are not good hold NaN.
+    """
+    cfg = est.cfg
+    N = len(t)
+    good = (np.isfinite(t) & np.all(np.isfinite(q), 1) & np.all(np.isfinite(pa), 1)
+            & np.all(np.isfinite(pb), 1))
+    y = np.full((N, 4), np.nan)
+    Phi = np.full((N, 4, 17), np.nan)
+    start = np.zeros(N, bool)
+    learnable = np.zeros(N, bool)
+    for i, j in _runs(est, t, good):
+        tt = t[i:j]
+        dts = np.diff(tt)
+        qq = q[i:j]
+        tau = est.acts.torque(qq, pa[i:j], pb[i:j])  # eq. 2
+        qtv = _lowpass_run(np.hstack([qq, tau]), cfg.sigma_v, dts)
+        qd = (qq - qtv[:, :4]) / cfg.sigma_v  # velocity: s/(sigma_v s+1)[q] = d/dt q_v
+        qd[0] = 0.0
+        x = raw_channels(qtv[:, :4], qd, qtv[:, 4:], est.bt, cfg.coulomb_eps)
+        xf = _lowpass_run(x, cfg.sigma, dts)
+        y[i:j], Phi[i:j] = filtered_regressor(x, xf, cfg.sigma)
+        start[i] = True
+        learnable[i + 1:j] = tt[1:] - tt[0] >= cfg.warmup - 1e-12
+    return y, Phi, good, start, learnable
+
+
+def run_vectorised(est: PayloadEstimator, t, q, pa, pb, keep_regressor=False):
+    """The same trace as :func:`run_per_sample`, with filters and regressors computed per run
+    of good samples at once (scipy.signal.lfilter) and only RLS stepping per sample."""
+    N = len(t)
+    out = _alloc(N)
+    y, Phi, good, start, learnable = log_regressors(est, t, q, pa, pb)
+    learn = est._learn
+    m_hat, m_lo, m_hi, theta, exc, lrn = (out["m_hat"], out["m_lo"], out["m_hi"], out["theta"],
+                                          out["excitation"], out["learnt"])
+    for i in range(N):
+        ti = float(t[i])
+        if not good[i]:
+            est.skipped += 1
+            est._gap = True
+            if math.isfinite(ti):
+                est._t_seen = ti
+        elif start[i]:
+            est._restart(ti, None if est._t_prev is None else ti - est._t_prev)
+            est._t_prev = ti
+            est._t_seen = ti
+        else:
+            if learnable[i]:
+                learn(ti, ti - est._t_prev, y[i], Phi[i])
+                lrn[i] = True
+            est._t_prev = ti
+            est._t_seen = ti
+        m_hat[i] = est.m_hat
+        m_lo[i], m_hi[i] = est.ci95
+        theta[i] = est.theta_hat
+        exc[i] = est.excitation
+    est._just_started = False
+    if keep_regressor:
+        out["y"], out["Phi"] = y, Phi
+    return out
+
+
+def estimate_log(log, rig, config: EstimatorConfig | None = None, vectorised: bool | None = None,
+                 keep_regressor: bool = False) -> EstimationResult:
+    """Run the payload estimator over a whole log and compute the DESIGN.md figures.
+
+    Parameters
+    ----------
+    log : hydrolog.io.Log with t, q1..4, pa1..4, pb1..4 (and m_true for errors against truth)
+    rig : hydrolog.rig.Rig (nominal or calibrated)
+    config : EstimatorConfig or None (default settings)
+    vectorised : override ``config.vectorised``
+
+    Raises
+    ------
+    LogReadError naming the missing channels; EstimationError for a log it cannot use.
+    """
+    from hydrolog.estimation.batch import excitation_report
+    from hydrolog.report.segments import estimate_summary
+
+    t, q, pa, pb = _log_arrays(log)
+    est = PayloadEstimator(rig, config)
+    vec = est.cfg.vectorised if vectorised is None else vectorised
+    t0 = time.perf_counter()
+    if vec:
+        out = run_vectorised(est, t, q, pa, pb, keep_regressor=True)
+    else:
+        out = run_per_sample(est, t, q, pa, pb)
+    wall = max(time.perf_counter() - t0, 1e-9)
+    m_true = log.frame["m_true"].to_numpy(float) if "m_true" in log.frame.columns else None
+    stats = estimate_summary(t, out["m_hat"], out["m_lo"], out["m_hi"], m_true, est.events)
+    n = len(t)
+    dur = float(t[-1] - t[0]) if n > 1 else 0.0
+    stats.update({
+        "samples_per_s": n / wall,
+        "log_seconds_per_s": dur / wall,
+        "samples": n,
+        **est.summary_counts(),
+        "estimate": est.cfg.estimate,
+        "config": est.cfg.name,
+        "rig": rig.name,
+        "rig_source": rig.source,
+        "theta_final": {nm: float(v) for nm, v in zip(est.param_names, out["theta"][-1])},
+    })
+    if vec:
+        ex = excitation_report(out["y"], out["Phi"], out["learnt"], est)
+        stats["excitation"] = ex["payload_excitation"]
+        stats["excitation_detail"] = ex
+    else:
+        stats["excitation"] = float(out["excitation"][-1])
+    stats["events"] = list(est.events)
+    return EstimationResult(t=t, m_hat=out["m_hat"], m_lo=out["m_lo"], m_hi=out["m_hi"],
+                            theta=out["theta"], excitation=out["excitation"], events=list(est.events),
+                            stats=stats, log=log, param_names=est.param_names,
+                            y=out.get("y") if keep_regressor else None,
+                            Phi=out.get("Phi") if keep_regressor else None,
+                            learnt=out["learnt"])

@@ -1,0 +1,115 @@
+"""Recursive least squares with forgetting, covariance bound and projection (eq. 34-36, 38).
+
+Eq. 34 is the continuous law ``Gamma_dot = alpha Gamma - zeta Gamma phi phi^T Gamma`` with the
+normalisation ``zeta = (1 + nu phi^T Gamma phi)^-1``, stopped while ``lambda_max(Gamma) > rho_M``.
+Its discrete-time counterpart at the sample step h (the textbook exponentially weighted RLS,
+Ljung and Soderstrom 1983; Ioannou and Sun 1996, ch. 4.8) is, for the m rows of one sample:
+
+    S     = lambda I + phi P phi^T                      (the normalisation zeta, eq. 34)
+    K     = P phi^T S^-1
+    theta = theta + K (y - phi theta)                   (eq. 35)
+    P     = (P - K phi P) / lambda                      (eq. 34)
+
+with ``lambda = exp(-alpha h)`` (alpha the forgetting rate of eq. 34) and the rows pre-scaled
+by the per-joint weights (the ``nu`` of eq. 34).  The covariance bound of eq. 34 is applied in
+its diagonal form (the field's usual cheap variant): when any ``P_ii`` exceeds its bound
+``P_bar_ii`` the step does not forget (lambda = 1), so P cannot wind up while the data do not
+excite.  Eq. 36 projects the update onto the parameter box in the metric of P: a parameter
+that leaves [lo, hi] is put back on the face and the others move along P's column, exactly
+``(I - P n n^T / n^T P n)`` applied to the step.  Eq. 38's gain reset puts the payload's row
+and column of P back to its initial gain.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def project_box(theta, P, lo, hi):
+    """Eq. 36: put ``theta`` back into [lo, hi] along the P-metric normal of each violated face.
+
+    theta : (n,); P : (n, n); lo, hi : (n,) (use +-inf for a free parameter).  Returns theta.
+    """
+    for _ in range(theta.shape[0]):
+        over = theta > hi
+        under = theta < lo
+        if not (over.any() or under.any()):
+            break
+        i = int(np.argmax(np.where(over, theta - hi, 0.0) + np.where(under, lo - theta, 0.0)))
+        bound = hi[i] if over[i] else lo[i]
+        if P[i, i] > 0:
+            theta = theta - P[:, i] * ((theta[i] - bound) / P[i, i])  # eq. 36
+        theta[i] = bound
+    return np.minimum(np.maximum(theta, lo), hi)
+
+
+def rls_update(theta, P, phi, y, lam, P_bar=None, lo=None, hi=None):
+    """One RLS step with forgetting (eq. 34-35), the covariance bound, and projection (eq. 36).
+
+    Parameters
+    ----------
+    theta : ndarray, shape (n,), parameter estimate (SI units of each parameter)
+    P : ndarray, shape (n, n), covariance-like gain Gamma of eq. 34
+    phi : ndarray, shape (m, n), weighted regressor rows of this sample
+    y : ndarray, shape (m,), weighted measured (filtered) torques, N m
+    lam : float, forgetting factor in (0, 1]; 1 = no forgetting
+    P_bar : ndarray, shape (n,), optional bound on diag(P) (covariance bound of eq. 34)
+    lo, hi : ndarray, shape (n,), optional parameter bounds (eq. 36)
+
+    Returns
+    -------
+    theta : ndarray, shape (n,); P : ndarray, shape (n, n); e : ndarray, shape (m,), the a
+    priori residual ``y - phi theta`` (N m, weighted).
+    """
+    if P_bar is not None and np.any(np.diagonal(P) > P_bar):
+        lam = 1.0  # covariance bound of eq. 34: stop forgetting
+    PhT = P @ phi.T  # (n, m)
+    S = phi @ PhT
+    S[np.diag_indices_from(S)] += lam
+    K = np.linalg.solve(S, PhT.T).T  # (n, m), S symmetric
+    e = y - phi @ theta
+    theta = theta + K @ e  # eq. 35
+    P = (P - K @ PhT.T) / lam  # eq. 34
+    P = 0.5 * (P + P.T)
+    if lo is not None:
+        theta = project_box(theta, P, lo, hi)
+    return theta, P, e
+
+
+class RLS:
+    """Stateful RLS: holds theta and P, applies :func:`rls_update`, resets gains (eq. 38).
+
+    Parameters
+    ----------
+    theta0 : (n,); P0 : (n,) initial diagonal of P (the Gamma_bar of eq. 38)
+    lam : forgetting factor per step; bound : (n,) or None, covariance bound on diag(P)
+    lo, hi : (n,) or None, parameter bounds
+    """
+
+    def __init__(self, theta0, P0, lam=1.0, bound=None, lo=None, hi=None):
+        self.theta0 = np.array(theta0, float)
+        self.P0 = np.array(P0, float)
+        self.lam = float(lam)
+        self.bound = None if bound is None else np.array(bound, float)
+        self.lo = None if lo is None else np.array(lo, float)
+        self.hi = None if hi is None else np.array(hi, float)
+        self.reset()
+
+    def reset(self):
+        self.theta = self.theta0.copy()
+        self.P = np.diag(self.P0)
+        self.n_updates = 0
+
+    def update(self, phi, y, lam=None):
+        """One step; returns the a priori residual, shape (m,)."""
+        self.theta, self.P, e = rls_update(self.theta, self.P, phi, y,
+                                           self.lam if lam is None else lam,
+                                           self.bound, self.lo, self.hi)
+        self.n_updates += 1
+        return e
+
+    def reset_gain(self, i: int = 0, value: float | None = None):
+        """Eq. 38: Gamma_i <- Gamma_bar_i (row and column i of P back to the initial gain)."""
+        self.P[i, :] = 0.0
+        self.P[:, i] = 0.0
+        self.P[i, i] = self.P0[i] if value is None else value
