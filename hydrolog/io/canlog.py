@@ -1,0 +1,279 @@
+"""CAN logs (candump .log, .asc, .blf, .trc, python-can .csv) decoded with cantools from a DBC.
+
+``can.LogReader`` streams the frames; each frame the map needs is decoded with cantools and
+its signals are appended to a chunked float64 accumulator per DBC message (no Python object
+per frame survives), so memory grows with the decoded table, not with the file.  The map
+(recipes/maps/can_default.toml, DBC recipes/dbc/lab4dof.dbc) names a signal per channel; a
+signal's choice value ``NaN`` (the most negative raw value in lab4dof.dbc) is a dropout.
+Frames put on the joint-angle frame's clock by :mod:`hydrolog.io.align`.  Writing uses
+cantools to encode and ``can.Logger`` to write (the suffix picks the format); the LogMeta goes
+in ``<name>.meta.json`` as for hydrolog's CSV.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from hydrolog.errors import ConfigError, HydrologError, LogReadError, LogWriteError
+from hydrolog.io.align import Stream, assemble
+from hydrolog.io.channelmap import ChannelMap, map_label, resolve_map
+from hydrolog.io.log import Log, LogMeta
+from hydrolog.io.rosmsg import TRANSIENT_EXTRA, TopicInfo, compact
+
+CHUNK_ROWS = 65536
+
+
+class _Chunked:
+    """Append-only float64 table (rows of ``width``) in fixed-size numpy chunks."""
+
+    def __init__(self, width: int):
+        self.width = width
+        self.chunks: list[np.ndarray] = []
+        self.cur = np.empty((CHUNK_ROWS, width))
+        self.n = 0
+
+    def append(self, row) -> None:
+        if self.n == CHUNK_ROWS:
+            self.chunks.append(self.cur)
+            self.cur = np.empty((CHUNK_ROWS, self.width))
+            self.n = 0
+        self.cur[self.n] = row
+        self.n += 1
+
+    def array(self) -> np.ndarray:
+        parts = self.chunks + [self.cur[: self.n]]
+        out = np.concatenate(parts) if len(parts) > 1 else parts[0].copy()
+        self.chunks, self.cur = [], np.empty((0, self.width))
+        return out
+
+
+def load_dbc(cmap: ChannelMap, dbc=None):
+    """The cantools database of the map (or ``dbc``), errors named."""
+    import cantools
+
+    path = Path(dbc) if dbc is not None else cmap.dbc_path()
+    if path is None:
+        raise ConfigError(f"{cmap.source or cmap.name}: a CAN map needs 'dbc'")
+    try:
+        return cantools.database.load_file(str(path), strict=False), path
+    except Exception as err:  # noqa: BLE001 - cantools parse errors of many kinds
+        raise ConfigError(f"{path}: not a readable DBC: {type(err).__name__}: {err}") from err
+
+
+def _plan(db, cmap: ChannelMap, dbc_path):
+    """frame id -> (cantools message, [(signal, channel spec)]); plus the specs not in the DBC."""
+    by_signal = {}
+    for m in db.messages:
+        for s in m.signals:
+            by_signal.setdefault(s.name, m)
+    plan: dict[int, tuple] = {}
+    missing = []
+    for spec in cmap.channels:
+        if not spec.signal:
+            continue
+        if spec.message:
+            try:
+                m = db.get_message_by_name(spec.message)
+            except KeyError:
+                m = None
+            if m is not None and spec.signal not in [s.name for s in m.signals]:
+                m = None
+        else:
+            m = by_signal.get(spec.signal)
+        if m is None:
+            missing.append(spec)
+            continue
+        plan.setdefault(m.frame_id, (m, []))[1].append(spec)
+    req = [s for s in missing if s.required]
+    if req:
+        raise LogReadError(f"{dbc_path}: the DBC lacks signal(s) {', '.join(s.where() for s in req)} "
+                           f"that map '{cmap.name}' needs for {compact(s.channel for s in req)}; it has "
+                           f"{', '.join(sorted(by_signal)) or 'no signals'}")
+    return plan, missing
+
+
+def _reader(path: Path):
+    import can
+
+    return can.LogReader(str(path))
+
+
+def _wrap(path: Path, err: Exception) -> LogReadError:
+    return LogReadError(f"{path}: not a readable CAN log: {type(err).__name__}: {err}")
+
+
+def can_topics(path, channel_map=None) -> list[TopicInfo]:
+    """Frames of a CAN log: one entry per arbitration id, named from the DBC when it knows it."""
+    path = Path(path)
+    cmap = resolve_map(channel_map, "can_default")
+    try:
+        db, _ = load_dbc(cmap)
+        names = {m.frame_id: m.name for m in db.messages}
+    except ConfigError:
+        names = {}
+    counts: dict[int, int] = {}
+    first: dict[int, float] = {}
+    last: dict[int, float] = {}
+    try:
+        for msg in _reader(path):
+            i = msg.arbitration_id
+            counts[i] = counts.get(i, 0) + 1
+            first.setdefault(i, msg.timestamp)
+            last[i] = msg.timestamp
+    except HydrologError:
+        raise
+    except Exception as err:  # noqa: BLE001
+        raise _wrap(path, err) from err
+    return [TopicInfo(f"0x{i:X}", names.get(i, "unknown frame"), counts[i], first[i], last[i])
+            for i in sorted(counts)]
+
+
+def read_can_log(path, channel_map=None) -> Log:
+    """Read a CAN log into the canonical Log (map: can_default with recipes/dbc/lab4dof.dbc)."""
+    path = Path(path)
+    cmap = resolve_map(channel_map, "can_default")
+    db, dbc_path = load_dbc(cmap)
+    plan, missing_specs = _plan(db, cmap, dbc_path)
+    acc = {fid: _Chunked(1 + len(specs)) for fid, (_, specs) in plan.items()}
+    decoders = {fid: (m.decode, [s.signal for s in specs]) for fid, (m, specs) in plan.items()}
+    counts: dict[int, int] = {}
+    bad_decode = 0
+    n_frames = 0
+    nan = float("nan")
+    try:
+        for msg in _reader(path):
+            n_frames += 1
+            fid = msg.arbitration_id
+            d = decoders.get(fid)
+            if d is None:
+                counts[fid] = counts.get(fid, 0) + 1
+                continue
+            if msg.is_error_frame or msg.is_remote_frame:
+                continue
+            decode, sigs = d
+            try:
+                vals = decode(msg.data, decode_choices=True)
+            except Exception:  # noqa: BLE001 - a short or malformed frame: counted, reported
+                bad_decode += 1
+                continue
+            row = [msg.timestamp]
+            for s in sigs:
+                v = vals.get(s, nan)
+                row.append(v if isinstance(v, (int, float)) else nan)   # choice "NaN": dropout
+            acc[fid].append(row)
+    except HydrologError:
+        raise
+    except Exception as err:  # noqa: BLE001
+        raise _wrap(path, err) from err
+    if n_frames == 0:
+        raise LogReadError(f"{path}: no CAN frames in the file")
+    issues: list[str] = []
+    streams: dict[str, Stream] = {}
+    for fid, (m, specs) in plan.items():
+        a = acc[fid].array()
+        if len(a) == 0:
+            missing_specs.extend(specs)
+            continue
+        for k, spec in enumerate(specs, 1):
+            lo, hi = spec.range
+            streams[spec.channel] = Stream(spec.channel, a[:, 0], spec.to_si(a[:, k]), lo, hi,
+                                           where=spec.where() if spec.message else
+                                           f"CAN {m.name}.{spec.signal}")
+    frames_seen = ", ".join(f"0x{i:X} ({n})" for i, n in sorted(counts.items())[:12])
+    req = [s for s in missing_specs if s.required]
+    if req or cmap.time.reference not in streams:
+        raise LogReadError(f"{path}: cannot use this log with map '{cmap.name}': no frames carrying "
+                           f"{compact(s.channel for s in req) or cmap.time.reference} "
+                           f"({', '.join(s.signal for s in req)}); the file has {n_frames} frames"
+                           + (f", ids not in the DBC: {frames_seen}" if counts else ""))
+    if missing_specs:
+        issues.append(f"map '{cmap.name}': {compact(s.channel for s in missing_specs)} not in the "
+                      "DBC or the log; channels absent")
+    if counts:
+        issues.append(f"{sum(counts.values())} frame(s) with ids not mapped: {frames_seen}; ignored")
+    if bad_decode:
+        issues.append(f"{bad_decode} frame(s) that the DBC could not decode (wrong length); dropped")
+    frame, t0 = assemble(streams, cmap.time.reference, cmap.time.max_gap, ns=False, issues=issues,
+                         source=str(path))
+    from hydrolog.io.csvlog import meta_path
+
+    meta = LogMeta(start_time=t0, source=str(path), format="can", channel_map=map_label(cmap))
+    mp = meta_path(path)
+    if mp.is_file():
+        try:
+            stored = LogMeta.from_dict(json.loads(mp.read_text()))
+            meta = LogMeta.from_dict({**stored.to_dict(), "source": str(path), "format": "can",
+                                      "channel_map": meta.channel_map,
+                                      "start_time": stored.start_time if stored.start_time is not None
+                                      else t0})
+        except (json.JSONDecodeError, TypeError, AttributeError, OSError) as err:
+            issues.append(f"{mp}: unreadable metadata sidecar ({err}); ignored")
+    t = frame["t"].to_numpy()
+    period = meta.sample_period if meta.sample_period else (
+        float(np.median(np.diff(t))) if len(t) > 1 else None)
+    extra = {**meta.extra, "source_topics": {f"0x{fid:X}": m.name for fid, (m, _) in plan.items()}}
+    meta = LogMeta.from_dict({**meta.to_dict(), "sample_period": period, "extra": extra,
+                              "issues": list(meta.issues) + [i for i in issues if i not in meta.issues]})
+    return Log(frame, meta).validate()
+
+
+def write_can_log(log: Log, path, channel_map=None) -> None:
+    """Encode every row's frames with the DBC and write them with ``can.Logger`` (suffix: .log
+    candump, .asc, .blf, .trc).  NaN values are sent as the signal's ``NaN`` choice.  Columns
+    without a DBC signal (traces) are not carried: CAN holds what the rig sends."""
+    import can
+
+    path = Path(path)
+    cmap = resolve_map(channel_map, "can_default")
+    db, dbc_path = load_dbc(cmap)
+    plan, _ = _plan(db, cmap, dbc_path)
+    cols = set(log.frame.columns)
+    frames = []
+    for fid, (m, specs) in sorted(plan.items()):
+        present = [s for s in specs if s.channel in cols]
+        if not present:
+            continue
+        sig_names = [s.name for s in m.signals]
+        vals = {s.signal: s.from_si(log.frame[s.channel].to_numpy(float)) for s in present}
+        frames.append((m, sig_names, vals))
+    start = log.meta.start_time or 0.0
+    t = log.t
+    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
+    from hydrolog.io.csvlog import meta_path
+
+    tmp_meta = path.with_name(f".{meta_path(path).name}.tmp")
+    try:
+        writer = can.Logger(str(tmp))
+        try:
+            for k in range(len(t)):
+                ts = start + float(t[k])
+                for m, sig_names, vals in frames:
+                    data = {}
+                    for s in sig_names:
+                        v = vals[s][k] if s in vals else float("nan")
+                        data[s] = "NaN" if not np.isfinite(v) else float(v)
+                    try:
+                        payload = m.encode(data, strict=True)
+                    except Exception as err:  # noqa: BLE001 - out of the DBC's range
+                        raise LogWriteError(f"{path}: row {k} (t = {t[k]:g} s): {m.name} cannot "
+                                            f"encode {data}: {err}") from err
+                    writer.on_message_received(can.Message(timestamp=ts, arbitration_id=m.frame_id,
+                                                           is_extended_id=False, data=payload,
+                                                           channel="can0"))
+        finally:
+            writer.stop()
+        d = log.meta.to_dict()
+        d["extra"] = {k: v for k, v in d["extra"].items() if k not in TRANSIENT_EXTRA}
+        d["start_time"] = start
+        tmp_meta.write_text(json.dumps(d, indent=2, default=str))
+        os.replace(tmp, path)
+        os.replace(tmp_meta, meta_path(path))
+    except OSError as err:
+        raise LogWriteError(f"{path}: {err}") from err
+    finally:
+        tmp.unlink(missing_ok=True)
+        tmp_meta.unlink(missing_ok=True)
