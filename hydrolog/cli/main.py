@@ -17,6 +17,9 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "simulate": ("hydrolog.cli.simulate", "simulate", "Run the closed-loop simulator and write a log."),
     "inspect": ("hydrolog.cli.inspect", "inspect", "List what a log holds: channels, rates, ranges, gaps."),
     "rig": ("hydrolog.cli.rig", "rig", "Rig description tools (URDF export)."),
+    "report": ("hydrolog.cli.report", "report", "Report on logs or traces: md, self-contained html, json, PNGs."),
+    "batch": ("hydrolog.cli.batch", "batch", "Summarise many logs in parallel (processes or Dask), for CI."),
+    "compare": ("hydrolog.cli.compare", "compare", "Two runs or summaries side by side, with the change of every figure."),
 }
 
 

@@ -11,14 +11,19 @@ mass_kg                kg    final payload estimate
 ci95_lo_kg, ci95_hi_kg kg    its 95 % interval
 converged_at_s         s     when the estimate converged (``estimate --json``), None: never
 true_mass_kg           kg    true payload of the last segment, where the log has ``m_true``
-error_pct              %     worst |error %| of a segment's settled average against truth
-convergence_s          s     worst segment convergence time (None: a segment never settled)
+error_pct              %     worst |error %| of a segment's final estimate against truth
+                             (the ``error_pct`` of ``estimate --json`` segments; settled or not)
+error_avg_pct          %     worst error % of a segment's settled average (Table 3 "Avg.")
+convergence_s          s     worst segment convergence time (None: a segment never settled);
+                             against truth where the log has it, else against the segment's
+                             final estimate (hydrolog.report.segments)
 n_segments, unsettled_segments, n_events
 excitation             -     the estimator's excitation figure
 max_error_deg          deg   worst joint's max |q - qref|; also ``max_error_deg_j<i>``
 rmse_deg               deg   worst joint's RMSE; also ``rmse_deg_j<i>``
 iae_deg_s              deg s worst joint's IAE; also ``iae_deg_s_j<i>``
-cart_max_error_cm      cm    max load-point position error; ``cart_rmse_cm`` its RMSE
+p95_deg                deg   worst joint's 95th percentile of |e|; also ``p95_deg_j<i>``
+cart_max_error_cm      cm    max load-point distance error; ``cart_rmse_cm``, ``cart_p95_cm``
 ucmd_max_diff_v        V     max |ucmd - u| over joints (replay against the record)
 duration_s, n_samples  s, -  length of the log
 =====================  ====  ==========================================================
@@ -46,10 +51,10 @@ from hydrolog.errors import ConfigError
 
 #: keys every summary row has (per-joint keys are added for each joint found)
 BASE_KEYS = ("mass_kg", "ci95_lo_kg", "ci95_hi_kg", "converged_at_s", "true_mass_kg", "error_pct",
-             "convergence_s", "n_segments", "unsettled_segments", "n_events", "excitation",
-             "max_error_deg", "rmse_deg", "iae_deg_s", "cart_max_error_cm", "cart_rmse_cm",
-             "ucmd_max_diff_v", "duration_s", "n_samples")
-PER_JOINT_KEYS = ("max_error_deg", "rmse_deg", "iae_deg_s")
+             "error_avg_pct", "convergence_s", "n_segments", "unsettled_segments", "n_events", "excitation",
+             "max_error_deg", "rmse_deg", "iae_deg_s", "p95_deg", "cart_max_error_cm", "cart_rmse_cm",
+             "cart_p95_cm", "ucmd_max_diff_v", "duration_s", "n_samples")
+PER_JOINT_KEYS = ("max_error_deg", "rmse_deg", "iae_deg_s", "p95_deg")
 #: keys for which a missing value (None) means "never": compared as +infinity
 NEVER_KEYS = ("converged_at_s", "convergence_s")
 #: text columns of a row (not figures)
@@ -121,6 +126,9 @@ def tracking_stats(tracking: pd.DataFrame) -> dict[str, float | None]:
     if tracking is None or len(tracking) == 0:
         return {k: None for k in PER_JOINT_KEYS}
     for k in PER_JOINT_KEYS:
+        if k not in tracking.columns:
+            out[k] = None
+            continue
         vals = tracking[k].to_numpy(float)
         for j, v in zip(tracking["joint"].to_numpy(int), vals):
             out[f"{k}_j{j}"] = _num(v)
@@ -132,13 +140,15 @@ def estimate_stats(est: Mapping[str, Any]) -> dict[str, float | None]:
     """Summary figures from an ``estimate --json`` object (DESIGN.md keys)."""
     if not est:
         return {k: None for k in ("mass_kg", "ci95_lo_kg", "ci95_hi_kg", "converged_at_s", "true_mass_kg",
-                                  "error_pct", "convergence_s", "n_segments", "unsettled_segments",
+                                  "error_pct", "error_avg_pct", "convergence_s", "n_segments", "unsettled_segments",
                                   "n_events", "excitation")}
     ci = est.get("ci95_kg") or [None, None]
     segs = list(est.get("segments") or [])
     truth = [s for s in segs if _num(s.get("true_mass_kg")) is not None]
     errs = [abs(e) for e in (_num(s.get("error_pct")) for s in truth) if e is not None]
-    conv = [_num(s.get("convergence_s")) for s in truth]
+    avg_errs = [abs(e) for e in (_num((s.get("settled_stats") or {}).get("error_avg_pct")) for s in truth)
+                if e is not None]
+    conv = [_num(s.get("convergence_s")) for s in (truth or segs)]
     unsettled = sum(1 for s in segs if _num(s.get("convergence_s")) is None)
     exc = est.get("excitation")
     if isinstance(exc, Mapping):  # the estimator may give a mapping; take its headline value
@@ -150,6 +160,7 @@ def estimate_stats(est: Mapping[str, Any]) -> dict[str, float | None]:
         "true_mass_kg": _num(truth[-1].get("true_mass_kg")) if truth else None,
         # a segment without a settled average has no error %: it counts in unsettled_segments
         "error_pct": max(errs) if errs else None,
+        "error_avg_pct": max(avg_errs) if avg_errs else None,
         "convergence_s": (None if (not conv or any(c is None for c in conv)) else max(conv)),
         "n_segments": len(segs),
         "unsettled_segments": unsettled,
@@ -178,6 +189,7 @@ def make_summary(name: str, source: str = "", kind: str = "log", estimate: Mappi
     cart = dict(cartesian or {})
     stats["cart_max_error_cm"] = _num(cart.get("max_error_cm"))
     stats["cart_rmse_cm"] = _num(cart.get("rmse_cm"))
+    stats["cart_p95_cm"] = _num(cart.get("p95_cm"))
     stats.update({k: v for k, v in (extra or {}).items()})
     if segments is None:
         segments = pd.DataFrame(list((estimate or {}).get("segments") or []))
@@ -296,8 +308,8 @@ def parse_fail_if(text: str, keys: Iterable[str] | None = None) -> FailIf:
 
 def _observed(row: Mapping[str, Any], key: str) -> float | None:
     v = _num(row.get(key))
-    if v is None and key in NEVER_KEYS and key in row:
-        return math.inf  # never converged
+    if v is None and key in NEVER_KEYS and _num(row.get("n_segments")):
+        return math.inf  # estimated, but never converged
     return v
 
 
@@ -325,10 +337,9 @@ def check_comparison(exprs: Sequence[FailIf], comp: Comparison) -> list[Trigger]
     run = f"{comp.name_a} -> {comp.name_b}"
     for e in exprs:
         a, b = comp.value(e.key, "a"), comp.value(e.key, "b")
-        if e.key in NEVER_KEYS:
-            in_a = e.key in set(comp.frame["figure"])
-            a = math.inf if a is None and in_a else a
-            b = math.inf if b is None and in_a else b
+        if e.key in NEVER_KEYS:  # estimated but never converged: +infinity
+            a = math.inf if a is None and comp.value("n_segments", "a") else a
+            b = math.inf if b is None and comp.value("n_segments", "b") else b
         if not e.delta:
             x = b
             what = f"{e.key} = {_fmt(b)} in {comp.name_b}"
@@ -357,3 +368,196 @@ def _fmt(x) -> str:
     if math.isinf(x):
         return "never" if x > 0 else "-inf"
     return f"{x:.4g}"
+
+
+# ------------------------------------------------------------------ runs: log or trace -> summary
+
+
+def is_trace(log) -> bool:
+    """A trace is a Log that estimate/replay wrote (``meta.extra["kind"] == "trace"``)."""
+    return (log.meta.extra or {}).get("kind") == "trace"
+
+
+def _replay_controller(log, controller: str | None) -> str:
+    extra = log.meta.extra or {}
+    return controller or extra.get("controller") or "diarc"
+
+
+def analyze_log(log, rig, controller: str | None = None):
+    """Estimate and replay a log (or take a trace as it is).
+
+    Returns
+    -------
+    trace : Log with the trace columns (m_hat, m_lo, m_hi, theta_*, excitation, ucmd* when
+        replayed); estimate : the ``estimate --json`` mapping (with ``events``)
+    """
+    if is_trace(log):
+        return log, trace_estimate(log)
+    from hydrolog.estimation import estimate_log
+
+    res = estimate_log(log, rig)
+    trace = res.to_trace()
+    estimate = dict(res.stats)
+    trace = _with_replay(trace, log, rig, _replay_controller(log, controller))
+    return trace, estimate
+
+
+def _with_replay(trace, log, rig, controller: str):
+    """Add ``ucmd1..n`` (what ``controller`` would have commanded) when the log has qref."""
+    n = log.n_joints
+    if not log.has(*[f"qref{i}" for i in range(1, n + 1)]):
+        return trace
+    from hydrolog.replay import replay_log
+
+    rep = replay_log(log, rig, controller=controller)
+    rf = rep.to_trace().frame if hasattr(rep, "to_trace") else rep.frame
+    cols = [c for c in rf.columns if re.fullmatch(r"ucmd\d+", c)]
+    frame = trace.frame.copy()
+    for c in cols:
+        frame[c] = rf[c].to_numpy()
+    extra = dict(trace.meta.extra)
+    extra["controller"] = controller
+    return type(trace)(frame, trace.meta).with_meta(extra=extra)
+
+
+def trace_estimate(trace) -> dict[str, Any]:
+    """The ``estimate --json`` mapping of a trace: as stored in its metadata, else recomputed
+    from its columns with :func:`hydrolog.report.segments.estimate_summary`."""
+    extra = trace.meta.extra or {}
+    events = list(extra.get("events") or [])
+    stored = extra.get("estimation")
+    if isinstance(stored, Mapping) and "segments" in stored:
+        return {**stored, "events": events}
+    f = trace.frame
+    if "m_hat" not in f.columns:
+        return {}
+    from hydrolog.report.segments import estimate_summary
+
+    col = lambda c: f[c].to_numpy(float) if c in f.columns else None  # noqa: E731
+    est = dict(estimate_summary(col("t"), col("m_hat"), col("m_lo"), col("m_hi"), col("m_true"), events))
+    est["events"] = events
+    if "excitation" in f.columns and est.get("excitation") is None:
+        est["excitation"] = float(f["excitation"].to_numpy(float)[-1])
+    return est
+
+
+def tracking_tables(trace, rig) -> tuple[pd.DataFrame, dict[str, float]]:
+    """Per-joint (joint, max_error_deg, rmse_deg, iae_deg_s) and Cartesian {max_error_cm,
+    rmse_cm} figures from :mod:`hydrolog.report.tracking` (DESIGN.md definitions)."""
+    n = trace.n_joints
+    if n == 0 or not trace.has(*[f"qref{i}" for i in range(1, n + 1)]):
+        return pd.DataFrame(), {}
+    from hydrolog.report.tracking import log_tracking
+
+    res = log_tracking(trace, rig)
+    return res.per_joint(), res.cartesian()
+
+
+def summarize_trace(trace, rig, name: str, source: str = "", kind: str = "log",
+                    estimate: Mapping | None = None) -> RunSummary:
+    """The :class:`RunSummary` of a trace (tracking from its q/qref, estimation figures from
+    ``estimate`` or the trace itself)."""
+    est = dict(estimate) if estimate is not None else trace_estimate(trace)
+    tracking, cart = tracking_tables(trace, rig)
+    f = trace.frame
+    extra = {"duration_s": trace.duration, "n_samples": len(trace)}
+    n = trace.n_joints
+    u = [f"u{i}" for i in range(1, n + 1)]
+    uc = [f"ucmd{i}" for i in range(1, n + 1)]
+    if n and trace.has(*u, *uc):
+        d = np.abs(f[uc].to_numpy(float) - f[u].to_numpy(float))
+        extra["ucmd_max_diff_v"] = float(np.nanmax(d)) if np.any(np.isfinite(d)) else None
+    return make_summary(name, source, kind, estimate=est, tracking=tracking, cartesian=cart, extra=extra)
+
+
+def run_name(path) -> str:
+    from pathlib import Path
+
+    return Path(path).stem
+
+
+def summarize_path(path, rig="lab4dof", controller: str | None = None, channel_map=None,
+                   want_trace: bool = True):
+    """Read one log or trace, estimate and replay it, and summarise it.
+
+    Returns
+    -------
+    (RunSummary, trace or None)
+    """
+    from hydrolog.io import read_log
+    from hydrolog.rig import load_rig
+
+    rig_obj = load_rig(rig) if isinstance(rig, (str, bytes)) or hasattr(rig, "__fspath__") else rig
+    log = read_log(path, channel_map)
+    kind = "trace" if is_trace(log) else "log"
+    trace, est = analyze_log(log, rig_obj, controller)
+    summ = summarize_trace(trace, rig_obj, run_name(path), str(path), kind, estimate=est)
+    return summ, (trace if want_trace else None)
+
+
+# ------------------------------------------------------------------ compare inputs
+
+
+def read_summary_file(path) -> list[dict[str, Any]]:
+    """Rows of a ``summary.json`` (``report``'s or ``batch``'s), or of a single row object.
+
+    Raises
+    ------
+    LogReadError
+        Not JSON, or no summary rows in it.
+    """
+    import json
+    from pathlib import Path
+
+    from hydrolog.errors import LogReadError
+
+    p = Path(path)
+    try:
+        data = json.loads(p.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise LogReadError(f"{p}: not a readable summary: {err}") from err
+    if isinstance(data, Mapping) and isinstance(data.get("rows"), list):
+        rows = data["rows"]
+    elif isinstance(data, Mapping) and isinstance(data.get("row"), Mapping):
+        rows = [data["row"]]
+    elif isinstance(data, Mapping) and any(k in data for k in BASE_KEYS):
+        rows = [data]
+    else:
+        raise LogReadError(f"{p}: no summary rows in it (expected a hydrolog report or batch summary.json)")
+    if not rows or not all(isinstance(r, Mapping) for r in rows):
+        raise LogReadError(f"{p}: no summary rows in it")
+    return [dict(r) for r in rows]
+
+
+def load_rows(path, rig="lab4dof", controller=None, channel_map=None) -> list[dict[str, Any]]:
+    """Summary rows of an input: a summary.json as it is, a log or trace summarised now."""
+    from pathlib import Path
+
+    if Path(path).suffix.lower() == ".json" and not Path(path).name.endswith(".meta.json"):
+        return read_summary_file(path)
+    summ, _ = summarize_path(path, rig, controller=controller, channel_map=channel_map, want_trace=False)
+    return [summ.row()]
+
+
+def compare_inputs(a, b, rig="lab4dof", controller=None, channel_map=None) -> list[Comparison]:
+    """Compare two runs (logs, traces or summaries).  Multi-row summaries (batch) are paired
+    by run name; a single row on each side is compared whatever the names.
+
+    Raises
+    ------
+    ConfigError
+        Two multi-row summaries with no run name in common.
+    """
+    ra = load_rows(a, rig, controller, channel_map)
+    rb = load_rows(b, rig, controller, channel_map)
+    if len(ra) == 1 and len(rb) == 1:
+        na = str(ra[0].get("name") or a)
+        nb = str(rb[0].get("name") or b)
+        if na == nb:
+            na, nb = f"{na} ({a})", f"{nb} ({b})"
+        return [compare_rows(ra[0], rb[0], na, nb)]
+    by_b = {str(r.get("name")): r for r in rb}
+    pairs = [(r, by_b[str(r.get("name"))]) for r in ra if str(r.get("name")) in by_b]
+    if not pairs:
+        raise ConfigError(f"{a} and {b}: no run name in common to compare")
+    return [compare_rows(x, y, f"{x.get('name')} (A)", f"{y.get('name')} (B)") for x, y in pairs]

@@ -127,6 +127,24 @@ def test_relative_and_absolute_thresholds_in_compare():
 
 
 def test_compare_convergence_that_stops_converging_is_an_infinite_increase():
-    comp = S.compare_rows({"convergence_s": 4.0}, {"convergence_s": None})
+    comp = S.compare_rows({"convergence_s": 4.0, "n_segments": 1}, {"convergence_s": None, "n_segments": 1})
     (t,) = S.check_comparison([S.parse_fail_if("convergence_s>+5")], comp)
     assert t.triggered and math.isinf(t.observed)
+    comp = S.compare_rows({"convergence_s": None, "n_segments": 0}, {"convergence_s": None, "n_segments": 0})
+    (t,) = S.check_comparison([S.parse_fail_if("convergence_s>+5")], comp)
+    assert not t.triggered and t.observed is None  # nothing estimated: not "never converged"
+
+
+def test_settled_average_error_is_the_worst_segment():
+    est = _estimate()
+    est["segments"][0]["settled_stats"] = {"error_avg_pct": 1.5}
+    est["segments"][1]["settled_stats"] = {"error_avg_pct": 2.5}
+    assert S.make_summary("r", estimate=est).row()["error_avg_pct"] == 2.5
+
+
+def test_without_truth_convergence_is_on_every_segment_and_no_truth_means_no_error():
+    est = _estimate()
+    for s in est["segments"]:
+        del s["true_mass_kg"], s["error_pct"]
+    row = S.make_summary("r", estimate=est).row()
+    assert row["convergence_s"] == 6.5 and row["error_pct"] is None and row["true_mass_kg"] is None

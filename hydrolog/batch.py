@@ -1,0 +1,275 @@
+"""Batch reprocessing: many logs, one summary row each, in parallel processes or on Dask.
+
+``run_batch(inputs, config)`` expands files, folders and glob patterns into logs
+(:func:`expand_inputs`), runs :func:`process_one` on each (estimate + replay -> summary row,
+:func:`hydrolog.report.summary.summarize_path`) in a :class:`concurrent.futures.ProcessPoolExecutor`
+with ``config.jobs`` workers, or on a Dask distributed cluster when ``config.dask_address``
+is set (``dask`` is imported only then: the optional extra ``hydrolog[dask]``).  A log that
+fails is captured with its error and the others go on.  :func:`write_batch` writes
+``summary.csv`` and ``summary.json`` atomically (temporary name, then rename), once, at the
+end: a batch killed half-way leaves the previous summary (or none), never half of one.
+
+The rows do not depend on where they were computed: the same inputs give the same rows with
+``-j 1``, ``-j N`` or Dask (timing is kept apart, in ``BatchItem.seconds``).
+"""
+
+from __future__ import annotations
+
+import glob
+import os
+import time
+import traceback
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterable, Iterator, Mapping, Sequence
+
+import pandas as pd
+
+from hydrolog.errors import ConfigError, HydrologError, LogReadError
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """How each log is processed (picklable: it travels to worker processes).
+
+    rig : rig file path or recipe name; controller : controller replayed over the log (None:
+    the one the log names in its metadata, else "diarc"); channel_map : map file for
+    non-canonical logs, or None
+    """
+
+    rig: str = "lab4dof"
+    controller: str | None = None
+    channel_map: str | None = None
+
+
+@dataclass(frozen=True)
+class BatchConfig:
+    """jobs : worker processes (1: in this process); fail_if : ``--fail-if`` expressions;
+    dask_address : scheduler address (``tcp://host:8786``), or None for local processes."""
+
+    jobs: int = 1
+    fail_if: tuple[str, ...] = ()
+    dask_address: str | None = None
+    run: RunOptions = field(default_factory=RunOptions)
+
+
+@dataclass(frozen=True)
+class BatchItem:
+    """One log's outcome: ``row`` (summary row) or ``error`` (one line naming the file)."""
+
+    index: int
+    path: str
+    row: Mapping[str, Any] | None = None
+    error: str | None = None
+    seconds: float = 0.0
+
+    @property
+    def ok(self) -> bool:
+        return self.error is None
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """Every item in input order, and the ``--fail-if`` outcomes on the good rows."""
+
+    items: tuple[BatchItem, ...]
+    triggers: tuple = ()
+
+    @property
+    def failures(self) -> list[BatchItem]:
+        return [it for it in self.items if not it.ok]
+
+    @property
+    def triggered(self) -> list:
+        return [t for t in self.triggers if t.triggered]
+
+    @property
+    def rows(self) -> list[Mapping[str, Any]]:
+        return [it.row for it in self.items if it.ok]
+
+    def to_frame(self) -> pd.DataFrame:
+        """One row per good log (summary.csv)."""
+        return pd.DataFrame(self.rows)
+
+    def to_dict(self) -> dict[str, Any]:
+        """summary.json: rows, failures and --fail-if outcomes; nothing timing-dependent."""
+        return {"n_inputs": len(self.items), "n_ok": len(self.rows), "n_failed": len(self.failures),
+                "rows": self.rows,
+                "failures": [{"path": it.path, "error": it.error} for it in self.failures],
+                "fail_if": [t.to_dict() for t in self.triggers]}
+
+
+# ------------------------------------------------------------------ inputs
+
+
+def known_suffixes() -> tuple[str, ...]:
+    from hydrolog.io.registry import READERS
+
+    return tuple(sorted(READERS))
+
+
+def _is_log(p: Path, suffixes) -> bool:
+    name = p.name
+    return (p.is_file() and p.suffix.lower() in suffixes and not name.startswith(".")
+            and not name.endswith(".meta.json") and name not in ("summary.json", "summary.csv"))
+
+
+def expand_inputs(inputs: Iterable[str | os.PathLike], suffixes: Sequence[str] | None = None) -> list[Path]:
+    """Files, folders (their log files, recursively, sorted) and glob patterns -> log paths.
+
+    A file named explicitly is kept whatever its suffix (so that a bad file is reported, not
+    skipped); folders and globs keep files with a known log suffix.  Duplicates are dropped,
+    first occurrence wins.
+
+    Raises
+    ------
+    LogReadError
+        An input that is neither a file, a folder nor a pattern matching something.
+    """
+    suffixes = tuple(s.lower() for s in (suffixes or known_suffixes()))
+    out: list[Path] = []
+    for raw in inputs:
+        p = Path(raw)
+        if p.is_file():
+            found = [p]
+        elif p.is_dir():
+            found = sorted(q for q in p.rglob("*") if _is_log(q, suffixes))
+        elif glob.has_magic(str(raw)):
+            found = sorted(Path(q) for q in glob.glob(str(raw), recursive=True) if _is_log(Path(q), suffixes))
+        else:
+            raise LogReadError(f"{raw}: no such file or folder")
+        if not found:
+            raise LogReadError(f"{raw}: no log files ({', '.join(suffixes)}) found there")
+        out += found
+    seen, uniq = set(), []
+    for p in out:
+        key = os.path.abspath(p)
+        if key not in seen:
+            seen.add(key)
+            uniq.append(p)
+    return uniq
+
+
+# ------------------------------------------------------------------ the work of one log
+
+
+def process_one(index: int, path: str, options: RunOptions) -> BatchItem:
+    """Summarise one log; any error becomes ``BatchItem.error`` (one line, naming the file)."""
+    t0 = time.perf_counter()
+    try:
+        from hydrolog.report.summary import summarize_path
+
+        summary, _ = summarize_path(path, options.rig, controller=options.controller,
+                                    channel_map=options.channel_map, want_trace=False)
+        return BatchItem(index, str(path), row=summary.row(), seconds=time.perf_counter() - t0)
+    except HydrologError as err:
+        msg = " ".join(str(err).split())
+        if str(path) not in msg:
+            msg = f"{path}: {msg}"
+        return BatchItem(index, str(path), error=msg, seconds=time.perf_counter() - t0)
+    except Exception as err:  # a bug on one log must not stop the others; say what it was
+        last = traceback.extract_tb(err.__traceback__)[-1]
+        msg = (f"{path}: internal error {type(err).__name__}: {' '.join(str(err).split())} "
+               f"(at {Path(last.filename).name}:{last.lineno})")
+        return BatchItem(index, str(path), error=msg, seconds=time.perf_counter() - t0)
+
+
+Worker = Callable[[int, str, RunOptions], BatchItem]
+
+
+def iter_local(paths: Sequence[str], options: RunOptions, jobs: int = 1,
+               worker: Worker = process_one) -> Iterator[BatchItem]:
+    """Items in completion order, from ``jobs`` processes (or this process when jobs == 1)."""
+    if jobs <= 1 or len(paths) <= 1:
+        for i, p in enumerate(paths):
+            yield worker(i, p, options)
+        return
+    with ProcessPoolExecutor(max_workers=min(jobs, len(paths))) as pool:
+        futures = {pool.submit(worker, i, p, options): i for i, p in enumerate(paths)}
+        try:
+            for fut in as_completed(futures):
+                i = futures[fut]
+                try:
+                    yield fut.result()
+                except Exception as err:  # the worker process itself died
+                    yield BatchItem(i, paths[i], error=f"{paths[i]}: worker failed: {type(err).__name__}: {err}")
+        finally:
+            for fut in futures:
+                fut.cancel()
+
+
+def iter_dask(paths: Sequence[str], options: RunOptions, address,
+              worker: Worker = process_one) -> Iterator[BatchItem]:
+    """The same work on a Dask distributed cluster (``address``: a scheduler address or a
+    ``distributed`` cluster object).  Needs the optional extra ``hydrolog[dask]``."""
+    try:
+        from distributed import Client, as_completed as dask_completed
+    except ImportError as err:
+        raise ConfigError("--dask needs Dask distributed: pip install 'hydrolog[dask]'") from err
+    try:
+        client = Client(address, set_as_default=False)
+    except (OSError, TimeoutError, ValueError) as err:
+        raise ConfigError(f"--dask {address}: cannot reach the scheduler: {err}") from err
+    try:
+        futures = [client.submit(worker, i, p, options, pure=False, key=f"hydrolog-batch-{i}-{os.getpid()}-{time.time_ns()}")
+                   for i, p in enumerate(paths)]
+        index = {f.key: i for i, f in enumerate(futures)}
+        for fut in dask_completed(futures):
+            i = index[fut.key]
+            try:
+                yield fut.result()
+            except Exception as err:  # the task itself failed on the worker
+                yield BatchItem(i, paths[i], error=f"{paths[i]}: dask task failed: {type(err).__name__}: {err}")
+    finally:
+        client.close()
+
+
+def run_batch(inputs: Iterable[str | os.PathLike], config: BatchConfig = BatchConfig(),
+              on_item: Callable[[BatchItem, int, int], None] | None = None,
+              worker: Worker = process_one,
+              on_start: Callable[[list[str]], None] | None = None) -> BatchResult:
+    """Process every log the inputs name; call ``on_start(paths)`` once the inputs are
+    expanded and ``on_item(item, done, total)`` as each log finishes.
+
+    Returns
+    -------
+    BatchResult
+        Items in input order, and the ``--fail-if`` outcomes of each good row.
+    """
+    from hydrolog.report.summary import check_row, known_keys, parse_fail_if
+
+    exprs = [parse_fail_if(e, known_keys()) for e in config.fail_if]
+    for e in exprs:
+        if e.delta:
+            raise ConfigError(f"--fail-if '{e.text}': a signed threshold is a change between two runs; "
+                              f"use it with 'hydrolog compare'")
+    paths = [str(p) for p in expand_inputs(inputs)]
+    if on_start is not None:
+        on_start(paths)
+    if config.dask_address:
+        it = iter_dask(paths, config.run, config.dask_address, worker)
+    else:
+        it = iter_local(paths, config.run, config.jobs, worker)
+    items: list[BatchItem] = []
+    for item in it:
+        items.append(item)
+        if on_item is not None:
+            on_item(item, len(items), len(paths))
+    items.sort(key=lambda x: x.index)
+    triggers = []
+    for item in items:
+        if item.ok:
+            triggers += check_row(exprs, item.row, run=str(item.row.get("name", item.path)))
+    return BatchResult(tuple(items), tuple(triggers))
+
+
+def write_batch(result: BatchResult, out_dir) -> tuple[Path, Path]:
+    """Write ``summary.csv`` (one row per good log) and ``summary.json``, each atomically."""
+    from hydrolog.report.render import dumps_json, write_text_atomic
+
+    out = Path(out_dir)
+    frame = result.to_frame()
+    csv = write_text_atomic(out / "summary.csv", frame.to_csv(index=False, float_format="%.17g"))
+    js = write_text_atomic(out / "summary.json", dumps_json(result.to_dict()))
+    return csv, js

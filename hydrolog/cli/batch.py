@@ -1,0 +1,111 @@
+"""``hydrolog batch INPUT... -o DIR``: many logs in parallel, one summary row each, for CI."""
+
+from __future__ import annotations
+
+import sys
+
+import click
+
+
+def _line(item, done, total) -> str:
+    """A plain progress line (no control characters) for logs and CI."""
+    if item.ok:
+        r = item.row
+        bits = []
+        if r.get("mass_kg") is not None:
+            bits.append(f"mass {r['mass_kg']:.3f} kg")
+        if r.get("error_pct") is not None:
+            bits.append(f"error {r['error_pct']:.2f} %")
+        if r.get("max_error_deg") is not None:
+            bits.append(f"max error {r['max_error_deg']:.3f} deg")
+        return f"[{done}/{total}] ok      {item.path}" + (f"  ({', '.join(bits)})" if bits else "")
+    return f"[{done}/{total}] FAILED  {item.error}"
+
+
+class _Progress:
+    """A click progress bar on a terminal; one plain line per log otherwise (CI logs)."""
+
+    def __init__(self, tty: bool, quiet: bool):
+        self.tty, self.quiet = tty, quiet
+        self.bar = None
+        self.failed: list[str] = []
+
+    def start(self, paths):
+        if self.tty:
+            self.bar = click.progressbar(length=len(paths), label="batch", file=sys.stdout, show_pos=True,
+                                         show_eta=True, item_show_func=lambda p: p)
+            self.bar.__enter__()
+
+    def item(self, item, done, total):
+        if self.bar is not None:
+            if not item.ok:
+                self.failed.append(_line(item, done, total))
+            self.bar.update(1, item.path)
+        elif not self.quiet:
+            click.echo(_line(item, done, total))
+
+    def close(self):
+        if self.bar is not None:
+            self.bar.__exit__(None, None, None)
+            self.bar = None
+        for ln in self.failed:
+            click.echo(ln)
+        self.failed = []
+
+
+@click.command()
+@click.argument("inputs", nargs=-1, required=True, metavar="INPUT...")
+@click.option("-o", "--output", "out_dir", required=True, type=click.Path(file_okay=False),
+              help="Folder for summary.csv and summary.json (created if missing).")
+@click.option("-j", "--jobs", type=click.IntRange(min=1), default=1, show_default=True,
+              help="Parallel worker processes.")
+@click.option("--fail-if", "fail_if", multiple=True, metavar="EXPR",
+              help="Exit 1 when EXPR holds for any log, e.g. 'error_pct>5', 'convergence_s>10', "
+                   "'max_error_deg>0.7'. Repeatable.")
+@click.option("--dask", "dask_address", default=None, metavar="ADDRESS",
+              help="Run on a Dask distributed scheduler (tcp://host:8786) instead of local processes; "
+                   "needs the extra hydrolog[dask].")
+@click.option("--rig", "rig_file", default="lab4dof", show_default=True, help="Rig file or recipe name.")
+@click.option("--controller", default=None,
+              help="Controller replayed over each log (default: the one the log names, else diarc).")
+@click.option("--map", "channel_map", default=None, help="Channel map for non-canonical logs.")
+@click.option("--json", "as_json", is_flag=True, help="Print summary.json's object instead of lines.")
+def batch(inputs, out_dir, jobs, fail_if, dask_address, rig_file, controller, channel_map, as_json):
+    """Summarise every log in INPUT... (files, folders, glob patterns): estimate and replay
+    each, write one row per log to DIR/summary.csv and DIR/summary.json.  A log that fails is
+    reported and the rest go on; exit 1 when any failed or any --fail-if triggered."""
+    from hydrolog.batch import BatchConfig, RunOptions, run_batch, write_batch
+    from hydrolog.cli.common import echo_json
+    from hydrolog.errors import ConfigError, FailIfTriggered, HydrologError
+    from hydrolog.report.summary import known_keys, parse_fail_if
+
+    try:
+        for e in fail_if:
+            if parse_fail_if(e, known_keys()).delta:
+                raise ConfigError(f"--fail-if '{e}': a signed threshold is a change between two runs; "
+                                  f"use it with 'hydrolog compare'")
+    except ConfigError as err:
+        raise click.BadParameter(str(err), param_hint="--fail-if") from None
+    config = BatchConfig(jobs=jobs, fail_if=tuple(fail_if), dask_address=dask_address,
+                         run=RunOptions(rig=rig_file, controller=controller, channel_map=channel_map))
+    progress = _Progress(tty=sys.stdout.isatty() and not as_json, quiet=as_json)
+    try:
+        result = run_batch(inputs, config, on_item=progress.item, on_start=progress.start)
+    finally:
+        progress.close()
+    csv, js = write_batch(result, out_dir)
+    if as_json:
+        echo_json(result.to_dict())
+    else:
+        for t in result.triggered:
+            click.echo(f"FAIL-IF {t.detail}")
+        click.echo(f"{len(result.rows)} of {len(result.items)} logs summarised -> {csv}, {js}")
+    problems = []
+    if result.failures:
+        problems.append(f"{len(result.failures)} of {len(result.items)} logs failed: "
+                        + ", ".join(it.path for it in result.failures))
+    if result.triggered:
+        problems.append("--fail-if triggered: " + "; ".join(t.detail for t in result.triggered))
+    if problems:
+        err = FailIfTriggered if not result.failures else HydrologError
+        raise err("; ".join(problems))
