@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 
 from hydrolog.errors import LogReadError, LogWriteError
-from hydrolog.io.log import Log, LogMeta, canonical_order
+from hydrolog.io.log import Log, canonical_order
 
 
 def meta_path(path: Path) -> Path:
@@ -25,7 +25,9 @@ def write_csv_log(log: Log, path) -> None:
     tmp_meta = path.with_name(f".{meta_path(path).name}.tmp")
     try:
         frame.to_csv(tmp, index=False, float_format="%.17g")
-        tmp_meta.write_text(json.dumps(log.meta.to_dict(), indent=2, default=str))
+        d = log.meta.to_dict()
+        d["extra"] = {k: v for k, v in d["extra"].items() if k != "source_topics"}
+        tmp_meta.write_text(json.dumps(d, indent=2, default=str))
         os.replace(tmp, path)
         os.replace(tmp_meta, meta_path(path))
     except OSError as err:
@@ -35,6 +37,17 @@ def write_csv_log(log: Log, path) -> None:
 
 
 def read_csv_log(path, channel_map=None) -> Log:
+    """hydrolog's CSV: header row of canonical names, SI units, sidecar ``<name>.meta.json``.
+
+    The columns go through the same checks as every reader (:mod:`hydrolog.io.align`: repeated
+    or out-of-order times, NaN and out-of-range values reported, gaps reported).  With a
+    ``channel_map``, columns are taken by the map's ``column`` names (or ``row`` numbers) and
+    units instead, which reads any CSV with a header.
+    """
+    from hydrolog.io.channelmap import resolve_map
+    from hydrolog.io.matlog import _from_rows
+    from hydrolog.io.rosmsg import TopicInfo
+
     path = Path(path)
     try:
         frame = pd.read_csv(path)
@@ -45,11 +58,30 @@ def read_csv_log(path, channel_map=None) -> Log:
     bad = [c for c in frame.columns if not np.issubdtype(frame[c].dtype, np.number)]
     if bad:
         raise LogReadError(f"{path}: non-numeric columns {', '.join(map(str, bad))}")
-    meta = LogMeta(source=str(path), format="csv")
+    if len(frame) == 0:
+        raise LogReadError(f"{path}: the log holds no samples")
+    cols = [str(c) for c in frame.columns]
+    dup = sorted({c for c in cols if cols.count(c) > 1})
+    if dup:
+        raise LogReadError(f"{path}: repeated column name(s) {', '.join(dup)}")
+    topics = [TopicInfo(c, "column", int(frame[c].notna().sum())) for c in cols]
+    meta_json = None
     mp = meta_path(path)
     if mp.exists():
         try:
-            meta = LogMeta.from_dict({**json.loads(mp.read_text()), "source": str(path), "format": "csv"})
-        except (json.JSONDecodeError, TypeError) as err:
+            meta_json = mp.read_text()
+            json.loads(meta_json)
+        except (json.JSONDecodeError, OSError, UnicodeDecodeError) as err:
             raise LogReadError(f"{mp}: bad metadata sidecar: {err}") from err
-    return Log(frame.astype(float), meta).validate()
+    if channel_map is not None:
+        cmap = resolve_map(channel_map, "quarc_default")
+        log = _from_rows(frame.to_numpy(float).T, None, cmap, path, "csv", meta_json, topics, [],
+                         header=cols)
+    else:
+        if "t" not in cols:
+            raise LogReadError(f"{path}: no time column 't'")
+        order = ["t"] + [c for c in cols if c != "t"]
+        cmap = resolve_map(None, "quarc_default")
+        log = _from_rows(frame[order].to_numpy(float).T, order, cmap, path, "csv", meta_json, topics,
+                         [])
+    return log.with_meta(channel_map=None if channel_map is None else log.meta.channel_map)

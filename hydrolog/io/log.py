@@ -115,8 +115,12 @@ class Log:
         if missing:
             have = ", ".join(self.frame.columns) or "nothing"
             src = self.meta.source or "log"
+            topics = self.meta.extra.get("source_topics") if isinstance(self.meta.extra, dict) else None
+            held = ""
+            if topics and self.meta.format not in ("csv",):
+                held = "; the file holds: " + ", ".join(f"{k} ({v})" for k, v in topics.items())
             raise LogReadError(f"{src}: missing channels {', '.join(missing)} needed for {what}; "
-                               f"the log has: {have}")
+                               f"the log has: {have}{held}")
 
     def require_estimation(self) -> None:
         n = self.n_joints

@@ -104,7 +104,7 @@ def _from_rows(rows: np.ndarray, names: list[str] | None, cmap: ChannelMap, path
             spec = cmap.spec(name)
             lo, hi = spec.range if spec else (-np.inf, np.inf)
             streams[name] = Stream(name, t, rows[k], lo, hi, where=f"row {k + 1} '{name}'")
-        reference = "q1" if "q1" in streams else cmap.time.reference
+        reference = "q1" if "q1" in streams else names[1] if len(names) > 1 else "q1"
     else:
         def row_of(spec):
             if spec.column is not None and header is not None:
