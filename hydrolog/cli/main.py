@@ -17,6 +17,8 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "simulate": ("hydrolog.cli.simulate", "simulate", "Run the closed-loop simulator and write a log."),
     "inspect": ("hydrolog.cli.inspect", "inspect", "List what a log holds: channels, rates, ranges, gaps."),
     "rig": ("hydrolog.cli.rig", "rig", "Rig description tools (URDF export)."),
+    "live": ("hydrolog.cli.live", "live", "Run the controller and the payload estimator live on the rig's CAN bus."),
+    "sim-rig": ("hydrolog.cli.sim_rig", "sim_rig", "Emulate the rig on a CAN bus (the simulated plant speaking the DBC)."),
     "report": ("hydrolog.cli.report", "report", "Report on logs or traces: md, self-contained html, json, PNGs."),
     "batch": ("hydrolog.cli.batch", "batch", "Summarise many logs in parallel (processes or Dask), for CI."),
     "compare": ("hydrolog.cli.compare", "compare", "Two runs or summaries side by side, with the change of every figure."),

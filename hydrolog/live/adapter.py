@@ -138,6 +138,10 @@ class CanCodec:
         self.sensor_ids: frozenset[int] = frozenset(
             db.get_message_by_name(m).frame_id for m, rs in self._by_message.items()
             if any(channel_kind(r.channel) in SENSOR_KINDS for r in rs))
+        #: sensor frames that carry only the reference (optional when only observing)
+        self.reference_ids: frozenset[int] = frozenset(
+            db.get_message_by_name(m).frame_id for m, rs in self._by_message.items()
+            if rs and all(channel_kind(r.channel) == "qref" for r in rs))
         self._id_routes = {db.get_message_by_name(m).frame_id: (db.get_message_by_name(m), rs)
                            for m, rs in self._by_message.items()}
         self.channels: tuple[str, ...] = tuple(sorted(
@@ -180,10 +184,12 @@ class CanCodec:
             raise FrameError(f"frame {msg.name} (0x{frame_id:X}) has {len(data)} bytes, "
                              f"the DBC says {msg.length}")
         try:
-            raw = msg.decode(bytes(data), decode_choices=False, scaling=True)
+            raw = msg.decode(bytes(data), decode_choices=True, scaling=True)
         except Exception as err:  # cantools.database.errors.DecodeError and friends
             raise FrameError(f"frame {msg.name} (0x{frame_id:X}) cannot be decoded: {err}") from err
-        return {r.channel: float(raw[r.signal]) * r.factor for r in routes}
+        # a named raw value (the DBC's VAL_ "NaN" of a sensor dropout) is no number: NaN
+        return {r.channel: (float(raw[r.signal]) * r.factor if isinstance(raw[r.signal], (int, float))
+                            else float("nan")) for r in routes}
 
     # ---------------------------------------------------------------- encode
     def encode_command(self, u) -> bytes:
@@ -250,7 +256,8 @@ def assemble_sample(values: Mapping[str, float], n: int, t: float) -> Sample:
 class SampleAssembler:
     """Collects one period's sensor frames and hands out one Sample per period.
 
-    A period is complete when every sensor frame of the DBC is in.  A frame that arrives a
+    A period is complete when every required sensor frame of the DBC is in (all of them;
+    when only observing, the reference frames are optional: their latest values join).  A frame that arrives a
     second time before its period is complete means the period lost a frame: the incomplete
     period is dropped (counted in ``incomplete``) and a new one starts with that frame.
 
@@ -259,12 +266,13 @@ class SampleAssembler:
     receive time of each period's first frame), so a lost period keeps the clock right.
     """
 
-    def __init__(self, codec: CanCodec, period: float, clock: str = "count"):
+    def __init__(self, codec: CanCodec, period: float, clock: str = "count", require_reference: bool = True):
         if clock not in ("count", "timestamp"):
             raise ConfigError(f"unknown sample clock '{clock}' (count or timestamp)")
         self.codec = codec
         self.period = period
         self.clock = clock
+        self.required = codec.sensor_ids if require_reference else codec.sensor_ids - codec.reference_ids
         self.reset()
 
     def reset(self) -> None:
@@ -273,9 +281,13 @@ class SampleAssembler:
         self._pending: dict[int, dict[str, float]] = {}
         self._first_ts: float | None = None
         self._prev_ts: float | None = None
+        self._optional: dict[str, float] = {}
 
     def push(self, frame_id: int, values: Mapping[str, float], timestamp: float = 0.0) -> Sample | None:
         """Add one decoded sensor frame; return the Sample when its period is complete."""
+        if frame_id not in self.required:
+            self._optional.update(values)  # the latest optional values join the next sample
+            return None
         if frame_id in self._pending:
             self.incomplete += 1
             self._pending = {}
@@ -284,14 +296,14 @@ class SampleAssembler:
         if not self._pending:
             self._first_ts = timestamp
         self._pending[frame_id] = dict(values)
-        if len(self._pending) < len(self.codec.sensor_ids):
+        if len(self._pending) < len(self.required):
             return None
         if self.clock == "timestamp" and self._prev_ts is not None:
             self.k += max(1, int(round((self._first_ts - self._prev_ts) / self.period)))
         else:
             self.k += 1
         self._prev_ts = self._first_ts
-        merged: dict[str, float] = {}
+        merged: dict[str, float] = dict(self._optional)
         for fid in sorted(self._pending):
             merged.update(self._pending[fid])
         self._pending = {}

@@ -58,7 +58,8 @@ class LiveConfig:
     source: str = ""
 
 
-def _validate(cfg: LiveConfig, path: str) -> LiveConfig:
+def validate_config(cfg: LiveConfig, path: str) -> LiveConfig:
+    """Check the values of ``cfg`` (after CLI overrides too); raises ConfigError naming the key."""
     s = cfg.safety
     if s.watchdog_periods < 1:
         raise ConfigError(f"{path}: 'safety.watchdog_periods' must be >= 1, got {s.watchdog_periods}")
@@ -103,7 +104,7 @@ def load_live_config(path: str | Path | None = None) -> LiveConfig:
         raise ConfigError(f"{p}: {err}") from err
     data = dict(data)
     data.setdefault("source", str(p))
-    return _validate(_build(LiveConfig, data, "", str(p)), str(p))
+    return validate_config(_build(LiveConfig, data, "", str(p)), str(p))
 
 
 def dbc_path(name_or_path: str | Path) -> Path:

@@ -134,15 +134,11 @@ class RigEmulator:
     def from_scenario(cls, bus, codec, rig, scenario, *, load_mass=None, load_schedule=None, rig_seed=None,
                       seed=0, ideal=False, **kw) -> "RigEmulator":
         """The emulator of ``scenario`` on the lab's rig (``rig_seed`` None) or another seed."""
+        from hydrolog.sim import resolve_schedule
         from hydrolog.sim.perturb import LAB_RIG_SEED, nominal_rig, perturb_rig
         from hydrolog.sim.plant import Plant
-        from hydrolog.sim.trajectory import LoadSchedule
 
-        load = scenario.load
-        if load_schedule is not None:
-            load = load_schedule
-        elif load_mass is not None:
-            load = LoadSchedule.constant(load_mass)
+        load = resolve_schedule(scenario, load_mass, load_schedule)
         physical = nominal_rig(rig) if ideal else perturb_rig(rig, LAB_RIG_SEED if rig_seed is None else rig_seed)
         q0 = scenario.trajectory.evaluate(np.array([0.0]))[0][0]
         plant = Plant(physical, float(load.mass_at(0.0)), payload_radius=scenario.payload_radius,

@@ -192,7 +192,8 @@ class LiveLoop:
         self.safety = Safety(rig, s)
         self.watchdog = Watchdog(self.period, s.watchdog_periods, s.overrun_factor,
                                  timeout=s.lockstep_timeout if lockstep else None)
-        self.assembler = SampleAssembler(codec, self.period, clock="count" if lockstep else "timestamp")
+        self.assembler = SampleAssembler(codec, self.period, clock="count" if lockstep else "timestamp",
+                                         require_reference=not observe_only)
         self.estimator, self._est_inside = estimator_for(self.controller, rig, observe_only)
         n = rig.n
         cols = ["t"] + [f"{k}{i}" for k in ("q", "pa", "pb") for i in range(1, n + 1)]

@@ -69,22 +69,26 @@ def range_violation(sample: Sample, limits: Limits, names=None) -> str | None:
     """
     n = len(sample.q)
     names = names or [f"j{i + 1}" for i in range(n)]
+    for kind, arr in (("q", sample.q), ("pa", sample.pa), ("pb", sample.pb), ("qref", sample.qref)):
+        bad = np.flatnonzero(~np.isfinite(arr))
+        if len(bad):
+            return f"{kind}{bad[0] + 1} has no value (sensor dropout or a NaN frame)"
+    if sample.ps is not None and not np.isfinite(sample.ps):
+        return "ps has no value (sensor dropout or a NaN frame)"
     for i in range(n):
         qi = sample.q[i]
-        if not np.isfinite(qi) or qi < limits.q_lo[i] or qi > limits.q_hi[i]:
+        if qi < limits.q_lo[i] or qi > limits.q_hi[i]:
             return (f"angle q{i + 1} ({names[i]}) = {qi:.4f} rad is outside "
                     f"[{limits.q_lo[i]:.4f}, {limits.q_hi[i]:.4f}] (joint limits with margin)")
     for kind, arr in (("pa", sample.pa), ("pb", sample.pb)):
         for i in range(n):
             p = arr[i]
-            if not np.isfinite(p) or p < limits.p_lo or p > limits.p_hi:
+            if p < limits.p_lo or p > limits.p_hi:
                 return (f"pressure {kind}{i + 1} = {p / 1e5:.1f} bar is outside "
                         f"[{limits.p_lo / 1e5:.1f}, {limits.p_hi / 1e5:.1f}] bar (sensor range)")
-    if sample.ps is not None and (not np.isfinite(sample.ps) or not limits.p_lo <= sample.ps <= limits.p_hi):
+    if sample.ps is not None and not limits.p_lo <= sample.ps <= limits.p_hi:
         return (f"supply pressure ps = {sample.ps / 1e5:.1f} bar is outside "
                 f"[{limits.p_lo / 1e5:.1f}, {limits.p_hi / 1e5:.1f}] bar (sensor range)")
-    if not np.all(np.isfinite(sample.qref)):
-        return "reference qref holds a non-finite value"
     return None
 
 

@@ -1,0 +1,116 @@
+"""``hydrolog live --can``: the controller and the payload estimator on the rig's CAN bus."""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+from pathlib import Path
+
+import click
+
+from hydrolog.cli.common import echo_json, rig_option_value
+
+
+def _output_path(output: str) -> Path:
+    """-o LOG: the suffix picks the format; no suffix means MCAP."""
+    p = Path(output)
+    return p if p.suffix else p.with_name(p.name + ".mcap")
+
+
+@click.command("live")
+@click.option("--can", "use_can", is_flag=True, help="Talk to the rig over CAN (the one transport there is).")
+@click.option("--interface", default="virtual", show_default=True,
+              help="python-can interface: socketcan, pcan, kvaser, vector, virtual, ...")
+@click.option("--channel", default=None, help="Bus channel: can0, PCAN_USBBUS1, any name on the virtual bus.")
+@click.option("--bitrate", type=int, default=None, help="Bit rate, bit/s, for interfaces that set it.")
+@click.option("--dbc", default=None, help="DBC of the rig's frames (path or recipes/dbc name; default lab4dof).")
+@click.option("--map", "channel_map", default=None, help="Channel map naming the DBC signals (default: signal names).")
+@click.option("--controller", default="diarc", show_default=True, help="pid, diarc or diarc-noload.")
+@click.option("--rig", "rig_file", default=None, help="Rig file or recipes/rigs name (default lab4dof).")
+@click.option("--settings", default=None, help="Live settings TOML (default recipes/live/default.toml).")
+@click.option("--observe-only", is_flag=True, help="Estimate only: send no frame at all.")
+@click.option("--lockstep", is_flag=True,
+              help="The rig side advances one period per command (the emulator's lock-step mode).")
+@click.option("--duration", type=float, default=None, help="Stop after this many seconds of samples.")
+@click.option("--rate-limit", type=float, default=None, help="Valve command slew limit, V/s (overrides settings).")
+@click.option("--emulate", "scenario", default=None,
+              help="Run the rig emulator with SCENARIO in this process on the virtual bus, in lock-step.")
+@click.option("--load-mass", type=float, default=None, help="With --emulate: constant payload, kg.")
+@click.option("--load-schedule", default=None, help="With --emulate: payload schedule 'T:KG,T:KG,...'.")
+@click.option("--rig-seed", type=int, default=None, help="With --emulate: physical rig seed (default the lab's).")
+@click.option("--seed", type=int, default=0, show_default=True, help="With --emulate: sensor noise seed.")
+@click.option("-o", "--output", default=None, help="Record everything received and sent (MCAP unless the suffix says).")
+@click.option("--json", "as_json", is_flag=True, help="Print the run's figures as JSON.")
+def live(use_can, interface, channel, bitrate, dbc, channel_map, controller, rig_file, settings, observe_only,
+         lockstep, duration, rate_limit, scenario, load_mass, load_schedule, rig_seed, seed, output, as_json):
+    """Run the controller and the payload estimator live on the rig's CAN bus.
+
+    Frames are decoded with the DBC, one sample is assembled per period, the controller's
+    valve commands are sent back (saturated and rate-limited).  A watchdog, range checks and
+    bus errors set every valve to 0 V and stop with exit 1.  Ctrl-C stops cleanly (valves to
+    0 V, the record written complete)."""
+    from hydrolog.control import make_controller
+    from hydrolog.errors import LiveError
+    from hydrolog.io import write_log
+    from hydrolog.live.config import load_live_config, validate_config
+    from hydrolog.live.loop import format_status
+    from hydrolog.live.session import make_codec, open_bus, run_emulated, run_live
+
+    if not use_can:
+        raise click.UsageError("live mode needs --can (the rig's CAN bus is the one transport)")
+    rig = rig_option_value(rig_file)
+    config = load_live_config(settings)
+    if rate_limit is not None:
+        config = dataclasses.replace(config, safety=dataclasses.replace(config.safety, rate_limit=rate_limit))
+    config = validate_config(config, "--rate-limit")
+    codec = make_codec(rig, config, dbc=dbc, channel_map=channel_map)
+    ctrl = None if observe_only else make_controller(controller, rig)
+
+    status = None
+    if sys.stderr.isatty() and not as_json:
+        def status(st):
+            click.echo("\r" + format_status(st), nl=False, err=True)
+
+    if scenario is not None:
+        from hydrolog.sim import load_scenario
+
+        run = run_emulated(rig, load_scenario(scenario), ctrl, config, codec, duration=duration,
+                           load_mass=load_mass, load_schedule=load_schedule, rig_seed=rig_seed, seed=seed,
+                           observe_only=observe_only, on_status=status)
+        result = run.live
+        extra = {"emulated": {"scenario": scenario, **dict(run.emulator.stats)} if run.emulator else None}
+        bus_name = f"virtual:{run.channel}"
+    else:
+        kw = {"bitrate": bitrate} if bitrate else {}
+        bus = open_bus(interface, channel, **kw)
+        try:
+            result = run_live(bus, codec, rig, ctrl, config, observe_only=observe_only, lockstep=lockstep,
+                              duration=duration, on_status=status)
+        finally:
+            bus.shutdown()
+        extra = {}
+        bus_name = f"{interface}:{channel}"
+    if status is not None:
+        click.echo("", err=True)
+    st = result.stats
+    written = None
+    if output and st["samples"]:
+        log = result.to_log({**extra, "bus": bus_name, "dbc": codec.source, "controller": st["controller"]})
+        written = write_log(log, _output_path(output))
+    if st["fault"]:
+        where = f"; record in {written}" if written else ""
+        raise LiveError(f"{st['stop_reason']}; valves set to 0 V{where}")
+    if as_json:
+        echo_json({k: v for k, v in {**st, "output": str(written) if written else None}.items()})
+        return
+    lo, hi = st["ci95_kg"]
+    click.echo(f"stopped: {st['stop_reason']}")
+    click.echo(f"samples: {st['samples']} ({st['log_s']:.2f} s of log in {st['wall_s']:.2f} s wall, "
+               f"{st['realtime_factor'] or 0:.1f}x real time)")
+    click.echo(f"payload: {st['mass_kg']:.3f} kg, 95 % interval [{lo:.3f}, {hi:.3f}] kg")
+    click.echo(f"loop: decode + step + encode {st['loop_ms_mean']:.2f} ms mean, "
+               f"{st['loop_ms_p99']:.2f} ms p99, {st['loop_ms_max']:.2f} ms max, period {rig.sample_time * 1e3:.0f} ms")
+    click.echo(f"frames: {st['frames_received']} received, {st['frames_sent']} sent, "
+               f"{st['incomplete_periods']} incomplete periods")
+    if written:
+        click.echo(f"record: {written}")
