@@ -16,6 +16,7 @@ import click
 COMMANDS: dict[str, tuple[str, str, str]] = {
     "simulate": ("hydrolog.cli.simulate", "simulate", "Run the closed-loop simulator and write a log."),
     "inspect": ("hydrolog.cli.inspect", "inspect", "List what a log holds: channels, rates, ranges, gaps."),
+    "convert": ("hydrolog.cli.convert", "convert", "Convert a log between formats (CSV, MCAP, bags, MAT, CAN)."),
     "rig": ("hydrolog.cli.rig", "rig", "Rig description tools (URDF export)."),
     "live": ("hydrolog.cli.live", "live", "Run the controller and the payload estimator live on the rig's CAN bus."),
     "sim-rig": ("hydrolog.cli.sim_rig", "sim_rig", "Emulate the rig on a CAN bus (the simulated plant speaking the DBC)."),

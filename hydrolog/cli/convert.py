@@ -1,0 +1,36 @@
+"""``hydrolog convert LOG -o OUT``: any readable log into any format with a writer."""
+
+from __future__ import annotations
+
+import click
+
+FORMATS = ["csv", "mcap", "bag", "ros2", "ros2-mcap", "ros2-sqlite3", "mat", "candump", "asc", "blf",
+           "trc"]
+
+
+@click.command()
+@click.argument("log", type=click.Path(exists=False))
+@click.option("-o", "--output", required=True, type=click.Path(),
+              help="Output path; its suffix picks the format (.csv .mcap .bag .mat .log .asc .blf "
+                   ".trc; no suffix: a ROS 2 bag folder).")
+@click.option("--map", "channel_map", metavar="MAP",
+              help="Channel map for reading LOG: a file or a name in recipes/maps.")
+@click.option("--format", "fmt", type=click.Choice(FORMATS),
+              help="Output format when the suffix does not say (e.g. ros2-sqlite3).")
+@click.option("--json", "as_json", is_flag=True, help="Print what was written as JSON.")
+def convert(log, output, channel_map, fmt, as_json):
+    """Read LOG (any supported format) and write it as OUT.  Formats that cannot carry a column
+    (CAN carries only the DBC's signals) say which columns were left out."""
+    from hydrolog.cli.common import echo_json
+    from hydrolog.io.convert import convert_log
+
+    res = convert_log(log, output, channel_map=channel_map, format=fmt)
+    if as_json:
+        echo_json(res)
+    else:
+        click.echo(f"wrote {res['output']} ({res['format']}): {res['rows']} rows, "
+                   f"{len(res['columns'])} columns, {res['duration_s']:.3f} s")
+        if res["dropped"]:
+            click.echo(f"  not carried by {res['format']}: {', '.join(res['dropped'])}")
+        for i in res["issues"]:
+            click.echo(f"  read issue: {i}")
