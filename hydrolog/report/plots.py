@@ -104,6 +104,14 @@ def plot_payload(ax, t, m_hat, m_lo=None, m_hi=None, m_true=None,
         ax.plot(t, m_true, color="k", lw=1.0, ls="--", label="true mass")
     for k, te in enumerate(events):
         ax.axvline(te, color="C3", lw=0.8, ls=":", label="load change detected" if k == 0 else None)
+    # scale to the estimate and the truth: the band starts huge (no data yet) and would flatten all
+    core = np.concatenate([np.asarray(m_hat, float).ravel(),
+                           np.asarray(m_true, float).ravel() if m_true is not None else np.array([])])
+    core = core[np.isfinite(core)]
+    if core.size:
+        lo, hi = float(core.min()), float(core.max())
+        pad = max(0.15 * (hi - lo), 0.5)
+        ax.set_ylim(lo - pad, hi + pad)
     ax.set_title("Payload mass estimate")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("payload [kg]")

@@ -66,6 +66,9 @@ class ReportFiles:
 
 # ------------------------------------------------------------------ atomic files, JSON
 
+_UMASK = os.umask(0)
+os.umask(_UMASK)
+
 
 def write_bytes_atomic(path, data: bytes) -> Path:
     """Write ``data`` to a temporary file next to ``path``, then rename it over ``path``."""
@@ -80,6 +83,7 @@ def write_bytes_atomic(path, data: bytes) -> Path:
             fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
+        os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; give the file the usual mode
         os.replace(tmp, final)
     except OSError as err:
         Path(tmp).unlink(missing_ok=True)
