@@ -58,7 +58,9 @@ def limit_command(u, u_prev, u_max, du_max):
     """
     u = np.where(np.isfinite(u), u, 0.0)
     u = np.clip(u, -u_max, u_max)
-    return u_prev + np.clip(u - u_prev, -du_max, du_max)
+    step = u - u_prev
+    # within the rate limit the command passes bit for bit (no u_prev + (u - u_prev) rounding)
+    return np.where(np.abs(step) <= du_max, u, u_prev + np.clip(step, -du_max, du_max))
 
 
 def range_violation(sample: Sample, limits: Limits, names=None) -> str | None:

@@ -1,0 +1,220 @@
+"""The live loop against the rig emulator on python-can's virtual bus: lock-step runs, replay of the
+record to 1e-9 V, and every fault ending with 0 V on every valve."""
+
+import sys
+import types
+
+import can
+import numpy as np
+import pytest
+from can.interfaces.virtual import VirtualBus
+
+from hydrolog.control import make_controller
+from hydrolog.control.base import Sample
+from hydrolog.errors import LiveError
+from hydrolog.live.emulator import Fault
+from hydrolog.live.loop import LiveLoop, format_status
+from hydrolog.live.session import open_bus, run_emulated
+
+from .conftest import short_scenario
+
+
+def _samples(frame, n=4):
+    for _, r in frame.iterrows():
+        col = lambda k: np.array([r[f"{k}{i}"] for i in range(1, n + 1)])  # noqa: E731
+        yield Sample(t=r["t"], q=col("q"), pa=col("pa"), pb=col("pb"), qref=col("qref"), ps=r["ps"])
+
+
+@pytest.fixture(scope="module")
+def diarc_run(rig):
+    """3 s of lock-step DIARC with a 2.5 kg payload (shared by the checks below)."""
+    from hydrolog.live.adapter import CanCodec
+    from hydrolog.live.config import dbc_path, load_live_config
+
+    codec = CanCodec.from_dbc(dbc_path("lab4dof"))
+    return run_emulated(rig, short_scenario(3.0), make_controller("diarc", rig), load_live_config(), codec)
+
+
+def test_lockstep_run_completes_every_period(diarc_run):
+    st = diarc_run.live.stats
+    assert not st["fault"] and st["stop_reason"] == "done"
+    assert st["samples"] == 120 and st["incomplete_periods"] == 0
+    assert st["frames_sent"] == 121  # one command per sample, then 0 V at the end
+    assert diarc_run.emulator.stats["commands_received"] == 120
+
+
+def test_emulator_applied_exactly_what_was_sent(diarc_run):
+    frame = diarc_run.live.to_frame()
+    sent = frame[[f"usent{i}" for i in range(1, 5)]].to_numpy()
+    np.testing.assert_array_equal(diarc_run.emulator.u, sent)  # lock-step zero-order hold, in order
+    cmd = frame[[f"u{i}" for i in range(1, 5)]].to_numpy()
+    assert np.max(np.abs(sent - cmd)) <= 0.5e-3 + 1e-12  # the DBC's 1 mV step (no rate limiting here)
+
+
+def test_record_replays_to_the_same_commands(diarc_run, rig, tmp_path):
+    """The controller saw the decoded values and those are recorded: a fresh controller fed the
+    record (also after a write/read round trip) gives back every command to 1e-9 V."""
+    from hydrolog.io import read_log, write_log
+
+    log = diarc_run.live.to_log()
+    path = write_log(log, tmp_path / "live.csv")
+    for frame in (log.frame, read_log(path).frame):
+        ctrl = make_controller("diarc", rig)
+        ctrl.reset()
+        u = np.array([ctrl.step(s) for s in _samples(frame)])
+        np.testing.assert_allclose(u, frame[[f"u{i}" for i in range(1, 5)]].to_numpy(), rtol=0, atol=1e-9)
+
+
+def test_estimate_is_recorded_and_moves_towards_the_payload(diarc_run):
+    frame = diarc_run.live.to_frame()
+    m = frame["m_hat"].to_numpy()
+    assert np.all(np.isfinite(m))
+    assert abs(m[-1] - 2.5) < abs(m[0] - 2.5)
+    assert np.all(frame["m_lo"] <= frame["m_hat"]) and np.all(frame["m_hat"] <= frame["m_hi"])
+
+
+def test_status_line_names_estimate_interval_and_timing(diarc_run):
+    st = diarc_run.live.stats
+    line = format_status({"t": 2.975, "samples": st["samples"], "m_hat": st["mass_kg"], "ci95": st["ci95_kg"],
+                          "loop_ms_mean": st["loop_ms_mean"], "loop_ms_max": st["loop_ms_max"],
+                          "period_ms": 25.0})
+    assert f"{st['mass_kg']:6.2f} kg" in line and "/ 25 ms" in line and "120 samples" in line
+
+
+# ---------------------------------------------------------------------------- faults
+
+
+def _fault_run(rig, codec, live_config, channel, listener_factory, fault=None, live_bus=None):
+    lst = listener_factory(channel)
+    run = run_emulated(rig, short_scenario(2.0), make_controller("pid", rig), live_config, codec,
+                       faults=[fault] if fault else [], channel=channel, live_bus=live_bus)
+    frames = lst.close()
+    return run, [codec.decode_command(bytes(m.data)) for m in frames
+                 if not m.is_error_frame and codec.is_command(m.arbitration_id)]
+
+
+@pytest.mark.parametrize("kind, reason", [
+    ("bad_length", "malformed frame: frame Pressures1 (0x110) has 7 bytes, the DBC says 8"),
+    ("angle_range", "angle q1 (j1) = 2.0000 rad is outside"),
+    ("error_frame", "bus error: error frame received"),
+])
+def test_fault_in_a_frame_stops_with_zero_volt_in_the_same_period(rig, codec, live_config, channel,
+                                                                   listener_factory, kind, reason):
+    run, cmds = _fault_run(rig, codec, live_config, channel, listener_factory, Fault(kind, 0.5))
+    st = run.live.stats
+    assert st["fault"] and reason in st["stop_reason"]
+    # periods 0..19 were answered, period 20 (t = 0.5 s) brought the fault: its answer is 0 V
+    assert len(cmds) == 21 and st["samples"] <= 21
+    np.testing.assert_array_equal(cmds[-1], np.zeros(4))
+    assert np.any(np.abs(np.array(cmds[:-1])) > 0.01)  # the controller was really driving
+    np.testing.assert_array_equal(run.emulator.u[-1], np.zeros(4))  # and the rig applied 0 V
+
+
+def test_silent_rig_trips_the_watchdog_and_zeroes_the_valves(rig, codec, live_config, channel, listener_factory):
+    run, cmds = _fault_run(rig, codec, live_config, channel, listener_factory, Fault("silence", 0.5))
+    st = run.live.stats
+    assert st["fault"] and st["stop_reason"].startswith("watchdog: no complete sensor sample")
+    assert st["samples"] == 20 and len(cmds) == 21
+    np.testing.assert_array_equal(cmds[-1], np.zeros(4))
+    np.testing.assert_array_equal(run.emulator.u[-1], np.zeros(4))
+
+
+class RecvFailsBus(VirtualBus):
+    """A virtual bus whose receive raises CanOperationError after a number of frames."""
+
+    fail_after = 100
+
+    def _recv_internal(self, timeout):
+        self.calls = getattr(self, "calls", 0) + 1
+        if self.calls > self.fail_after:
+            raise can.CanOperationError("controller went bus-off")
+        return super()._recv_internal(timeout)
+
+
+def test_bus_exception_stops_with_zero_volt(rig, codec, live_config, channel, listener_factory):
+    bus = RecvFailsBus(channel=channel)
+    try:
+        run, cmds = _fault_run(rig, codec, live_config, channel, listener_factory, live_bus=bus)
+    finally:
+        bus.shutdown()
+    st = run.live.stats
+    assert st["fault"] and st["stop_reason"] == "bus error: controller went bus-off"
+    assert st["samples"] >= 1
+    np.testing.assert_array_equal(cmds[-1], np.zeros(4))
+    assert len(cmds) == st["samples"] + 1
+
+
+def test_period_overrun_stops_with_zero_volt(rig, codec, live_config, channel, listener_factory):
+    """A controller step that takes 1.2 periods (on a clock the test drives) trips the overrun check."""
+    clock = {"t": 0.0}
+
+    class SlowPid:
+        name = "slow-pid"
+
+        def __init__(self):
+            self.inner = make_controller("pid", rig)
+            self.k = 0
+
+        def reset(self):
+            self.inner.reset()
+
+        def step(self, sample):
+            self.k += 1
+            if self.k == 10:
+                clock["t"] += 1.2 * rig.sample_time
+            return self.inner.step(sample)
+
+        def diagnostics(self):
+            return {}
+
+    import time
+
+    lst = listener_factory(channel)
+    live_bus, emu_bus = open_bus("virtual", channel), open_bus("virtual", channel)
+    from hydrolog.live.emulator import RigEmulator
+    import threading
+
+    emu = RigEmulator.from_scenario(emu_bus, codec, rig, short_scenario(1.0), lockstep=True, command_timeout=1.0)
+    th = threading.Thread(target=emu.run, args=(1.0,), daemon=True)
+    loop = LiveLoop(live_bus, codec, rig, SlowPid(), live_config, lockstep=True,
+                    clock=lambda: time.perf_counter() + clock["t"])
+    th.start()
+    res = loop.run(max_samples=40)
+    th.join(5.0)
+    live_bus.shutdown(), emu_bus.shutdown()
+    cmds = lst.commands(codec) if lst.close() is not None else []
+    assert res.stats["fault"] and res.stats["stop_reason"].startswith("period overrun")
+    assert res.stats["samples"] == 10 and len(cmds) == 11
+    np.testing.assert_array_equal(cmds[-1], np.zeros(4))
+
+
+def test_nothing_is_sent_before_the_first_complete_sample(rig, codec, live_config, channel, listener_factory):
+    """Only the angle frames arrive: no sample ever completes, the watchdog trips, not one frame is sent."""
+    lst = listener_factory(channel)
+    live_bus, rig_bus = open_bus("virtual", channel), open_bus("virtual", channel)
+    ang = [(f, d) for f, d in codec.encode_sensors({"q1": 0.1, "q2": 0.2, "q3": -0.5, "q4": 0.0})
+           if codec.message_name(f).startswith("JointAngles")]
+    for f, d in ang:
+        rig_bus.send(can.Message(arbitration_id=f, data=d, is_extended_id=False))
+    res = LiveLoop(live_bus, codec, rig, make_controller("pid", rig), live_config).run()
+    live_bus.shutdown(), rig_bus.shutdown()
+    frames = lst.close()
+    assert res.stats["fault"] and res.stats["stop_reason"].startswith("watchdog")
+    assert res.stats["frames_sent"] == 0 and res.stats["samples"] == 0
+    assert len(frames) == len(ang)  # the listener heard the rig's frames and nothing else
+
+
+def test_observe_only_sends_no_frame_at_all(rig, codec, live_config, channel, listener_factory):
+    lst = listener_factory(channel)
+    run = run_emulated(rig, short_scenario(1.0), None, live_config, codec, observe_only=True, channel=channel)
+    frames = lst.close()
+    st = run.live.stats
+    assert not st["fault"] and st["frames_sent"] == 0 and st["samples"] == 40
+    assert len(frames) == run.emulator.stats["frames_sent"]  # every frame on the bus is the rig's
+    assert not any(codec.is_command(m.arbitration_id) for m in frames)
+    assert np.isfinite(run.live.to_frame()["m_hat"].to_numpy()).all()
+
+
+def test_live_loop_needs_a_controller_unless_observing(rig, codec, live_config):
+    with pytest.raises(LiveError, match="needs a controller"):
+        LiveLoop(None, codec, rig, None, live_config)
