@@ -146,6 +146,7 @@ def simulate(scenario, rig=None, controller="pid", load_mass=None, load_schedule
     frame = pd.DataFrame(cols)
 
     d = plant.diag
+    standing = plant.params.p_crack + plant.params.pump_flow / plant.params.relief_gain  # no draw
     u_max = plant.params.u_max
     diagnostics = {
         **saturation_stats(U, u_max, Ts),
@@ -156,7 +157,9 @@ def simulate(scenario, rig=None, controller="pid", load_mass=None, load_schedule
         "over_demand_time_s": d.over_demand_time,
         "min_supply_pressure_pa": d.min_ps,
         "max_supply_pressure_pa": d.max_ps,
-        "supply_sag_pa": plant.params.p_crack - d.min_ps,
+        "standing_supply_pressure_pa": standing,
+        "supply_sag_pa": standing - d.min_ps,
+        "pump_limited_time_s": d.pump_limited_time,
         "dropouts": int(drop.sum()),
     }
     meta = LogMeta(

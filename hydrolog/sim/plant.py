@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hydrolog.model.hydraulics import P_LAMINAR, signed_sqrt
+from hydrolog.model.hydraulics import P_LAMINAR
 from hydrolog.model.kinematics import Geometry
 from hydrolog.rig import Rig
 from hydrolog.sim.perturb import PhysicalRig, nominal_rig
@@ -50,6 +50,12 @@ IDEAL_SIGN_BAND = 1.0e-4
 DEFAULT_DT = 1.0e-3
 
 _T = np.tril(np.ones((3, 3)))  # phi = T q[1:]: elevations of links 2..4 (kinematics.elevations)
+_TT = np.ascontiguousarray(_T.T)
+_D3 = np.diag_indices(3)
+_D4 = np.diag_indices(4)
+_SQRT_PLAM = math.sqrt(P_LAMINAR)
+_ZERO4 = np.zeros(4)
+_ZERO4.setflags(write=False)
 
 
 # ====================================================================== rigid body
@@ -128,19 +134,21 @@ def rigid_body(bd: Bodies, q, qd):
     phi = np.cumsum(q[1:])
     phid = np.cumsum(qd[1:])
     cp, sp = np.cos(phi), np.sin(phi)
-    cos_ij = np.outer(cp, cp) + np.outer(sp, sp)  # cos(phi_i - phi_j)
-    sin_ij = np.outer(sp, cp) - np.outer(cp, sp)  # sin(phi_i - phi_j)
-    Mphi = bd.A * cos_ij + np.diag(bd.P)
+    cc, ss = cp[:, None], sp[:, None]
+    cos_ij = cc * cp + ss * sp  # cos(phi_i - phi_j)
+    sin_ij = ss * cp - cc * sp  # sin(phi_i - phi_j)
+    Mphi = bd.A * cos_ij
+    Mphi[_D3] += bd.P
     r = bd.r0 + bd.c @ cp  # radial distance of every body from the slew axis
     J1 = bd.m @ (r * r) + bd.J0 + bd.E @ (sp * sp)
     dJ1 = -2.0 * sp * (r @ bd.mc) + 2.0 * sp * cp * bd.E  # dJ1/dphi_i
     h_phi = (bd.A * sin_ij) @ (phid * phid) - 0.5 * dJ1 * qd[0] ** 2 + bd.g * bd.a * cp
     M = np.zeros((4, 4))
     M[0, 0] = J1
-    M[1:, 1:] = _T.T @ Mphi @ _T
+    M[1:, 1:] = _TT @ Mphi @ _T
     h = np.empty(4)
     h[0] = (dJ1 @ phid) * qd[0]
-    h[1:] = _T.T @ h_phi
+    h[1:] = _TT @ h_phi
     return M, h
 
 
@@ -199,6 +207,17 @@ class PlantParams:
     Fc: np.ndarray
     Fv: np.ndarray
     offset: np.ndarray
+    # actuator geometry for the hot path (see actuator_geometry)
+    rotary: np.ndarray = None
+    phi0: np.ndarray = None
+    ab: np.ndarray = None
+    ab2: np.ndarray = None
+    two_ab: np.ndarray = None
+    lever: np.ndarray = None
+    l_retracted: np.ndarray = None
+    x_rot0: np.ndarray = None
+    area_a2: np.ndarray = None
+    area_b2: np.ndarray = None
     k_stop: float = END_STOP_STIFFNESS
     c_stop: float = END_STOP_DAMPING
 
@@ -225,6 +244,12 @@ def plant_params(physical: PhysicalRig, ideal: bool = False) -> PlantParams:
         stribeck=not ideal, Fc_cyl=Fc_cyl, Fs_cyl=rig.plant.stribeck_ratio * Fc_cyl,
         Fv_cyl=Fv / mu_ref**2, v_s=rig.plant.stribeck_velocity, v_st=rig.plant.stiction_velocity,
         Fc=Fc, Fv=Fv, offset=np.array([j.friction.offset for j in js]),
+        rotary=acts.rotary, phi0=acts.phi0, ab=np.where(acts.rotary, 0.5, acts.a * acts.b),
+        # a rotary actuator gets a dummy triangle (a = 1, b = 0.5) so that no NaN appears
+        ab2=np.where(acts.rotary, 1.25, acts.a**2 + acts.b**2),
+        two_ab=np.where(acts.rotary, 1.0, 2 * acts.a * acts.b), lever=acts.lever,
+        l_retracted=acts.l_retracted, x_rot0=acts.stroke / 2, area_a2=acts.area_a**2,
+        area_b2=acts.area_b**2,
     )
 
 
@@ -251,25 +276,45 @@ class StepInfo:
     penetration: np.ndarray
 
 
-def _dsqrt(dp):
-    """d signed_sqrt / d dp, 1/sqrt(Pa) (the laminar slope below P_LAMINAR)."""
-    a = np.abs(dp)
-    return np.where(a >= P_LAMINAR, 0.5 / np.sqrt(np.maximum(a, P_LAMINAR)), 1.0 / math.sqrt(P_LAMINAR))
-
-
-def friction_secant(p: PlantParams, q, qd, mu):
+def friction_secant(p: PlantParams, qd, mu):
     """Friction torque as ``S qd + tau_0``: secant slope S >= 0 (N m s/rad) and offset tau_0 (N m).
 
     Plant law (cylinder, Stribeck with stiction): tau_f = mu F(mu qd), S = mu^2 F(v)/v.
     Model law (``ideal``): Fc s(qd) + Fv qd + offset, s linear inside +-IDEAL_SIGN_BAND.
+
+    qd, mu : ndarray, shape (4,), rad/s and m/rad
     """
     if p.stribeck:
         v = mu * qd
         x = v / p.v_st
-        th_over_v = np.where(np.abs(x) > 1e-8, np.tanh(x) / np.where(x == 0, 1.0, v), 1.0 / p.v_st)
+        small = np.abs(x) < 1e-8
+        th_over_v = np.where(small, 1.0, np.tanh(x) / np.where(small, 1.0, x)) / p.v_st  # tanh(v/v_st)/v
         level = p.Fc_cyl + (p.Fs_cyl - p.Fc_cyl) * np.exp(-(v / p.v_s) ** 2)
         return mu * mu * (level * th_over_v + p.Fv_cyl), 0.0
     return p.Fc / np.maximum(np.abs(qd), IDEAL_SIGN_BAND) + p.Fv, p.offset
+
+
+def actuator_geometry(p: PlantParams, q):
+    """Moment arm mu(q) (m/rad) and piston position x(q) (m), shape (4,) each: the same as
+    ActuatorSet.mu and .piston_position, in fewer operations (the substep's hot path)."""
+    psi = q + p.phi0
+    l_cyl = np.sqrt(p.ab2 - p.two_ab * np.cos(psi))
+    mu = np.where(p.rotary, p.lever, p.ab * np.sin(psi) / l_cyl)
+    x = np.where(p.rotary, p.x_rot0 + p.lever * q, l_cyl - p.l_retracted)
+    return mu, x
+
+
+def _solve_block(A, b):
+    """Solve A y = b for the 4x4 A of the velocity step, block diagonal (1 + 3x3, the slew joint
+    decouples from the pitch joints: M_1j = 0), by Cramer's rule on floats."""
+    (a, b1, c), (d, e, f), (g, h, i) = A[1:, 1:].tolist()
+    r0, r1, r2, r3 = b.tolist()
+    ei_fh, fg_di, dh_eg = e * i - f * h, f * g - d * i, d * h - e * g
+    det = a * ei_fh + b1 * fg_di + c * dh_eg
+    y1 = (r1 * ei_fh + b1 * (r3 * f - r2 * i) + c * (r2 * h - r3 * e)) / det
+    y2 = (a * (r2 * i - r3 * f) + r1 * fg_di + c * (r3 * d - r2 * g)) / det
+    y3 = (a * (r3 * e - r2 * h) + b1 * (r2 * g - r3 * d) + r1 * dh_eg) / det
+    return np.array([r0 / A[0, 0], y1, y2, y3])
 
 
 def plant_step(p: PlantParams, bd: Bodies, s: PlantState, u, dt: float):
@@ -289,44 +334,52 @@ def plant_step(p: PlantParams, bd: Bodies, s: PlantState, u, dt: float):
     # valve spool: first-order lag, exact over the step; deadband = residual spool overlap
     spool = s.spool + (1.0 - np.exp(-dt / p.tau_v)) * (u - s.spool)
     uf = np.sign(spool) * np.maximum(np.abs(spool) - p.deadband, 0.0) if p.deadband > 0 else spool
-    acts = p.actuators
     q, qd, pa, pb, ps = s.q, s.qd, s.pa, s.pb, s.ps
-    mu = acts.mu(q)
-    x = acts.piston_position(q)
+    mu, x = actuator_geometry(p, q)
     xc = np.clip(x, 0.0, p.stroke)
     Va = p.dead_a + p.area_a * xc
     Vb = p.dead_b + p.area_b * (p.stroke - xc)
-    # orifice flows of eq. 5 (Q_a into chamber a, Q_b out of chamber b)
+    # orifice flows of eq. 5 (Q_a into chamber a, Q_b out of chamber b); signed_sqrt(dp) written
+    # as dp / sqrt(max(|dp|, P_LAMINAR)) (the same function: laminar below P_LAMINAR)
     pos = uf >= 0
     dp1 = np.where(pos, ps - pa, pa - p.pt)
     dp2 = np.where(pos, pb - p.pt, ps - pb)
-    Qa = p.kq * uf * signed_sqrt(dp1)
-    Qb = p.kq * uf * signed_sqrt(dp2)
+    r1 = np.sqrt(np.maximum(np.abs(dp1), P_LAMINAR))
+    r2 = np.sqrt(np.maximum(np.abs(dp2), P_LAMINAR))
+    kqu = p.kq * uf
+    Qa = kqu * dp1 / r1
+    Qb = kqu * dp2 / r2
     leak = p.leakage * (pa - pb)
     Ka, Kb = p.beta / Va, p.beta / Vb
     # eq. 4 per chamber, flows explicit: pa' = pa_e - dt Ka A_a mu qd', pb' = pb_e + dt Kb A_b mu qd'
     pa_e = pa + dt * Ka * (Qa - leak)
-    pb_e = pb + dt * Kb * (-Qb + leak)
-    K = mu * mu * (Ka * p.area_a**2 + Kb * p.area_b**2)  # hydraulic spring at the joint, N m/rad
+    pb_e = pb + dt * Kb * (leak - Qb)
+    K = mu * mu * (Ka * p.area_a2 + Kb * p.area_b2)  # hydraulic spring at the joint, N m/rad
     tau_h = mu * (pa_e * p.area_a - pb_e * p.area_b)  # eq. 2 with the step's flows
-    S, tau0 = friction_secant(p, q, qd, mu)
-    # end stops
-    pen = np.maximum(-x, 0.0) - np.maximum(x - p.stroke, 0.0)  # >0 pushes out, <0 pushes in
-    contact = pen != 0.0
-    tau_stop = mu * p.k_stop * pen
-    D_stop = np.where(contact, mu * mu * (p.c_stop + dt * p.k_stop), 0.0)
+    S, tau0 = friction_secant(p, qd, mu)
+    # end stops: penetration > 0 pushes out of the retracted stop, < 0 in from the extended one
+    pen = np.maximum(-x, 0.0) - np.maximum(x - p.stroke, 0.0)
+    touching = bool(pen.any())
     # the velocity step: (M + dt (S + D) + dt^2 K) qd' = M qd + dt (tau_h + tau_stop - tau0 - h)
     M, h = rigid_body(bd, q, qd)
-    A = M + np.diag(dt * (S + D_stop) + dt * dt * K)
-    qd_new = np.linalg.solve(A, M @ qd + dt * (tau_h + tau_stop - tau0 - h))
+    diag = dt * S + (dt * dt) * K
+    rhs = M @ qd + dt * (tau_h - tau0 - h)
+    if touching:
+        contact = pen != 0.0
+        diag = diag + dt * np.where(contact, mu * mu * (p.c_stop + dt * p.k_stop), 0.0)
+        rhs = rhs + dt * mu * p.k_stop * pen
+    A = M.copy()
+    A[_D4] += diag
+    qd_new = _solve_block(A, rhs)
     q_new = q + dt * qd_new
     xdot = mu * qd_new
     pa_new = np.maximum(pa_e - dt * Ka * p.area_a * xdot, 0.0)  # no tension in the oil
     pb_new = np.maximum(pb_e + dt * Kb * p.area_b * xdot, 0.0)
     # supply line: pump in, valves' draw and relief out; draw and relief taken implicitly in ps
-    dps = np.where(pos, dp1, dp2)  # drop across the land fed from supply
-    draw = float(np.sum(np.where(pos, Qa, -Qb)))
-    g_draw = float(np.sum(p.kq * np.abs(uf) * _dsqrt(dps)))  # d draw / d ps
+    draw = float(np.where(pos, Qa, -Qb).sum())
+    # d draw / d ps: the land fed from supply, d(dp/sqrt(max(|dp|, P_LAM)))/d dp
+    rs = np.where(pos, r1, r2)
+    g_draw = float((np.abs(kqu) * np.where(rs > _SQRT_PLAM, 0.5, 1.0) / rs).sum())
     c = p.beta / p.line_volume
     num = ps + dt * c * (p.pump_flow - draw + g_draw * ps)
     den = 1.0 + dt * c * g_draw
@@ -337,7 +390,7 @@ def plant_step(p: PlantParams, bd: Bodies, s: PlantState, u, dt: float):
         relief = p.relief_gain * (ps_new - p.p_crack)
     ps_new = max(ps_new, 0.0)
     new = PlantState(t=s.t + dt, q=q_new, qd=qd_new, pa=pa_new, pb=pb_new, spool=spool, ps=ps_new)
-    return new, StepInfo(draw=draw, relief=relief, penetration=np.abs(pen))
+    return new, StepInfo(draw=draw, relief=relief, penetration=np.abs(pen) if touching else _ZERO4)
 
 
 def equilibrium_state(p: PlantParams, bd: Bodies, q, ps=None, t: float = 0.0) -> PlantState:
@@ -369,7 +422,8 @@ class PlantDiagnostics:
     time : s simulated;  end_stop_time : ndarray (4,), s in contact with an end stop;
     max_penetration : ndarray (4,), m;  min_stop_margin : ndarray (4,), m (closest approach
     to either end, negative = contact);  max_draw : m^3/s;  over_demand_time : s with the
-    valves' draw above the pump flow;  min_ps : Pa;  max_ps : Pa.
+    valves' draw above the pump flow;  min_ps, max_ps : Pa;  pump_limited_time : s with the
+    supply below the relief's cracking pressure (relief shut: all the pump's flow is used).
     """
 
     time: float = 0.0
@@ -380,6 +434,7 @@ class PlantDiagnostics:
     over_demand_time: float = 0.0
     min_ps: float = np.inf
     max_ps: float = 0.0
+    pump_limited_time: float = 0.0
 
 
 class Plant:
@@ -447,6 +502,8 @@ class Plant:
                 d.over_demand_time += h
             if s.ps < d.min_ps:
                 d.min_ps = s.ps
+            if s.ps < p.p_crack:
+                d.pump_limited_time += h
             if s.ps > d.max_ps:
                 d.max_ps = s.ps
             if info.penetration.any():
