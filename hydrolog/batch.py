@@ -104,15 +104,38 @@ class BatchResult:
 
 
 def known_suffixes() -> tuple[str, ...]:
-    from hydrolog.io.registry import READERS
+    """File suffixes that hydrolog.io reads (``.csv``, ``.mcap``, ``.bag``, ...)."""
+    from hydrolog.io import registry
 
-    return tuple(sorted(READERS))
+    table = getattr(registry, "_READ_SUFFIX", None) or {f".{k}": k for k in registry.READERS}
+    return tuple(sorted(k for k in table if k))
+
+
+def _is_bag_folder(p: Path) -> bool:
+    return p.is_dir() and (p / "metadata.yaml").is_file()
 
 
 def _is_log(p: Path, suffixes) -> bool:
     name = p.name
-    return (p.is_file() and p.suffix.lower() in suffixes and not name.startswith(".")
-            and not name.endswith(".meta.json") and name not in ("summary.json", "summary.csv"))
+    if name.startswith(".") or name.endswith(".meta.json") or name in ("summary.json", "summary.csv"):
+        return False
+    return _is_bag_folder(p) or (p.is_file() and p.suffix.lower() in suffixes)
+
+
+def _folder_logs(root: Path, suffixes) -> list[Path]:
+    """Log files under ``root`` (recursively); a ROS 2 bag folder counts as one log."""
+    out = []
+    for dirpath, dirnames, filenames in os.walk(root):
+        d = Path(dirpath)
+        keep = []
+        for name in sorted(dirnames):
+            if _is_bag_folder(d / name):
+                out.append(d / name)
+            elif not name.startswith("."):
+                keep.append(name)
+        dirnames[:] = keep
+        out += [d / f for f in filenames if _is_log(d / f, suffixes)]
+    return sorted(out)
 
 
 def expand_inputs(inputs: Iterable[str | os.PathLike], suffixes: Sequence[str] | None = None) -> list[Path]:
@@ -131,10 +154,10 @@ def expand_inputs(inputs: Iterable[str | os.PathLike], suffixes: Sequence[str] |
     out: list[Path] = []
     for raw in inputs:
         p = Path(raw)
-        if p.is_file():
+        if p.is_file() or _is_bag_folder(p):
             found = [p]
         elif p.is_dir():
-            found = sorted(q for q in p.rglob("*") if _is_log(q, suffixes))
+            found = _folder_logs(p, suffixes)
         elif glob.has_magic(str(raw)):
             found = sorted(Path(q) for q in glob.glob(str(raw), recursive=True) if _is_log(Path(q), suffixes))
         else:
