@@ -114,11 +114,12 @@ def hac_payload_variance(A, r, Hinv, lags: int) -> float:
     return v
 
 
-def calibrate(log, rig, config=None):
+def calibrate(log, rig, config=None, offsets: bool = True):
     """Identify link masses, friction and offsets from an empty-arm log (m_t = 0).
 
-    Batch least squares with bounds (scipy.optimize.lsq_linear: masses and friction >= 0) on
-    the filtered regressors of the estimator (same filters, same weights).
+    Batch least squares with bounds (scipy.optimize.lsq_linear, BVLS) on the filtered
+    regressors of the estimator (same filters, same weights): link masses within [0.5, 2] x
+    the starting rig's, friction >= 0, offsets free.
 
     Returns
     -------
@@ -145,11 +146,19 @@ def calibrate(log, rig, config=None):
     w = est.w
     A = (Phi[learnable][:, :, cols] * w[None, :, None]).reshape(-1, len(cols))
     b = (y[learnable] * w).reshape(-1)
-    lo = np.concatenate([np.full(12, 0.0), np.full(4, -np.inf)])
+    nominal = rig.arm.theta(0.0)[1:]
+    # link masses within [0.5, 2] x the rig file (a link the log barely excites, such as the
+    # turret seen only by the slew joint, must not be identified as 0 kg); friction >= 0
+    lo = np.concatenate([0.5 * nominal[:4], np.full(8, 0.0), np.full(4, -np.inf)])
+    hi = np.concatenate([2.0 * nominal[:4], np.full(12, np.inf)])
     # scale columns so the solver sees comparable magnitudes
     sc = np.linalg.norm(A, axis=0)
     sc[sc == 0] = 1.0
-    res = lsq_linear(A / sc, b, bounds=(lo * sc, np.full(16, np.inf)), method="bvls")
+    if not offsets:  # keep the rig file's offsets: identify masses and friction only
+        b = b - A[:, 12:] @ nominal[12:]
+        lo[12:], hi[12:] = nominal[12:] - 1e-12, nominal[12:] + 1e-12
+    res = lsq_linear(A / sc, b if offsets else b + A[:, 12:] @ nominal[12:],
+                     bounds=(lo * sc, hi * sc), method="bvls")
     theta = res.x / sc
     r = (b - A @ theta).reshape(-1, 4) / w
     names = rig.arm.param_names[1:]
@@ -160,7 +169,6 @@ def calibrate(log, rig, config=None):
                                  offset=float(theta[12 + i]))
         joints.append(dataclasses.replace(j, link=link, friction=fr))
     rig_out = dataclasses.replace(rig, joints=tuple(joints))
-    nominal = rig.arm.theta(0.0)[1:]
     report = {"identified": dict(zip(names, map(float, theta))),
               "nominal": dict(zip(names, map(float, nominal))),
               "residual_rms_Nm": [float(v) for v in np.sqrt(np.mean(r**2, 0))],

@@ -153,6 +153,7 @@ class PayloadEstimator:
         self._T = cfg.forgetting_time if cfg.forgetting_time and math.isfinite(cfg.forgetting_time) else 0.0
         self._block = max(2, int(round(cfg.ci_block / self.ts)))
         self._fixed = self.theta_rig[self.X]
+        self._d = np.arange(4)
         self._lam_cache = (None, 1.0)
         self.reset()
 
@@ -261,6 +262,9 @@ class PayloadEstimator:
         y : (4,) N m filtered torque; Phi : (4, 17) filtered regressor.
         """
         w = self.w
+        if self.cfg.v_min > 0:
+            # joints inside the stiction band carry unknown static friction: drop their rows
+            w = np.where(np.abs(Phi[self._d, 9 + self._d]) >= self.cfg.v_min, w, 0.0)
         rls = self.rls
         yE = w * (y - Phi[:, self.X] @ self._fixed)
         PhiE = Phi[:, self.E] * w[:, None]

@@ -1,0 +1,44 @@
+"""``hydrolog calibrate``: link masses, friction and offsets from an empty-arm log -> rig file."""
+
+from __future__ import annotations
+
+import click
+
+
+@click.command()
+@click.argument("log_file", metavar="LOG", type=click.Path(dir_okay=True))
+@click.option("--rig", "rig_file", default=None, metavar="RIG", help="Rig file or name to start from (default lab4dof).")
+@click.option("--map", "map_file", default=None, metavar="MAP", help="Channel map for the reader.")
+@click.option("--config", "config_file", default=None, metavar="TOML", help="Estimator settings (filters, weights).")
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), metavar="RIG_OUT.toml",
+              help="Rig file to write; `hydrolog estimate --rig RIG_OUT.toml` takes it.")
+@click.option("--json", "as_json", is_flag=True, help="Print the identified values as JSON.")
+def calibrate(log_file, rig_file, map_file, config_file, output, as_json):
+    """Identify link masses, friction and torque offsets from an empty-arm LOG (no payload)
+    by batch least squares on the estimator's filtered regressors, and write a rig file."""
+    import datetime
+
+    from hydrolog.cli.common import dumps, rig_option_value, write_text_atomic
+    from hydrolog.estimation import load_estimator_config
+    from hydrolog.estimation.batch import calibrate as identify
+    from hydrolog.io import read_log
+    from hydrolog.rig import rig_to_toml
+
+    log = read_log(log_file, map_file)
+    rig = rig_option_value(rig_file)
+    rig_out, rep = identify(log, rig, load_estimator_config(config_file))
+    rms = ", ".join(f"{v:.2f}" for v in rep["residual_rms_Nm"])
+    header = (f"Calibrated by `hydrolog calibrate` on {datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC\n"
+              f"from the empty-arm log {log_file} ({rep['samples']} samples), starting from rig "
+              f"{rig.source or rig.name}.\n"
+              f"Identified (batch LS on the filtered regressors, m_t = 0): link masses, Coulomb and "
+              f"viscous friction, torque offsets.\nEverything else is copied from the starting rig. "
+              f"Residual RMS per joint: {rms} N m.")
+    write_text_atomic(output, rig_to_toml(rig_out, header))
+    if as_json:
+        click.echo(dumps({**rep, "output": str(output)}))
+    else:
+        click.echo(f"{output}: calibrated from {log_file} ({rep['samples']} samples)")
+        for k, v in rep["identified"].items():
+            click.echo(f"  {k:6s} {v:10.3f}   (was {rep['nominal'][k]:.3f})")
+        click.echo(f"  residual RMS per joint: {rms} N m")

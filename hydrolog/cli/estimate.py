@@ -1,0 +1,72 @@
+"""``hydrolog estimate``: payload mass with its 95 % interval, events and figures from a log."""
+
+from __future__ import annotations
+
+import click
+
+
+def _fmt(v, spec=".3f"):
+    return "-" if v is None else format(v, spec)
+
+
+def render_summary(stats: dict, source: str) -> str:
+    """The short human summary of an estimate."""
+    lo, hi = stats["ci95_kg"]
+    lines = [f"{source}: payload {stats['mass_kg']:.3f} kg (95 % {lo:.3f} .. {hi:.3f} kg), "
+             f"estimating {stats['estimate']} with rig {stats['rig']}"]
+    conv = stats["converged_at_s"]
+    lines.append(f"  converged at {_fmt(conv, '.2f')} s" if conv is not None else "  never converged")
+    for i, s in enumerate(stats["segments"], 1):
+        row = (f"  segment {i}: {s['t_start']:.2f}-{s['t_end']:.2f} s  {s['mass_kg']:.3f} kg"
+               f" [{s['ci95_kg'][0]:.3f}, {s['ci95_kg'][1]:.3f}]")
+        if "true_mass_kg" in s:
+            row += f"  true {s['true_mass_kg']:.3f} kg, error {_fmt(s['error_pct'], '+.2f')} %"
+        row += (f"  converged after {s['convergence_s']:.2f} s" if s["settled"] else "  never settled")
+        lines.append(row)
+    ev = stats["events"]
+    if ev:
+        lines.append("  load changes detected at " + ", ".join(f"{e['t']:.2f} s" for e in ev))
+    det = stats.get("excitation_detail") or {}
+    lines.append(f"  excitation {stats['excitation']:.3f}: {det.get('message', '')}".rstrip(": "))
+    skipped = stats["skipped_samples"] + stats["dropped_samples"]
+    if skipped:
+        lines.append(f"  skipped {stats['skipped_samples']} samples with NaN and "
+                     f"{stats['dropped_samples']} missing from the time axis ({stats['gaps']} gaps); "
+                     f"the estimate was held through them")
+    lines.append(f"  {stats['samples_per_s']:.0f} samples/s, {stats['log_seconds_per_s']:.0f} x real time")
+    return "\n".join(lines)
+
+
+@click.command()
+@click.argument("log_file", metavar="LOG", type=click.Path(dir_okay=True))
+@click.option("--rig", "rig_file", default=None, metavar="RIG",
+              help="Rig file or name (default lab4dof); a calibrated one from `hydrolog calibrate`.")
+@click.option("--map", "map_file", default=None, metavar="MAP", help="Channel map for the reader.")
+@click.option("--config", "config_file", default=None, metavar="TOML",
+              help="Estimator settings (recipes/estimators/*.toml or a name there).")
+@click.option("--estimate", "what", default=None,
+              type=click.Choice(["payload", "payload+friction", "payload+friction+offsets", "all"]),
+              help="Which parameters of eq. 6 to estimate (overrides the settings).")
+@click.option("-o", "--output", default=None, type=click.Path(dir_okay=False),
+              help="Write the trace (m_hat, interval, theta_hat, excitation, events): .csv or .mcap.")
+@click.option("--json", "as_json", is_flag=True, help="Print the figures as one JSON object.")
+def estimate(log_file, rig_file, map_file, config_file, what, output, as_json):
+    """Estimate the payload mass online over LOG, as the rig's controller would see it."""
+    import dataclasses
+
+    from hydrolog.cli.common import dumps, rig_option_value
+    from hydrolog.estimation import estimate_log, load_estimator_config
+    from hydrolog.io import read_log, write_log
+
+    log = read_log(log_file, map_file)
+    rig = rig_option_value(rig_file)
+    cfg = load_estimator_config(config_file)
+    if what:
+        cfg = dataclasses.replace(cfg, estimate=what)
+    res = estimate_log(log, rig, cfg)
+    if output:
+        write_log(res.to_trace(), output)
+    if as_json:
+        click.echo(dumps(res.stats))
+    else:
+        click.echo(render_summary(res.stats, str(log_file)))

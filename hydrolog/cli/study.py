@@ -1,0 +1,29 @@
+"""``hydrolog study``: run a paper experiment from recipes/studies/*.toml."""
+
+from __future__ import annotations
+
+import click
+
+
+@click.command()
+@click.argument("recipe", metavar="RECIPE")
+@click.option("-o", "--output", "out_dir", required=True, type=click.Path(file_okay=False),
+              help="Folder for the markdown and JSON results (created).")
+@click.option("-j", "--jobs", default=2, show_default=True, type=click.IntRange(1, 64),
+              help="Parallel processes for the simulated runs.")
+@click.option("--json", "as_json", is_flag=True, help="Print the study's acceptance figures as JSON.")
+def study(recipe, out_dir, jobs, as_json):
+    """Run the study RECIPE (a recipes/studies/*.toml file or its name) into a folder."""
+    from pathlib import Path
+
+    from hydrolog.cli.common import dumps
+    from hydrolog.studies import run_study
+
+    data = run_study(recipe, out_dir, jobs)
+    acc = {label: d["acceptance"] for label, d in data.get("rigs", {}).items()}
+    if as_json:
+        click.echo(dumps({"kind": data["kind"], "output": str(out_dir), "acceptance": acc}))
+        return
+    md = Path(out_dir) / f"{data['kind']}.md"
+    click.echo(md.read_text())
+    click.echo(f"wrote {md} and {md.with_suffix('.json')}")

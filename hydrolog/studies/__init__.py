@@ -1,0 +1,55 @@
+"""Study runner: a recipe's ``kind`` names the module that runs it.
+
+``run_study(recipe, out_dir)`` reads ``recipes/studies/*.toml`` (or any path), looks its
+``kind`` up in :data:`KINDS` ("module:function") and calls ``function(recipe_dict, out_dir,
+jobs)``, which writes its markdown and JSON into ``out_dir`` and returns the summary dict.
+Estimation kinds live in :mod:`hydrolog.studies.estimation`; controller kinds are added by
+the DIARC engineer (one line each).
+"""
+
+from __future__ import annotations
+
+import importlib
+import tomllib
+from pathlib import Path
+
+from hydrolog.errors import ConfigError
+
+RECIPES = Path(__file__).resolve().parent.parent.parent / "recipes" / "studies"
+
+#: kind -> "module:function"
+KINDS: dict[str, str] = {
+    "table3": "hydrolog.studies.estimation:run_table3",
+    "load_changes": "hydrolog.studies.estimation:run_load_changes",
+    "handling": "hydrolog.studies.estimation:run_handling",
+}
+
+
+def load_recipe(path_or_name) -> dict:
+    """Read a study recipe (a path, or a name in recipes/studies); it must have ``kind``."""
+    p = Path(path_or_name)
+    if not p.exists() and not p.suffix:
+        p = RECIPES / f"{path_or_name}.toml"
+    try:
+        data = tomllib.loads(p.read_text())
+    except FileNotFoundError:
+        raise ConfigError(f"{path_or_name}: no such study recipe") from None
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"{p}: not valid TOML: {err}") from err
+    except OSError as err:
+        raise ConfigError(f"{p}: {err}") from err
+    kind = data.get("kind")
+    if kind not in KINDS:
+        raise ConfigError(f"{p}: 'kind' must be one of {', '.join(sorted(KINDS))}, got {kind!r}")
+    data["_source"] = str(p)
+    return data
+
+
+def run_study(path_or_name, out_dir, jobs: int = 2) -> dict:
+    """Run the study of a recipe into ``out_dir`` (created); returns its summary dict."""
+    recipe = load_recipe(path_or_name)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    mod, attr = KINDS[recipe["kind"]].split(":")
+    fn = getattr(importlib.import_module(mod), attr)
+    return fn(recipe, out, jobs)

@@ -1,0 +1,423 @@
+"""Estimation studies on the simulated rig, worked as a user works on a real machine.
+
+Every study first runs one empty-arm calibration on the same physical rig (its own noise
+seed), identifies it with :func:`hydrolog.estimation.batch.calibrate` and writes
+``calibrated_rig.toml``; every payload run is then estimated with that rig file and, as a
+second column, with the nominal rig file.
+
+kinds
+-----
+table3 : paper Set 1 (Table 3): payloads x seeds on a scenario; per payload the average,
+    max, min, RMSE and SD of the settled estimate, the error % of avg / max / min, the
+    convergence time, the worst single run, and the coverage of the 95 % interval.
+load_changes : scenario-1 / scenario-2 (load_steps, load_switch): per load change the
+    detection delay of the event and the re-convergence time of the new segment.
+handling : Set 2: the estimate's error at 40 s (and from 40 s on) per payload and seed.
+
+Output: ``<kind>.md`` and ``<kind>.json`` in the output folder (small writers here; the
+report package may take them over).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from hydrolog.errors import ConfigError
+
+# ---------------------------------------------------------------- recipe helpers
+
+
+def _get(recipe, key, default=None, kind=None):
+    v = recipe.get(key, default)
+    src = recipe.get("_source", "study recipe")
+    if v is None:
+        return None
+    if kind == "num_list":
+        if not isinstance(v, list) or not v or any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in v):
+            raise ConfigError(f"{src}: '{key}' must be a non-empty array of numbers")
+        return [float(x) for x in v]
+    if kind == "int_list":
+        if not isinstance(v, list) or not v or any(isinstance(x, bool) or not isinstance(x, int) for x in v):
+            raise ConfigError(f"{src}: '{key}' must be a non-empty array of integers")
+        return list(v)
+    if kind == "str_list":
+        if not isinstance(v, list) or not v or any(not isinstance(x, str) for x in v):
+            raise ConfigError(f"{src}: '{key}' must be a non-empty array of names")
+        return list(v)
+    if kind is int and (isinstance(v, bool) or not isinstance(v, int)):
+        raise ConfigError(f"{src}: '{key}' must be an integer, got {v!r}")
+    if kind is float:
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:
+            raise ConfigError(f"{src}: '{key}' must be a positive number, got {v!r}")
+        return float(v)
+    if kind is str and not isinstance(v, str):
+        raise ConfigError(f"{src}: '{key}' must be a string, got {v!r}")
+    return v
+
+
+def _common(recipe):
+    return {
+        "rig": _get(recipe, "rig", "lab4dof", str),
+        "rig_seed": _get(recipe, "rig_seed", None, int),
+        "controller": _get(recipe, "controller", "pid", str),
+        "estimator": _get(recipe, "estimator", None, str),
+        "duration": _get(recipe, "duration", None, float),
+        "calibration_seed": _get(recipe, "calibration_seed", 100, int),
+        "calibration_scenario": _get(recipe, "calibration_scenario", "paper_p2p", str),
+        "calibration_duration": _get(recipe, "calibration_duration", None, float),
+    }
+
+
+def _resolve_rig_path(name):
+    from hydrolog.rig import load_rig
+
+    return load_rig(name).source
+
+
+# ---------------------------------------------------------------- jobs (run in worker processes)
+
+
+def calibrate_job(c: dict, out_dir: str) -> dict:
+    """Simulate the empty-arm run, calibrate, write ``calibrated_rig.toml``; returns a report."""
+    from hydrolog.estimation import load_estimator_config
+    from hydrolog.estimation.batch import calibrate
+    from hydrolog.rig import load_rig, rig_to_toml
+    from hydrolog.sim import simulate
+
+    rig = load_rig(c["rig"])
+    log = simulate(c["calibration_scenario"], rig=rig, controller=c["controller"], load_mass=0.0,
+                   duration=c["calibration_duration"], rig_seed=c["rig_seed"], seed=c["calibration_seed"])
+    rig_out, rep = calibrate(log, rig, load_estimator_config(c["estimator"]))
+    path = Path(out_dir) / "calibrated_rig.toml"
+    header = (f"Calibrated by the study runner (hydrolog calibrate) from a simulated empty-arm run:\n"
+              f"scenario {c['calibration_scenario']}, rig seed {c['rig_seed'] if c['rig_seed'] is not None else 'lab default'}, "
+              f"noise seed {c['calibration_seed']}, {rep['samples']} samples.")
+    tmp = path.with_name(".calibrated_rig.toml.tmp")
+    tmp.write_text(rig_to_toml(rig_out, header))
+    os.replace(tmp, path)
+    return {"path": str(path), **rep}
+
+
+def _segment_payload(res, seg_index=0):
+    seg = res.stats["segments"][seg_index]
+    return seg
+
+
+def run_job(job: dict) -> dict:
+    """Simulate one run and estimate it with every rig file of ``job['rigs']``.
+
+    Returns the per-rig segments, events, excitation, the settled samples of each segment
+    (for pooled Table 3 statistics) and the estimate sampled at ``job['probe_times']``.
+    """
+    from hydrolog.estimation import estimate_log, load_estimator_config
+    from hydrolog.rig import load_rig
+    from hydrolog.sim import simulate
+
+    nominal = load_rig(job["rig"])
+    log = simulate(job["scenario"], rig=nominal, controller=job["controller"], load_mass=job.get("mass"),
+                   duration=job.get("duration"), rig_seed=job.get("rig_seed"), seed=job["seed"])
+    cfg = load_estimator_config(job.get("estimator"))
+    out = {k: job.get(k) for k in ("scenario", "mass", "seed", "rig_seed")}
+    out["by_rig"] = {}
+    mt = log.frame["m_true"].to_numpy(float)
+    changes = [float(log.t[i]) for i in np.nonzero(np.abs(np.diff(mt)) > 1e-9)[0] + 1]
+    out["changes"] = changes
+    out["masses"] = [float(mt[0])] + [float(mt[np.searchsorted(log.t, c)]) for c in changes]
+    for label, path in job["rigs"].items():
+        res = estimate_log(log, load_rig(path), cfg)
+        segs = res.stats["segments"]
+        settled = []
+        for s in segs:
+            i0 = int(np.searchsorted(res.t, s["t_start"]))
+            i1 = int(np.searchsorted(res.t, s["t_end"])) + 1
+            if s["settled"]:
+                k0 = int(np.searchsorted(res.t, s["t_start"] + s["convergence_s"] - 1e-9))
+                settled.append({"m_hat": res.m_hat[k0:i1].tolist(),
+                                "covered": int(np.sum((res.m_lo[k0:i1] <= s["true_mass_kg"] + 1e-12)
+                                                      & (s["true_mass_kg"] - 1e-12 <= res.m_hi[k0:i1])))})
+            else:
+                settled.append(None)
+        probes = {}
+        for tp in job.get("probe_times", []):
+            k = int(np.searchsorted(res.t, tp))
+            if k < len(res.t):
+                probes[str(tp)] = {"m_hat": float(res.m_hat[k]),
+                                   "max_abs_err_after": float(np.max(np.abs(res.m_hat[k:] - mt[k:])))}
+        out["by_rig"][label] = {
+            "segments": segs, "settled": settled, "events": res.events, "probes": probes,
+            "excitation": res.stats["excitation"], "final_kg": res.stats["mass_kg"],
+            "samples_per_s": res.stats["samples_per_s"],
+            "skipped": res.stats["skipped_samples"] + res.stats["dropped_samples"],
+        }
+    return out
+
+
+def _run_all(jobs_list, jobs: int):
+    if jobs <= 1 or len(jobs_list) == 1:
+        return [run_job(j) for j in jobs_list]
+    with ProcessPoolExecutor(max_workers=jobs) as ex:
+        return list(ex.map(run_job, jobs_list))
+
+
+def _prepare(recipe, out: Path, jobs: int):
+    c = _common(recipe)
+    cal = calibrate_job(c, str(out))
+    rigs = {"calibrated": cal["path"], "nominal": _resolve_rig_path(c["rig"])}
+    return c, cal, rigs
+
+
+# ---------------------------------------------------------------- writers
+
+
+def _f(v, spec=".3f"):
+    return "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, spec)
+
+
+def md_table(headers, rows) -> str:
+    lines = ["| " + " | ".join(headers) + " |", "|" + "|".join("---" for _ in headers) + "|"]
+    lines += ["| " + " | ".join(str(x) for x in r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def _write(out: Path, kind: str, md: str, data: dict):
+    from hydrolog.cli.common import _clean
+
+    for name, text in ((f"{kind}.md", md), (f"{kind}.json", json.dumps(_clean(data), indent=2))):
+        p = out / name
+        tmp = out / f".{name}.tmp"
+        tmp.write_text(text)
+        os.replace(tmp, p)
+
+
+def _strip(results):
+    """Per-run figures without the sample arrays (for the JSON)."""
+    slim = []
+    for r in results:
+        rr = {k: v for k, v in r.items() if k != "by_rig"}
+        rr["by_rig"] = {lab: {k: v for k, v in d.items() if k != "settled"} for lab, d in r["by_rig"].items()}
+        slim.append(rr)
+    return slim
+
+
+# ---------------------------------------------------------------- table3
+
+
+def table3_rows(results, label: str, payloads):
+    """Aggregate runs into Table 3 rows for one rig file ``label``."""
+    rows = []
+    for m in payloads:
+        runs = [r for r in results if abs(r["mass"] - m) < 1e-9]
+        avgs, conv, pooled = [], [], []
+        covered = n_settled = never = 0
+        for r in runs:
+            d = r["by_rig"][label]
+            seg = d["segments"][0]
+            st = d["settled"][0]
+            if st is None:
+                never += 1
+                continue
+            x = np.asarray(st["m_hat"])
+            pooled.append(x)
+            avgs.append(float(x.mean()))
+            conv.append(seg["convergence_s"])
+            covered += st["covered"]
+            n_settled += len(x)
+        row = {"mass_kg": m, "runs": len(runs), "never_settled": never}
+        if pooled:
+            x = np.concatenate(pooled)
+            avg, mx, mn = float(np.mean(avgs)), float(x.max()), float(x.min())
+            pct = (lambda v: abs(v - m) / m * 100.0) if m > 0 else (lambda v: None)
+            worst = max(avgs, key=lambda a: abs(a - m))
+            row.update({
+                "avg_kg": avg, "max_kg": mx, "min_kg": mn,
+                "rmse_kg": float(np.sqrt(np.mean((x - m) ** 2))), "sd_kg": float(x.std()),
+                "error_avg_pct": pct(avg), "error_max_pct": pct(mx), "error_min_pct": pct(mn),
+                "convergence_mean_s": float(np.mean(conv)), "convergence_max_s": float(np.max(conv)),
+                "worst_run_avg_kg": worst, "worst_run_error_pct": pct(worst),
+                "worst_run_error_kg": abs(worst - m), "coverage": covered / n_settled,
+                "settled_samples": n_settled,
+            })
+        rows.append(row)
+    return rows
+
+
+def table3_acceptance(rows) -> dict:
+    """The issue's Table 3 targets, checked on the rows of one rig file."""
+    ok = {r["mass_kg"]: r for r in rows}
+    empty = [r for r in rows if r["mass_kg"] == 0 and "avg_kg" in r]
+    loaded = [r for r in rows if r["mass_kg"] > 0 and "avg_kg" in r]
+    never = sum(r["never_settled"] for r in rows)
+    cov_n = sum(r.get("settled_samples", 0) for r in rows)
+    cov = (sum(r["coverage"] * r["settled_samples"] for r in rows if "coverage" in r) / cov_n) if cov_n else None
+    return {
+        "avg_error_le_2pct": bool(loaded) and all(r["error_avg_pct"] <= 2.0 for r in loaded),
+        "worst_avg_error_pct": max((r["error_avg_pct"] for r in loaded), default=None),
+        "no_run_off_by_gt_5pct": bool(loaded) and all(r["worst_run_error_pct"] <= 5.0 for r in loaded),
+        "worst_run_error_pct": max((r["worst_run_error_pct"] for r in loaded), default=None),
+        "empty_within_0p1kg": bool(empty) and all(abs(r["avg_kg"]) <= 0.1 and r["worst_run_error_kg"] <= 0.1
+                                                   for r in empty),
+        "empty_avg_kg": empty[0]["avg_kg"] if empty else None,
+        "convergence_le_10s": never == 0 and all(r["convergence_max_s"] <= 10.0 for r in rows if "avg_kg" in r),
+        "convergence_max_s": max((r["convergence_max_s"] for r in rows if "avg_kg" in r), default=None),
+        "never_settled_runs": never,
+        "coverage": cov,
+        "coverage_ge_90pct": cov is not None and cov >= 0.9,
+        "_masses": list(ok),
+    }
+
+
+def run_table3(recipe: dict, out: Path, jobs: int = 2) -> dict:
+    """Paper Set 1 / Table 3 on the simulated rig; writes table3.md and table3.json."""
+    c, cal, rigs = _prepare(recipe, out, jobs)
+    scenario = _get(recipe, "scenario", "paper_p2p", str)
+    payloads = _get(recipe, "payloads", [0.0, 2.5, 5.0, 7.5], "num_list")
+    seeds = _get(recipe, "seeds", list(range(1, 11)), "int_list")
+    jl = [{"scenario": scenario, "mass": m, "seed": s, "rigs": rigs, **c} for m in payloads for s in seeds]
+    results = _run_all(jl, jobs)
+    data = {"kind": "table3", "recipe": recipe.get("_source"), "scenario": scenario,
+            "rig_seed": c["rig_seed"], "seeds": seeds, "calibration": cal, "rigs": {}}
+    md = [f"# Table 3 on the simulated rig: {scenario}, {len(seeds)} noise seeds per payload",
+          "", f"Rig seed: {c['rig_seed'] if c['rig_seed'] is not None else 'the lab default'}; "
+          f"controller {c['controller']}; calibration run seed {c['calibration_seed']} -> "
+          f"`{Path(cal['path']).name}`.", ""]
+    headers = ["Mass kg", "Avg. kg", "Max. kg", "Min. kg", "RMSE kg", "SD kg", "Error % (Avg./Max./Min.)",
+               "Conv. s (mean/max)", "Worst run kg (err %)", "95 % coverage", "Never settled"]
+    for label in rigs:
+        rows = table3_rows(results, label, payloads)
+        acc = table3_acceptance(rows)
+        data["rigs"][label] = {"rows": rows, "acceptance": acc}
+        md += [f"## {label} rig file", ""]
+        trs = []
+        for r in rows:
+            if "avg_kg" not in r:
+                trs.append([_f(r["mass_kg"], ".1f")] + ["-"] * 9 + [r["never_settled"]])
+                continue
+            err = "/".join(_f(r[k], ".2f") if r[k] is not None else "-" for k in
+                           ("error_avg_pct", "error_max_pct", "error_min_pct"))
+            trs.append([_f(r["mass_kg"], ".1f"), _f(r["avg_kg"]), _f(r["max_kg"]), _f(r["min_kg"]),
+                        _f(r["rmse_kg"]), _f(r["sd_kg"]), err,
+                        f"{_f(r['convergence_mean_s'], '.2f')}/{_f(r['convergence_max_s'], '.2f')}",
+                        f"{_f(r['worst_run_avg_kg'])} ({_f(r['worst_run_error_pct'], '.2f')})",
+                        f"{r['coverage'] * 100:.1f} %", r["never_settled"]])
+        md += [md_table(headers, trs), ""]
+        md += [f"- error of the average <= 2 %: {acc['avg_error_le_2pct']} (worst {_f(acc['worst_avg_error_pct'], '.2f')} %)",
+               f"- no run's settled average off by > 5 %: {acc['no_run_off_by_gt_5pct']} (worst {_f(acc['worst_run_error_pct'], '.2f')} %)",
+               f"- empty arm within 0.1 kg: {acc['empty_within_0p1kg']} (avg {_f(acc['empty_avg_kg'])} kg)",
+               f"- convergence <= 10 s: {acc['convergence_le_10s']} (max {_f(acc['convergence_max_s'], '.2f')} s, "
+               f"{acc['never_settled_runs']} runs never settled)",
+               f"- 95 % interval coverage of settled samples: {_f(acc['coverage'] * 100 if acc['coverage'] is not None else None, '.1f')} %", ""]
+    data["runs"] = _strip(results)
+    _write(out, "table3", "\n".join(md), data)
+    return data
+
+
+# ---------------------------------------------------------------- load changes
+
+
+def change_figures(run: dict, label: str, window: float = 2.0) -> list[dict]:
+    """Per m_true change of one run: detection delay (first event within ``window`` s after
+    the change) and the re-convergence time of the segment that starts there."""
+    d = run["by_rig"][label]
+    ev = [e["t"] for e in d["events"]]
+    out = []
+    for k, tc in enumerate(run["changes"]):
+        hits = [t for t in ev if tc - 1e-9 <= t <= tc + window]
+        seg = d["segments"][k + 1] if k + 1 < len(d["segments"]) else None
+        out.append({"t_change": tc, "from_kg": run["masses"][k], "to_kg": run["masses"][k + 1],
+                    "delay_s": (hits[0] - tc) if hits else None,
+                    "detected_within_1s": bool(hits) and hits[0] - tc <= 1.0,
+                    "reconvergence_s": None if seg is None else seg["convergence_s"],
+                    "reconverged_within_10s": seg is not None and seg["convergence_s"] is not None
+                    and seg["convergence_s"] <= 10.0})
+    matched = {h for c in run["changes"] for h in ev if c - 1e-9 <= h <= c + window}
+    for o in out:
+        o["false_alarms_in_run"] = len([t for t in ev if t not in matched])
+    return out
+
+
+def run_load_changes(recipe: dict, out: Path, jobs: int = 2) -> dict:
+    """Scenario-1/2: detection delay and re-convergence per load change; load_changes.md/.json."""
+    c, cal, rigs = _prepare(recipe, out, jobs)
+    scenarios = _get(recipe, "scenarios", ["load_steps", "load_switch"], "str_list")
+    seeds = _get(recipe, "seeds", [1, 2, 3], "int_list")
+    jl = [{"scenario": sc, "mass": None, "seed": s, "rigs": rigs, **c} for sc in scenarios for s in seeds]
+    results = _run_all(jl, jobs)
+    data = {"kind": "load_changes", "recipe": recipe.get("_source"), "rig_seed": c["rig_seed"],
+            "calibration": cal, "rigs": {}}
+    md = [f"# Load changes on the simulated rig ({', '.join(scenarios)}; {len(seeds)} seeds)", ""]
+    headers = ["Scenario", "Seed", "t change s", "kg", "Detected after s", "Re-converged after s", "False alarms"]
+    for label in rigs:
+        rows, trs = [], []
+        for r in results:
+            for ch in change_figures(r, label):
+                rows.append({"scenario": r["scenario"], "seed": r["seed"], **ch})
+                trs.append([r["scenario"], r["seed"], _f(ch["t_change"], ".2f"),
+                            f"{ch['from_kg']:g} -> {ch['to_kg']:g}", _f(ch["delay_s"], ".3f"),
+                            _f(ch["reconvergence_s"], ".2f"), ch["false_alarms_in_run"]])
+        det = all(x["detected_within_1s"] for x in rows) if rows else False
+        rec = all(x["reconverged_within_10s"] for x in rows) if rows else False
+        delays = [x["delay_s"] for x in rows if x["delay_s"] is not None]
+        recs = [x["reconvergence_s"] for x in rows if x["reconvergence_s"] is not None]
+        acc = {"all_detected_within_1s": det, "all_reconverged_within_10s": rec,
+               "max_delay_s": max(delays) if delays else None, "max_reconvergence_s": max(recs) if recs else None,
+               "missed": sum(1 for x in rows if not x["detected_within_1s"]),
+               "not_reconverged": sum(1 for x in rows if not x["reconverged_within_10s"]),
+               "changes": len(rows)}
+        data["rigs"][label] = {"changes": rows, "acceptance": acc}
+        md += [f"## {label} rig file", "", md_table(headers, trs), "",
+               f"- every change detected within 1 s: {det} (max delay {_f(acc['max_delay_s'], '.3f')} s, "
+               f"{acc['missed']} of {acc['changes']} missed or late)",
+               f"- re-converged within 10 s: {rec} (max {_f(acc['max_reconvergence_s'], '.2f')} s, "
+               f"{acc['not_reconverged']} not)", ""]
+    data["runs"] = _strip(results)
+    _write(out, "load_changes", "\n".join(md), data)
+    return data
+
+
+# ---------------------------------------------------------------- handling
+
+
+def run_handling(recipe: dict, out: Path, jobs: int = 2) -> dict:
+    """Set 2: error of the estimate at ``probe_time`` (40 s) and from then on; handling.md/.json."""
+    c, cal, rigs = _prepare(recipe, out, jobs)
+    scenario = _get(recipe, "scenario", "handling", str)
+    payloads = _get(recipe, "payloads", [2.5, 5.0], "num_list")
+    seeds = _get(recipe, "seeds", [1, 2, 3], "int_list")
+    tp = _get(recipe, "probe_time", 40.0, float)
+    jl = [{"scenario": scenario, "mass": m, "seed": s, "rigs": rigs, "probe_times": [tp], **c}
+          for m in payloads for s in seeds]
+    results = _run_all(jl, jobs)
+    data = {"kind": "handling", "recipe": recipe.get("_source"), "rig_seed": c["rig_seed"],
+            "calibration": cal, "probe_time_s": tp, "rigs": {}}
+    md = [f"# Handling (Set 2) on the simulated rig: {scenario}", ""]
+    headers = ["Mass kg", "Seed", f"m_hat at {tp:g} s", "Error %", f"Max error % after {tp:g} s", "Final kg"]
+    for label in rigs:
+        rows, trs = [], []
+        for r in results:
+            p = r["by_rig"][label]["probes"].get(str(tp))
+            if p is None:
+                raise ConfigError(f"{recipe.get('_source')}: the runs are shorter than probe_time {tp} s")
+            m = r["mass"]
+            e = abs(p["m_hat"] - m) / m * 100.0
+            emax = p["max_abs_err_after"] / m * 100.0
+            rows.append({"mass_kg": m, "seed": r["seed"], "m_hat_at_probe": p["m_hat"], "error_pct": e,
+                         "max_error_after_pct": emax, "final_kg": r["by_rig"][label]["final_kg"]})
+            trs.append([_f(m, ".1f"), r["seed"], _f(p["m_hat"]), _f(e, ".2f"), _f(emax, ".2f"),
+                        _f(r["by_rig"][label]["final_kg"])])
+        acc = {"within_5pct_at_probe": all(x["error_pct"] <= 5.0 for x in rows),
+               "within_5pct_from_probe_on": all(x["max_error_after_pct"] <= 5.0 for x in rows),
+               "worst_error_pct": max(x["error_pct"] for x in rows),
+               "worst_error_after_pct": max(x["max_error_after_pct"] for x in rows)}
+        data["rigs"][label] = {"rows": rows, "acceptance": acc}
+        md += [f"## {label} rig file", "", md_table(headers, trs), "",
+               f"- within 5 % at {tp:g} s: {acc['within_5pct_at_probe']} (worst {acc['worst_error_pct']:.2f} %); "
+               f"from then on: {acc['within_5pct_from_probe_on']} (worst {acc['worst_error_after_pct']:.2f} %)", ""]
+    data["runs"] = _strip(results)
+    _write(out, "handling", "\n".join(md), data)
+    return data
