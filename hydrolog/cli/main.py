@@ -18,11 +18,14 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "inspect": ("hydrolog.cli.inspect", "inspect", "List what a log holds: channels, rates, ranges, gaps."),
     "convert": ("hydrolog.cli.convert", "convert", "Convert a log between formats (CSV, MCAP, bags, MAT, CAN)."),
     "rig": ("hydrolog.cli.rig", "rig", "Rig description tools (URDF export)."),
-    "live": ("hydrolog.cli.live", "live", "Run the controller and the payload estimator live on the rig's CAN bus."),
-    "sim-rig": ("hydrolog.cli.sim_rig", "sim_rig", "Emulate the rig on a CAN bus (the simulated plant speaking the DBC)."),
     "report": ("hydrolog.cli.report", "report", "Report on logs or traces: md, self-contained html, json, PNGs."),
     "batch": ("hydrolog.cli.batch", "batch", "Summarise many logs in parallel (processes or Dask), for CI."),
     "compare": ("hydrolog.cli.compare", "compare", "Two runs or summaries side by side, with the change of every figure."),
+    "live": ("hydrolog.cli.live", "live", "Run the controller and the payload estimator live on the rig's CAN bus."),
+    "sim-rig": ("hydrolog.cli.sim_rig", "sim_rig", "Emulate the rig on a CAN bus (the simulated plant speaking the DBC)."),
+    "estimate": ("hydrolog.cli.estimate", "estimate", "Payload mass with its 95 % interval and load-change events."),
+    "calibrate": ("hydrolog.cli.calibrate", "calibrate", "Identify link masses, friction and offsets from an empty-arm log."),
+    "study": ("hydrolog.cli.study", "study", "Run a paper experiment (recipes/studies/*.toml)."),
 }
 
 
