@@ -101,16 +101,15 @@ def onto_clock(ts: np.ndarray, vs: np.ndarray, tr: np.ndarray, max_gap) -> tuple
     inner = np.flatnonzero(~exact & (j > 0) & (j < len(ts)))
     if len(inner):
         lo_i, hi_i = j[inner] - 1, j[inner]
-        t0 = ts[lo_i].astype(float)
-        t1 = ts[hi_i].astype(float)
-        ok = (t1 - t0) <= max_gap
-        w = (tr[inner].astype(float) - t0) / (t1 - t0)
+        span = ts[hi_i] - ts[lo_i]                          # differences first: int64 ns exact
+        ok = span <= max_gap
+        w = (tr[inner] - ts[lo_i]).astype(float) / span.astype(float)
         val = vs[lo_i] + w * (vs[hi_i] - vs[lo_i])         # linear interpolation
         out[inner[ok]] = val[ok]
         filled[inner[ok]] = True
-    hold_b = ~exact & (j == 0) & ((ts[0] - tr).astype(float) <= max_gap)
+    hold_b = ~exact & (j == 0) & ((ts[0] - tr) <= max_gap)
     out[hold_b] = vs[0]
-    hold_a = ~exact & (j >= len(ts)) & ((tr - ts[-1]).astype(float) <= max_gap)
+    hold_a = ~exact & (j >= len(ts)) & ((tr - ts[-1]) <= max_gap)
     out[hold_a] = vs[-1]
     filled |= hold_b | hold_a
     return out, int(len(tr) - np.count_nonzero(filled))
