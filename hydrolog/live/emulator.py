@@ -13,7 +13,10 @@ Two pacings:
 - lock-step: the emulator advances one period as soon as it has the command for the
   previous one, so a live loop and the emulator run in step, as fast as they compute
   (faster than real time for the tests and the acceptance run).  No command within
-  ``command_timeout`` s of wall time ends the run.
+  ``command_timeout`` s of wall time ends the run.  Until the first command arrives the first
+  period's frames are sent again every 0.25 s, so a live loop may join after the start (a
+  live loop that took longer than that to answer its first sample would see the repeat as a
+  second sample: the live side answers in a few ms).
 
 Faults for the safety tests (``Fault(kind, t)``, from ``"kind@t"``): ``silence`` stops sending
 at t; ``bad_length`` sends the chamber-pressure frame one byte short at t; ``angle_range``
@@ -110,12 +113,13 @@ class RigEmulator:
     seed : int or None, sensor noise seed (None: exact readings)
     lockstep : bool
     command_timeout : float, s of wall time to wait for a command in lock-step
+    startup_timeout : float, s of wall time to wait for the first command (a live loop to join)
     faults : iterable of Fault
     """
 
     def __init__(self, bus, codec: CanCodec, plant, trajectory, load, period: float, *, seed: int | None = 0,
-                 lockstep: bool = True, command_timeout: float = 2.0, faults: Iterable[Fault] = (),
-                 clock: Callable[[], float] = time.perf_counter):
+                 lockstep: bool = True, command_timeout: float = 2.0, startup_timeout: float = 30.0,
+                 faults: Iterable[Fault] = (), clock: Callable[[], float] = time.perf_counter):
         self.bus = bus
         self.codec = codec
         self.plant = plant
@@ -125,8 +129,10 @@ class RigEmulator:
         self.seed = seed
         self.lockstep = lockstep
         self.command_timeout = command_timeout
+        self.startup_timeout = startup_timeout
         self.faults = tuple(faults)
         self.clock = clock
+        self.resend_interval = 0.25  # s of wall time, lock-step start-up only
         self.n = codec.n
         self.ready = threading.Event()  # set once the emulator listens (for in-process runs)
 
@@ -168,14 +174,26 @@ class RigEmulator:
             frames.insert(0, can.Message(is_error_frame=True, arbitration_id=0, data=b""))
         return frames, False
 
-    def _wait_command(self, deadline: float, stop):
-        """The last valve command received before ``deadline`` (wall s), or None."""
+    def _wait_command(self, deadline: float, stop, resend=None):
+        """The last valve command received before ``deadline`` (wall s), or None.
+
+        ``resend`` : frames to send again every ``resend_interval`` s while no command came
+        (lock-step start-up: a live loop that opened the bus after the first frames went out
+        still gets a first sample).
+        """
         u = None
+        next_resend = self.clock() + self.resend_interval
         while True:
-            left = deadline - self.clock()
+            now = self.clock()
+            left = deadline - now
             if left <= 0 or (stop is not None and stop.is_set()):
                 return u
-            msg = self.bus.recv(timeout=min(left, 0.05))
+            if resend and now >= next_resend:
+                for f in resend:
+                    self.bus.send(f)
+                next_resend = now + self.resend_interval
+                left = min(left, self.resend_interval)
+            msg = self.bus.recv(timeout=min(left, 0.05, max(next_resend - now, 1e-4) if resend else 0.05))
             if msg is None or msg.is_error_frame or not self.codec.is_command(msg.arbitration_id):
                 continue
             u = self.codec.decode_command(bytes(msg.data))
@@ -216,8 +234,8 @@ class RigEmulator:
             for f in frames:
                 self.bus.send(f)
                 sent += 1
-            deadline = self.clock() + (self.command_timeout if self.lockstep else
-                                       max(0.0, wall0 + (k + 1) * T - self.clock()))
+            wait = self.startup_timeout if self.commands == 0 else self.command_timeout
+            deadline = self.clock() + (wait if self.lockstep else max(0.0, wall0 + (k + 1) * T - self.clock()))
             if silent:
                 # a silent rig stops talking; it still applies what it hears, then ends
                 got = self._wait_command(self.clock() + self.command_timeout, stop)
@@ -226,10 +244,11 @@ class RigEmulator:
                 reason = "silent (fault injected)"
                 ts.append(t), us.append(u.copy()), ms.append(self.plant.load_mass), qs.append(self.plant.state.q.copy())
                 break
-            got = self._wait_command(deadline, stop)
+            got = self._wait_command(deadline, stop,
+                                     resend=frames if self.lockstep and self.commands == 0 else None)
             if got is None and self.lockstep:
                 ts.append(t), us.append(u.copy()), ms.append(self.plant.load_mass), qs.append(self.plant.state.q.copy())
-                reason = f"no valve command within {self.command_timeout:g} s"
+                reason = f"no valve command within {wait:g} s"
                 break
             if got is not None:
                 u = got

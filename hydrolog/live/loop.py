@@ -171,7 +171,8 @@ class LiveLoop:
     observe_only : bool, estimate only, send nothing
     lockstep : bool, the other side advances one period per command (the emulator's lock-step
         mode): the watchdog counts wall seconds (``safety.lockstep_timeout``), not periods,
-        and the sample clock counts periods
+        the sample clock counts periods, and there is no overrun check (the rig waits for
+        the command, so a late one is no hazard; on a shared machine it is only load)
     clock : callable -> s, monotonic (time.perf_counter)
     """
 
@@ -328,7 +329,7 @@ class LiveLoop:
                 compute.append(elapsed)
                 self._record(rec, ix, sample, u_cmd, u_sent, elapsed)
                 self.watchdog.feed(self.clock())
-                if self.watchdog.overran(elapsed):
+                if not self.lockstep and self.watchdog.overran(elapsed):
                     stop_for(f"period overrun: decode + step + encode took {elapsed * 1e3:.1f} ms, "
                              f"budget {self.watchdog.overrun_factor * self.period * 1e3:.1f} ms")
                     break

@@ -145,7 +145,8 @@ def test_bus_exception_stops_with_zero_volt(rig, codec, live_config, channel, li
 
 
 def test_period_overrun_stops_with_zero_volt(rig, codec, live_config, channel, listener_factory):
-    """A controller step that takes 1.2 periods (on a clock the test drives) trips the overrun check."""
+    """A controller step that takes 1.2 periods trips the overrun check.  The loop runs in real-time
+    mode on a clock the test drives (1 ms per step), so machine load cannot change the outcome."""
     clock = {"t": 0.0}
 
     class SlowPid:
@@ -160,14 +161,11 @@ def test_period_overrun_stops_with_zero_volt(rig, codec, live_config, channel, l
 
         def step(self, sample):
             self.k += 1
-            if self.k == 10:
-                clock["t"] += 1.2 * rig.sample_time
+            clock["t"] += 1.2 * rig.sample_time if self.k == 10 else 1e-3
             return self.inner.step(sample)
 
         def diagnostics(self):
             return {}
-
-    import time
 
     lst = listener_factory(channel)
     live_bus, emu_bus = open_bus("virtual", channel), open_bus("virtual", channel)
@@ -176,8 +174,7 @@ def test_period_overrun_stops_with_zero_volt(rig, codec, live_config, channel, l
 
     emu = RigEmulator.from_scenario(emu_bus, codec, rig, short_scenario(1.0), lockstep=True, command_timeout=1.0)
     th = threading.Thread(target=emu.run, args=(1.0,), daemon=True)
-    loop = LiveLoop(live_bus, codec, rig, SlowPid(), live_config, lockstep=True,
-                    clock=lambda: time.perf_counter() + clock["t"])
+    loop = LiveLoop(live_bus, codec, rig, SlowPid(), live_config, lockstep=False, clock=lambda: clock["t"])
     th.start()
     res = loop.run(max_samples=40)
     th.join(5.0)
