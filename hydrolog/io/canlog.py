@@ -21,7 +21,7 @@ import numpy as np
 from hydrolog.errors import ConfigError, HydrologError, LogReadError, LogWriteError
 from hydrolog.io.align import Stream, assemble
 from hydrolog.io.channelmap import ChannelMap, map_label, resolve_map
-from hydrolog.io.log import Log, LogMeta
+from hydrolog.io.log import MissingChannelsError, Log, LogMeta
 from hydrolog.io.rosmsg import TRANSIENT_EXTRA, TopicInfo, compact
 
 CHUNK_ROWS = 65536
@@ -102,6 +102,14 @@ def _reader(path: Path):
     return can.LogReader(str(path))
 
 
+def _check_complete(reader, path: Path) -> None:
+    """Formats whose header states the file's size (BLF) tell a truncated file apart."""
+    want = getattr(reader, "file_size", None)
+    if isinstance(want, int) and want > 0 and path.stat().st_size < want:
+        raise LogReadError(f"{path}: truncated: the header says {want} bytes, the file has "
+                           f"{path.stat().st_size}")
+
+
 def _wrap(path: Path, err: Exception) -> LogReadError:
     return LogReadError(f"{path}: not a readable CAN log: {type(err).__name__}: {err}")
 
@@ -119,15 +127,19 @@ def can_topics(path, channel_map=None) -> list[TopicInfo]:
     first: dict[int, float] = {}
     last: dict[int, float] = {}
     try:
-        for msg in _reader(path):
+        reader = _reader(path)
+        for msg in reader:
             i = msg.arbitration_id
             counts[i] = counts.get(i, 0) + 1
             first.setdefault(i, msg.timestamp)
             last[i] = msg.timestamp
+        _check_complete(reader, path)
     except HydrologError:
         raise
     except Exception as err:  # noqa: BLE001
         raise _wrap(path, err) from err
+    if not counts:
+        raise LogReadError(f"{path}: no CAN frames in the file")
     return [TopicInfo(f"0x{i:X}", names.get(i, "unknown frame"), counts[i], first[i], last[i])
             for i in sorted(counts)]
 
@@ -145,7 +157,8 @@ def read_can_log(path, channel_map=None) -> Log:
     n_frames = 0
     nan = float("nan")
     try:
-        for msg in _reader(path):
+        reader = _reader(path)
+        for msg in reader:
             n_frames += 1
             fid = msg.arbitration_id
             d = decoders.get(fid)
@@ -165,6 +178,7 @@ def read_can_log(path, channel_map=None) -> Log:
                 v = vals.get(s, nan)
                 row.append(v if isinstance(v, (int, float)) else nan)   # choice "NaN": dropout
             acc[fid].append(row)
+        _check_complete(reader, path)
     except HydrologError:
         raise
     except Exception as err:  # noqa: BLE001
@@ -186,7 +200,7 @@ def read_can_log(path, channel_map=None) -> Log:
     frames_seen = ", ".join(f"0x{i:X} ({n})" for i, n in sorted(counts.items())[:12])
     req = [s for s in missing_specs if s.required]
     if req or cmap.time.reference not in streams:
-        raise LogReadError(f"{path}: cannot use this log with map '{cmap.name}': no frames carrying "
+        raise MissingChannelsError(f"{path}: cannot use this log with map '{cmap.name}': no frames carrying "
                            f"{compact(s.channel for s in req) or cmap.time.reference} "
                            f"({', '.join(s.signal for s in req)}); the file has {n_frames} frames"
                            + (f", ids not in the DBC: {frames_seen}" if counts else ""))

@@ -122,8 +122,8 @@ class ChannelSpec:
         if self.topic:
             sel = "" if self.select is None else f"[{self.select}]"
             return f"{self.topic} {self.field or ''}{sel}".strip()
-        if self.message:
-            return f"CAN {self.message}.{self.signal}"
+        if self.signal:
+            return f"CAN {self.message}.{self.signal}" if self.message else f"CAN signal {self.signal}"
         if self.column:
             return f"column '{self.column}'"
         if self.row is not None:

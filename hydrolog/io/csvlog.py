@@ -55,7 +55,7 @@ def read_csv_log(path, channel_map=None) -> Log:
         raise LogReadError(f"{path}: not a readable CSV log: {err}") from err
     except OSError as err:
         raise LogReadError(f"{path}: {err}") from err
-    bad = [c for c in frame.columns if not np.issubdtype(frame[c].dtype, np.number)]
+    bad = [c for c in frame.columns if not pd.api.types.is_numeric_dtype(frame[c].dtype)]
     if bad:
         raise LogReadError(f"{path}: non-numeric columns {', '.join(map(str, bad))}")
     if len(frame) == 0:

@@ -17,7 +17,7 @@ import pandas as pd
 
 from hydrolog.errors import ConfigError, LogReadError
 from hydrolog.io.channelmap import channel_kind, load_channel_map
-from hydrolog.io.log import Log, joint_columns
+from hydrolog.io.log import Log, MissingChannelsError, joint_columns
 from hydrolog.io.registry import detect_format, read_log
 from hydrolog.io.rosmsg import TopicInfo, compact
 
@@ -171,7 +171,7 @@ def inspect_log(path, channel_map=None) -> InspectResult:
     log = None
     try:
         log = read_log(p, channel_map)
-    except (LogReadError, ConfigError) as err:
+    except MissingChannelsError as err:   # readable, but not usable: list it and say why
         error = " ".join(str(err).split())
     name = channel_map if channel_map is not None else DEFAULT_MAP.get(fmt)
     cmap = None

@@ -19,6 +19,10 @@ from hydrolog.errors import LogReadError
 _PER_JOINT = ("q", "pa", "pb", "u", "qref")
 
 
+class MissingChannelsError(LogReadError):
+    """The file reads, but lacks channels a command or a map requires (not a corrupt file)."""
+
+
 def joint_columns(prefix: str, n: int) -> list[str]:
     """``['q1', ..., 'qn']`` for prefix ``'q'``."""
     return [f"{prefix}{i}" for i in range(1, n + 1)]
@@ -119,7 +123,7 @@ class Log:
             held = ""
             if topics and self.meta.format not in ("csv",):
                 held = "; the file holds: " + ", ".join(f"{k} ({v})" for k, v in topics.items())
-            raise LogReadError(f"{src}: missing channels {', '.join(missing)} needed for {what}; "
+            raise MissingChannelsError(f"{src}: missing channels {', '.join(missing)} needed for {what}; "
                                f"the log has: {have}{held}")
 
     def require_estimation(self) -> None:

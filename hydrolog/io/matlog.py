@@ -21,7 +21,7 @@ import numpy as np
 from hydrolog.errors import HydrologError, LogReadError, LogWriteError
 from hydrolog.io.align import Stream, assemble
 from hydrolog.io.channelmap import UNITS, ChannelMap, map_label, resolve_map
-from hydrolog.io.log import Log, LogMeta, canonical_order
+from hydrolog.io.log import MissingChannelsError, Log, LogMeta, canonical_order
 from hydrolog.io.rosmsg import TRANSIENT_EXTRA, TopicInfo, compact
 
 COLUMNS_VAR = "hydrolog_columns"
@@ -126,7 +126,7 @@ def _from_rows(rows: np.ndarray, names: list[str] | None, cmap: ChannelMap, path
                                            where=spec.where())
         req = [s for s in missing if s.required]
         if req:
-            raise LogReadError(f"{path}: cannot use this log with map '{cmap.name}': missing channels "
+            raise MissingChannelsError(f"{path}: cannot use this log with map '{cmap.name}': missing channels "
                                f"{compact(s.channel for s in req)} ({', '.join(s.where() for s in req)}); "
                                f"the file has {n_rows} rows x {rows.shape[1]} steps"
                                + (f", columns: {', '.join(header)}" if header else ""))
@@ -227,7 +227,7 @@ def read_quarc_csv(path, channel_map=None) -> Log:
         raise LogReadError(f"{path}: not a readable QUARC CSV: {type(err).__name__}: {err}") from err
     if frame.shape[0] == 0 or frame.shape[1] < 2:
         raise LogReadError(f"{path}: not a QUARC CSV (want time in column 1 and signals after it)")
-    bad = [i + 1 for i, c in enumerate(frame.columns) if not np.issubdtype(frame[c].dtype, np.number)]
+    bad = [i + 1 for i, c in enumerate(frame.columns) if not pd.api.types.is_numeric_dtype(frame[c].dtype)]
     if bad:
         raise LogReadError(f"{path}: non-numeric column(s) {', '.join(map(str, bad))}")
     topics = [TopicInfo(h if header else f"column {k + 1}", "column", int(frame.shape[0]))

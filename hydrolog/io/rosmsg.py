@@ -18,7 +18,7 @@ import numpy as np
 from hydrolog.errors import LogReadError
 from hydrolog.io.align import Stream, assemble
 from hydrolog.io.channelmap import DEFAULT_RANGES, ChannelMap, ChannelSpec, channel_kind, map_label
-from hydrolog.io.log import Log, LogMeta
+from hydrolog.io.log import MissingChannelsError, Log, LogMeta
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
 FLUID_PRESSURE = "sensor_msgs/msg/FluidPressure"
@@ -177,7 +177,7 @@ def log_from_messages(by_topic: dict[str, list[tuple[int, Any]]], topics: list[T
         others = [s for s in missing if not s.required]
         also = (f"; also absent: {compact([s.channel for s in others])} "
                 f"({', '.join(dict.fromkeys(s.topic for s in others))})") if others else ""
-        raise LogReadError(f"{path}: cannot use this log with map '{cmap.name}': missing channels "
+        raise MissingChannelsError(f"{path}: cannot use this log with map '{cmap.name}': missing channels "
                            f"{compact([s.channel for s in need]) or cmap.time.reference} "
                            f"({', '.join(dict.fromkeys(s.topic for s in need))}){also}; "
                            f"the file has: {describe_topics(topics)}")
