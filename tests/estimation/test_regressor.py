@@ -1,0 +1,34 @@
+"""The closed-form body terms equal the model's complex-step terms (Arm.terms)."""
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from hydrolog.estimation.regressor import BodyTerms
+
+vec = arrays(float, 4, elements=st.floats(-1.5, 1.5))
+
+
+@given(q=vec, qd=vec)
+@settings(max_examples=40, deadline=None)
+def test_momenta_energy_gradients_and_gravity_match_arm_terms(rig, q, qd):
+    p, k, G = BodyTerms(rig.arm).compute(q[None], qd[None])
+    T = rig.arm.terms(q, qd)
+    np.testing.assert_allclose(p[0], np.einsum("bij,j->bi", T.M, qd), atol=1e-12)
+    np.testing.assert_allclose(k[0], np.einsum("bji,j->bi", T.C, qd), atol=1e-12)  # C_b^T qd
+    np.testing.assert_allclose(G[0], T.G, atol=1e-12)
+
+
+def test_column_identity_reproduces_the_regressor(rig):
+    """d/dt(M_b qd) - C_b^T qd + G_b = M_b qdd + C_b qd + G_b along a trajectory."""
+    bt = BodyTerms(rig.arm)
+    t = np.linspace(0, 1, 2001)
+    q = np.stack([0.3 * np.sin(2 * t), 0.4 + 0.2 * np.cos(3 * t), -0.8 + 0.3 * np.sin(t), 0.2 * np.cos(2 * t)], 1)
+    qd = np.gradient(q, t, axis=0)
+    qdd = np.gradient(qd, t, axis=0)
+    p, k, G = bt.compute(q, qd)
+    lhs = np.gradient(p, t, axis=0) - k + G
+    i = 1000
+    ref = rig.arm.body_columns(q[i], qd[i], qdd[i])
+    np.testing.assert_allclose(lhs[i], ref, atol=2e-5)
