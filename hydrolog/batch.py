@@ -46,11 +46,13 @@ class RunOptions:
 @dataclass(frozen=True)
 class BatchConfig:
     """jobs : worker processes (1: in this process); fail_if : ``--fail-if`` expressions;
-    dask_address : scheduler address (``tcp://host:8786``), or None for local processes."""
+    dask_address : scheduler address (``tcp://host:8786``), or None for local processes;
+    dask_timeout : s to wait for the scheduler."""
 
     jobs: int = 1
     fail_if: tuple[str, ...] = ()
     dask_address: str | None = None
+    dask_timeout: float = 10.0
     run: RunOptions = field(default_factory=RunOptions)
 
 
@@ -223,7 +225,7 @@ def iter_local(paths: Sequence[str], options: RunOptions, jobs: int = 1,
 
 
 def iter_dask(paths: Sequence[str], options: RunOptions, address,
-              worker: Worker = process_one) -> Iterator[BatchItem]:
+              worker: Worker = process_one, timeout: float = 10.0) -> Iterator[BatchItem]:
     """The same work on a Dask distributed cluster (``address``: a scheduler address or a
     ``distributed`` cluster object).  Needs the optional extra ``hydrolog[dask]``."""
     try:
@@ -231,14 +233,14 @@ def iter_dask(paths: Sequence[str], options: RunOptions, address,
     except ImportError as err:
         raise ConfigError("--dask needs Dask distributed: pip install 'hydrolog[dask]'") from err
     try:
-        client = Client(address, set_as_default=False)
+        client = Client(address, set_as_default=False, timeout=timeout)
     except (OSError, TimeoutError, ValueError) as err:
         raise ConfigError(f"--dask {address}: cannot reach the scheduler: {err}") from err
     try:
         futures = [client.submit(worker, i, p, options, pure=False, key=f"hydrolog-batch-{i}-{os.getpid()}-{time.time_ns()}")
                    for i, p in enumerate(paths)]
         index = {f.key: i for i, f in enumerate(futures)}
-        for fut in dask_completed(futures):
+        for fut in dask_completed(futures, loop=client.loop):
             i = index[fut.key]
             try:
                 yield fut.result()
@@ -271,7 +273,7 @@ def run_batch(inputs: Iterable[str | os.PathLike], config: BatchConfig = BatchCo
     if on_start is not None:
         on_start(paths)
     if config.dask_address:
-        it = iter_dask(paths, config.run, config.dask_address, worker)
+        it = iter_dask(paths, config.run, config.dask_address, worker, timeout=config.dask_timeout)
     else:
         it = iter_local(paths, config.run, config.jobs, worker)
     items: list[BatchItem] = []

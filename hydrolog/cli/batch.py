@@ -65,12 +65,15 @@ class _Progress:
 @click.option("--dask", "dask_address", default=None, metavar="ADDRESS",
               help="Run on a Dask distributed scheduler (tcp://host:8786) instead of local processes; "
                    "needs the extra hydrolog[dask].")
+@click.option("--dask-timeout", type=click.FloatRange(min=0.1), default=10.0, show_default=True,
+              help="Seconds to wait for the Dask scheduler.")
 @click.option("--rig", "rig_file", default="lab4dof", show_default=True, help="Rig file or recipe name.")
 @click.option("--controller", default=None,
               help="Controller replayed over each log (default: the one the log names, else diarc).")
 @click.option("--map", "channel_map", default=None, help="Channel map for non-canonical logs.")
 @click.option("--json", "as_json", is_flag=True, help="Print summary.json's object instead of lines.")
-def batch(inputs, out_dir, jobs, fail_if, dask_address, rig_file, controller, channel_map, as_json):
+def batch(inputs, out_dir, jobs, fail_if, dask_address, dask_timeout, rig_file, controller, channel_map,
+          as_json):
     """Summarise every log in INPUT... (files, folders, glob patterns): estimate and replay
     each, write one row per log to DIR/summary.csv and DIR/summary.json.  A log that fails is
     reported and the rest go on; exit 1 when any failed or any --fail-if triggered."""
@@ -86,7 +89,7 @@ def batch(inputs, out_dir, jobs, fail_if, dask_address, rig_file, controller, ch
                                   f"use it with 'hydrolog compare'")
     except ConfigError as err:
         raise click.BadParameter(str(err), param_hint="--fail-if") from None
-    config = BatchConfig(jobs=jobs, fail_if=tuple(fail_if), dask_address=dask_address,
+    config = BatchConfig(jobs=jobs, fail_if=tuple(fail_if), dask_address=dask_address, dask_timeout=dask_timeout,
                          run=RunOptions(rig=rig_file, controller=controller, channel_map=channel_map))
     progress = _Progress(tty=sys.stdout.isatty() and not as_json, quiet=as_json)
     try:
