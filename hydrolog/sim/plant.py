@@ -23,7 +23,8 @@ What the plant integrates (state ``q, qd, pa, pb, spool, ps``; SI units):
 
 Integration (:func:`plant_step`): a linearly implicit Euler step of ``dt`` (<= 1 ms) on the
 velocity.  The stiff couplings are taken at the end of the step: the hydraulic spring
-(chamber pressure change from the piston motion, eq. 4's ``-A_O mu qd``), the friction (its
+(chamber pressure change from the piston motion, eq. 4's ``-A_O mu qd``), the orifice flow's
+fall with the chamber pressure (stiff when a chamber is down to its dead volume), the friction (its
 secant slope F(v)/v, which is >= 0, so friction never injects energy and sticks stably near
 zero velocity), the end-stop spring and damper, and the supply line's relief and valve draw.
 The orifice flows and the rigid-body terms are explicit.
@@ -350,8 +351,17 @@ def plant_step(p: PlantParams, bd: Bodies, s: PlantState, u, dt: float):
     Qa = kqu * dp1 / r1
     Qb = kqu * dp2 / r2
     leak = p.leakage * (pa - pb)
+    # eq. 4 per chamber.  The orifice flow falls as the chamber pressure rises (dQ_a/dpa = -g_a,
+    # d(-Q_b)/dpb = -g_b, g >= 0); with a small chamber this is stiff, so it is taken at the end
+    # of the step: pa' = pa + dt Ka (Qa - g_a (pa' - pa) - leak - A_a xdot'), i.e. the explicit
+    # form with Ka replaced by Ka / (1 + dt Ka g_a) (likewise b)
+    aku = np.abs(kqu)
+    g_a = aku * np.where(r1 > _SQRT_PLAM, 0.5, 1.0) / r1
+    g_b = aku * np.where(r2 > _SQRT_PLAM, 0.5, 1.0) / r2
     Ka, Kb = p.beta / Va, p.beta / Vb
-    # eq. 4 per chamber, flows explicit: pa' = pa_e - dt Ka A_a mu qd', pb' = pb_e + dt Kb A_b mu qd'
+    Ka = Ka / (1.0 + dt * Ka * g_a)
+    Kb = Kb / (1.0 + dt * Kb * g_b)
+    # then pa' = pa_e - dt Ka A_a mu qd', pb' = pb_e + dt Kb A_b mu qd'
     pa_e = pa + dt * Ka * (Qa - leak)
     pb_e = pb + dt * Kb * (leak - Qb)
     K = mu * mu * (Ka * p.area_a2 + Kb * p.area_b2)  # hydraulic spring at the joint, N m/rad
@@ -378,8 +388,7 @@ def plant_step(p: PlantParams, bd: Bodies, s: PlantState, u, dt: float):
     # supply line: pump in, valves' draw and relief out; draw and relief taken implicitly in ps
     draw = float(np.where(pos, Qa, -Qb).sum())
     # d draw / d ps: the land fed from supply, d(dp/sqrt(max(|dp|, P_LAM)))/d dp
-    rs = np.where(pos, r1, r2)
-    g_draw = float((np.abs(kqu) * np.where(rs > _SQRT_PLAM, 0.5, 1.0) / rs).sum())
+    g_draw = float(np.where(pos, g_a, g_b).sum())
     c = p.beta / p.line_volume
     num = ps + dt * c * (p.pump_flow - draw + g_draw * ps)
     den = 1.0 + dt * c * g_draw
@@ -396,8 +405,9 @@ def plant_step(p: PlantParams, bd: Bodies, s: PlantState, u, dt: float):
 def equilibrium_state(p: PlantParams, bd: Bodies, q, ps=None, t: float = 0.0) -> PlantState:
     """The arm at rest at ``q`` with chamber pressures that hold it against gravity.
 
-    The load pressure F_L = G / mu is split about half the supply pressure:
-    ``pa = ps/2 + F_L / (2 A_a)``, ``pb = ps/2 - F_L / (2 A_b)`` (clipped at 0 Pa).
+    The holding force F_L = G / mu (eq. 2).  With a closed valve the leakage across the piston
+    equalises the chambers, so the rest state has ``pa = pb = F_L / (A_a - A_b)`` where that is
+    in (0, ps); otherwise the pressures are centred on half the supply (``pa + pb = ps``).
     ``ps`` defaults to the relief's standing pressure with no draw.
     """
     q = np.asarray(q, float)
@@ -406,9 +416,14 @@ def equilibrium_state(p: PlantParams, bd: Bodies, q, ps=None, t: float = 0.0) ->
     _, G = rigid_body(bd, q, np.zeros(4))
     mu = p.actuators.mu(q)
     F = (G + (p.offset if not p.stribeck else 0.0)) / mu
-    pm = 0.5 * ps
-    pa = np.maximum(pm + F / (2 * p.area_a), 0.0)
-    pb = np.maximum(pm - F / (2 * p.area_b), 0.0)
+    # leakage-consistent rest: pa = pb = F_L / (A_a - A_b), where that lies inside (0, ps);
+    # otherwise (a symmetric actuator, or a pulling load) pa A_a - pb A_b = F_L with pa + pb = ps
+    dA = p.area_a - p.area_b
+    p_eq = F / np.where(dA > 0, dA, 1.0)
+    ok = (dA > 0) & (p_eq > 0) & (p_eq < ps)
+    pa_c = (F + ps * p.area_b) / (p.area_a + p.area_b)
+    pa = np.where(ok, p_eq, pa_c)
+    pb = np.where(ok, p_eq, ps - pa_c)
     return PlantState(t=float(t), q=q.copy(), qd=np.zeros(4), pa=pa, pb=pb, spool=np.zeros(4), ps=float(ps))
 
 
