@@ -115,7 +115,7 @@ def plot_payload(ax, t, m_hat, m_lo=None, m_hi=None, m_true=None,
     ax.set_title("Payload mass estimate")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("payload [kg]")
-    ax.legend(loc="best", fontsize="small")
+    ax.legend(loc="upper right", fontsize="small")
     ax.grid(True, lw=0.3)
     return ax
 
@@ -135,7 +135,7 @@ def plot_parameters(ax, t, theta, names: Sequence[str], title: str, unit: str):
     ax.set_title(f"Estimates: {title}")
     ax.set_xlabel("time [s]")
     ax.set_ylabel(f"estimate [{unit}]")
-    ax.legend(loc="best", fontsize="x-small", ncol=min(len(names), 3))
+    ax.legend(loc="upper right", fontsize="x-small", ncol=min(len(names), 3))
     ax.grid(True, lw=0.3)
     return ax
 
@@ -156,7 +156,7 @@ def plot_pressures(ax, t, pa, pb, joint: int, ps=None):
     ax.set_title(f"Joint {joint} chamber pressures")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("pressure [bar]")
-    ax.legend(loc="best", fontsize="x-small")
+    ax.legend(loc="upper right", fontsize="x-small")
     ax.grid(True, lw=0.3)
     return ax
 
@@ -176,7 +176,7 @@ def plot_valve_command(ax, t, u=None, ucmd=None, joint: int = 1):
     ax.set_title(f"Joint {joint} valve command")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("valve voltage [V]")
-    ax.legend(loc="best", fontsize="x-small")
+    ax.legend(loc="upper right", fontsize="x-small")
     ax.grid(True, lw=0.3)
     return ax
 
@@ -200,7 +200,7 @@ def plot_excitation(ax, t, excitation, threshold: float | None = None):
     ax.set_title("Excitation of the payload parameter")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("excitation [-]")
-    ax.legend(loc="best", fontsize="small")
+    ax.legend(loc="upper right", fontsize="small")
     ax.grid(True, lw=0.3)
     return ax
 
