@@ -79,7 +79,7 @@ class DiarcConfig:
     gain_set: str
     gains: DiarcGains
     sets: tuple[tuple[str, DiarcGains], ...]
-    omega_ratio: float = 1.0
+    omega_ratio: tuple[float, ...] = (1.0,) * N
     d1_max: tuple[float, ...] = (20.0, 40.0, 25.0, 10.0)
     d2_max: tuple[float, ...] = (2e-4, 2e-4, 2e-4, 1e-4)
     eta1: float = 2e4
@@ -105,8 +105,8 @@ class DiarcConfig:
 
 
 _VEC = ("k1", "k2", "k3", "gamma1", "gamma2")
-_COMMON_VEC = ("d1_max", "d2_max", "nu1", "nu2")
-_COMMON_FLOAT = ("omega_ratio", "eta1", "eta2", "theta_max_scale", "beta_min_ratio",
+_COMMON_VEC = ("omega_ratio", "d1_max", "d2_max", "nu1", "nu2")
+_COMMON_FLOAT = ("eta1", "eta2", "theta_max_scale", "beta_min_ratio",
                  "velocity_bandwidth", "coulomb_velocity", "fd_step")
 
 
@@ -321,7 +321,7 @@ class DiarcController:
         self.k3_si = self.k3 * self.theta2max  # k3/theta2max with k3 = rate * theta2max^2
         mid = self.acts.stroke / 2
         Va, Vb = self.acts.chamber_volumes(mid)
-        self.omega12 = config.omega_ratio * hyd.a_o(Va, Vb, self.acts.area_a, self.acts.area_b)
+        self.omega12 = np.asarray(config.omega_ratio) * hyd.a_o(Va, Vb, self.acts.area_a, self.acts.area_b)
         theta_nom = np.abs(self.arm.theta(0.0))
         theta_m = config.theta_max_scale * theta_nom
         theta_m[0] = rig.payload_max
@@ -446,6 +446,9 @@ def _build(rig, payload: bool, options: dict) -> DiarcController:
     if bad:
         raise ControlError(f"unknown DIARC option(s) {', '.join(bad)}; "
                            f"known: config, gains, estimator, {', '.join(_VEC + tuple(sorted(fields)))}")
+    for k in _COMMON_VEC:
+        if k in opts:
+            opts[k] = tuple(float(x) for x in np.broadcast_to(np.asarray(opts[k], float), (N,)))
     if opts:
         config = dataclasses.replace(config, **opts)
     if rig.n != N:
