@@ -21,7 +21,7 @@ Angles are written in degrees for the reader (the key says so) and turned into r
 from __future__ import annotations
 
 import tomllib
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -213,7 +213,7 @@ def check_trajectory(scenario: Scenario, rig, dt: float = 0.005) -> TrajectoryCh
     lo = np.array([j.q_min for j in rig.joints])
     hi = np.array([j.q_max for j in rig.joints])
     jm = np.minimum(q.min(0) - lo, hi - q.max(0))
-    x = np.stack([rig.actuators.piston_position(qq) for qq in q[:: max(1, len(q) // 2000)]])
+    x = rig.actuators.piston_position(q)
     sm = np.minimum(x.min(0), rig.actuators.stroke - x.max(0))
     peak = float(supply_demand(rig, q, qd).max())
     return TrajectoryCheck(jm, sm, peak, peak / rig.hydraulics.pump_flow)

@@ -129,7 +129,6 @@ def supply_demand(rig, q, qd):
     q, qd : ndarray, shape (N, n), rad and rad/s
     """
     acts = rig.actuators
-    mu = np.stack([acts.mu(qq) for qq in q])
-    xdot = mu * qd
+    xdot = acts.mu(q) * qd  # ActuatorSet broadcasts over the leading axis
     area = np.where(xdot >= 0, acts.area_a, acts.area_b)
     return np.sum(area * np.abs(xdot), axis=1)
