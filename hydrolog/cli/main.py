@@ -26,6 +26,7 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "estimate": ("hydrolog.cli.estimate", "estimate", "Payload mass with its 95 % interval and load-change events."),
     "calibrate": ("hydrolog.cli.calibrate", "calibrate", "Identify link masses, friction and offsets from an empty-arm log."),
     "study": ("hydrolog.cli.study", "study", "Run a paper experiment (recipes/studies/*.toml)."),
+    "replay": ("hydrolog.cli.replay", "replay", "Open-loop replay: what a controller and the estimator would have done."),
 }
 
 
