@@ -148,21 +148,25 @@ def assemble(streams: dict[str, Stream], reference: str, max_gap: float, *, ns: 
             issues.append(f"clock {reference}: {int(big.sum())} gap(s) wider than 1.5 x the "
                           f"{period:.4g} s period, longest {d[k]:.4g} s at t = {t_at:.4g} s; "
                           "rows are not filled in")
-    cols = {}
+    order = canonical_order(["t", *clean])
+    out = np.empty((len(ref), len(order)))        # one block: the DataFrame wraps it, no copy
+    col = {c: k for k, c in enumerate(order)}
     if ns:
-        cols["t"] = (ref - ref[0]).astype(float) / 1e9
+        out[:, 0] = (ref - ref[0]).astype(float) / 1e9
         t0 = float(ref[0]) / 1e9
     else:
-        cols["t"] = ref.astype(float) - float(ref[0]) if rebase else ref.astype(float)
+        out[:, 0] = ref.astype(float) - float(ref[0]) if rebase else ref.astype(float)
         t0 = float(ref[0])
-    for c, s in clean.items():
+    for c in list(clean):
+        s = clean.pop(c)                           # release each raw stream once it is placed
         if c == reference:
-            cols[c] = s.v
+            out[:, col[c]] = s.v
             continue
         vals, n_bad = onto_clock(s.t, s.v, ref, gap)
         if n_bad:
             issues.append(f"{c}: {n_bad} row(s) further than {max_gap:g} s from any sample "
                           f"of {s.where or c}: NaN")
-        cols[c] = vals
-    frame = pd.DataFrame(cols)
-    return frame[canonical_order(frame.columns)], t0
+        out[:, col[c]] = vals
+        del s, vals
+    frame = pd.DataFrame(out, columns=order, copy=False)
+    return frame, t0

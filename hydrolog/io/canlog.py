@@ -45,9 +45,17 @@ class _Chunked:
         self.n += 1
 
     def array(self) -> np.ndarray:
-        parts = self.chunks + [self.cur[: self.n]]
-        out = np.concatenate(parts) if len(parts) > 1 else parts[0].copy()
-        self.chunks, self.cur = [], np.empty((0, self.width))
+        """All rows, shape (n, width); the chunks are released while they are copied, so the
+        peak is the output plus one chunk."""
+        total = len(self.chunks) * CHUNK_ROWS + self.n
+        out = np.empty((total, self.width))
+        k = 0
+        while self.chunks:
+            c = self.chunks.pop(0)
+            out[k:k + CHUNK_ROWS] = c
+            k += CHUNK_ROWS
+        out[k:] = self.cur[: self.n]
+        self.cur, self.n = np.empty((0, self.width)), 0
         return out
 
 
@@ -188,7 +196,7 @@ def read_can_log(path, channel_map=None) -> Log:
     issues: list[str] = []
     streams: dict[str, Stream] = {}
     for fid, (m, specs) in plan.items():
-        a = acc[fid].array()
+        a = acc.pop(fid).array()
         if len(a) == 0:
             missing_specs.extend(specs)
             continue

@@ -1,0 +1,122 @@
+"""Read a large candump log in bounded memory: peak RSS and read speed.
+
+Makes a candump log of ``--size-mb`` (default 1024 MB) in a temporary folder (never committed)
+from a block that hydrolog's CAN writer encodes with recipes/dbc/lab4dof.dbc (11 frames per
+25 ms sample), repeated with shifted timestamps; then reads it with ``hydrolog.io.read_log`` in
+a fresh child process and prints the file size, frames, rows, wall time, MB/s, frames/s, the
+child's peak RSS and the size of the decoded table it returns.  The reader streams the file
+(``can.LogReader`` is an iterator) into chunked float64 arrays, so the peak should be a small
+multiple of the decoded table and independent of the file's size otherwise.
+
+    nice python benchmarks/bench_candump.py              # 1 GB (takes minutes)
+    python benchmarks/bench_candump.py --size-mb 50      # a quick look
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+
+def block_lines(n_samples: int, tmp: Path) -> tuple[list[tuple[float, str]], float]:
+    """candump lines of ``n_samples`` random rig samples: [(stamp, rest of line)], block length s."""
+    from hydrolog.io import Log, LogMeta, write_log
+
+    rng = np.random.default_rng(0)
+    dt = 0.025
+    t = np.arange(n_samples) * dt
+    d = {"t": t}
+    for p, lo, hi in (("q", -1.5, 1.5), ("pa", 0.0, 2.5e7), ("pb", 0.0, 2.5e7), ("u", -10, 10),
+                      ("qref", -1.5, 1.5)):
+        for i in range(1, 5):
+            d[f"{p}{i}"] = rng.uniform(lo, hi, n_samples)
+    d["ps"] = rng.uniform(7e6, 9e6, n_samples)
+    d["m_true"] = np.full(n_samples, 5.0)
+    path = tmp / "block.log"
+    write_log(Log(pd.DataFrame(d), LogMeta(start_time=1.7e9)), path)
+    out = []
+    for line in path.read_text().splitlines():
+        stamp, rest = line.split(")", 1)
+        out.append((float(stamp[1:]), rest))
+    path.unlink()
+    path.with_name("block.meta.json").unlink(missing_ok=True)
+    return out, n_samples * dt
+
+
+def make_log(path: Path, size_mb: float) -> int:
+    """Write repeated blocks until the file reaches ``size_mb``; returns the frame count."""
+    lines, span = block_lines(4000, path.parent)
+    target = size_mb * 1024 * 1024
+    frames = 0
+    rep = 0
+    with open(path, "w") as f:
+        while f.tell() < target:
+            off = rep * span
+            f.write("".join(f"({ts + off:.6f}){rest}\n" for ts, rest in lines))
+            frames += len(lines)
+            rep += 1
+    return frames
+
+
+CHILD = """
+import json, resource, sys, time
+from hydrolog.io import read_log
+t0 = time.perf_counter()
+log = read_log(sys.argv[1])
+wall = time.perf_counter() - t0
+print(json.dumps({"wall_s": wall, "rows": len(log), "cols": log.frame.shape[1],
+                  "table_bytes": int(log.frame.memory_usage(index=False).sum()),
+                  "peak_rss_kb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
+                  "issues": list(log.meta.issues)[:5]}))
+"""
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--size-mb", type=float, default=1024.0, help="size of the candump log to make")
+    ap.add_argument("--keep", action="store_true", help="keep the temporary log (prints its path)")
+    args = ap.parse_args(argv)
+    tmp = Path(tempfile.mkdtemp(prefix="bench_candump_"))
+    path = tmp / "big.log"
+    t0 = time.perf_counter()
+    frames = make_log(path, args.size_mb)
+    size = path.stat().st_size
+    print(f"made {path} : {size / 2**20:.1f} MB, {frames} frames in {time.perf_counter() - t0:.1f} s",
+          flush=True)
+    base = subprocess.run([sys.executable, "-c", "import hydrolog.io, can, cantools, pandas, resource;"
+                           "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)"],
+                          capture_output=True, text=True, check=True)
+    res = subprocess.run([sys.executable, "-c", CHILD, str(path)], capture_output=True, text=True)
+    if res.returncode != 0:
+        print(res.stderr, file=sys.stderr)
+        sys.exit(1)
+    r = json.loads(res.stdout.strip().splitlines()[-1])
+    peak = r["peak_rss_kb"] / 1024
+    base_mb = int(base.stdout.strip()) / 1024
+    table = r["table_bytes"] / 2**20
+    print(f"read {r['rows']} rows x {r['cols']} columns in {r['wall_s']:.1f} s: "
+          f"{size / 2**20 / r['wall_s']:.2f} MB/s, {frames / r['wall_s']:.0f} frames/s")
+    print(f"peak RSS {peak:.0f} MB (interpreter and imports alone {base_mb:.0f} MB); decoded table "
+          f"{table:.0f} MB; peak above imports = {(peak - base_mb) / max(table, 1e-9):.2f} x the table, "
+          f"{(peak - base_mb) / (size / 2**20):.3f} x the file")
+    if r["issues"]:
+        print("reader issues:", *r["issues"], sep="\n  ")
+    if args.keep:
+        print(f"kept {path}")
+    else:
+        path.unlink()
+        tmp.rmdir()
+
+
+if __name__ == "__main__":
+    main()
