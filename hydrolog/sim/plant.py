@@ -463,10 +463,12 @@ class Plant:
     ideal : bool: the model's friction, no deadband (see :func:`plant_params`)
     q0 : ndarray, shape (4,), rad: start at rest here with holding pressures (default: mid-range)
     dt : float, s: integration step (<= 1 ms)
+    fast : bool: run the substeps with :class:`hydrolog.sim.fast.FastStepper` (the same step on
+        Python floats, about 3x faster; tests/sim/test_fast.py) instead of :func:`plant_step`
     """
 
     def __init__(self, physical: PhysicalRig | Rig, load_mass: float = 0.0, *, payload_radius: float = 0.0,
-                 ideal: bool = False, q0=None, dt: float = DEFAULT_DT):
+                 ideal: bool = False, q0=None, dt: float = DEFAULT_DT, fast: bool = True):
         if isinstance(physical, Rig):
             physical = nominal_rig(physical)
         self.physical = physical
@@ -477,6 +479,11 @@ class Plant:
         self.params = plant_params(physical, ideal=self.ideal)
         self._load_mass = float(load_mass)
         self.bodies = self._bodies(self._load_mass)
+        self._fast = None
+        if fast:
+            from hydrolog.sim.fast import FastStepper
+
+            self._fast = FastStepper(self.params, self.bodies)
         if q0 is None:
             q0 = np.array([(j.q_min + j.q_max) / 2 for j in self.rig.joints])
         self.reset(q0)
@@ -496,6 +503,8 @@ class Plant:
         if float(load_mass) != self._load_mass:
             self._load_mass = float(load_mass)
             self.bodies = self._bodies(self._load_mass)
+            if self._fast is not None:
+                self._fast.set_bodies(self.bodies)
 
     def reset(self, q0, t: float = 0.0) -> None:
         """Put the arm at rest at ``q0`` with holding pressures; clear the diagnostics."""
@@ -509,6 +518,12 @@ class Plant:
         h = dt / n
         p, bd, d = self.params, self.bodies, self.diag
         s = self.state
+        if self._fast is not None:
+            st = [s.q.tolist(), s.qd.tolist(), s.pa.tolist(), s.pb.tolist(), s.spool.tolist(), float(s.ps)]
+            q, qd, pa, pb, spool, ps = self._fast.run(st, u.tolist(), h, n, d)
+            s = PlantState(t=s.t + n * h, q=np.array(q), qd=np.array(qd), pa=np.array(pa),
+                           pb=np.array(pb), spool=np.array(spool), ps=ps)
+            n = 0
         for _ in range(n):
             s, info = plant_step(p, bd, s, u, h)
             if info.draw > d.max_draw:
