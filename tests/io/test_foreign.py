@@ -95,19 +95,15 @@ def test_ros2_bag_from_rosbags_writer(tmp_path, storage):
 
 
 def test_record_time_option_interpolates_onto_the_angle_clock(tmp_path):
-    """time.source = record: pressures recorded 4 ms after the angles are interpolated."""
+    """recipes/maps/ros_record_time.toml (time.source = record): pressures recorded 4 ms after
+    the angles are interpolated onto the angles' record times."""
     from rosbags.rosbag2 import Writer
     from rosbags.typesys import Stores, get_typestore
-
-    from hydrolog.io.channelmap import load_channel_map
 
     ts = get_typestore(Stores.ROS2_HUMBLE)
     path = tmp_path / "rig"
     _write_rosbags(path, Writer(path, version=9), ts, ros1=False)
-    text = (load_channel_map("ros_default").source)
-    mp = tmp_path / "record.toml"
-    mp.write_text(open(text).read().replace('source = "header"', 'source = "record"'))
-    log = read_log(path, mp)
+    log = read_log(path, "ros_record_time")
     q, pa, pb = _signals()
     np.testing.assert_array_equal(log.block("q"), q)
     # angle rows at k*dt + 1 ms, pressures at k*dt + 5 ms: 0.84 of the way back to the sample
