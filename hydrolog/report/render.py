@@ -363,7 +363,7 @@ def overview_table(summaries) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def _run_notes(summary) -> str:
+def _run_notes(summary, extra=None) -> str:
     r = summary.row()
     est = summary.estimate or {}
     notes = []
@@ -383,7 +383,9 @@ def _run_notes(summary) -> str:
     if evs:
         notes.append("Load changes detected at " + ", ".join(f"{float(e['t']):.2f} s" for e in evs if "t" in e) + ".")
     if r.get("ucmd_max_diff_v") is not None:
-        notes.append(f"Replayed controller commands differ from the recorded ones by at most "
+        rep = (extra or {}).get("replay") or {}
+        who = f" ({rep['controller']})" if isinstance(rep, Mapping) and rep.get("controller") else ""
+        notes.append(f"Replayed controller{who} commands differ from the recorded ones by at most "
                      f"{r['ucmd_max_diff_v']:.3g} V.")
     return "\n\n".join(notes)
 
@@ -412,8 +414,9 @@ def run_sections(summary, trace, rig, prefix: str = "", level: int = 2):
                             note="Convergence: first time after the segment's start from which "
                                  "|m_hat - m| <= max(5 % of m, 0.1 kg) holds to its end; statistics over "
                                  "the settled part."))
+    extra = trace.meta.extra if trace is not None else {}
     sec = Section(f"Run {summary.name}", text=f"Source: {summary.source} ({summary.kind}).\n\n"
-                  + _run_notes(summary), tables=tables, figures=list(named), level=level)
+                  + _run_notes(summary, extra), tables=tables, figures=list(named), level=level)
     return sec, named, caps
 
 

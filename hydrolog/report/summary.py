@@ -416,13 +416,13 @@ def _with_replay(trace, log, rig, controller: str):
         extra["replay"] = "not available in this build"
         return trace.with_meta(extra=extra)
     rep = replay_log(log, rig, controller=controller)
-    rf = rep.to_trace().frame if hasattr(rep, "to_trace") else rep.frame
+    rf = rep.trace.frame
     cols = [c for c in rf.columns if re.fullmatch(r"ucmd\d+", c)]
     frame = trace.frame.copy()
     for c in cols:
         frame[c] = rf[c].to_numpy()
-    extra = dict(trace.meta.extra)
-    extra["controller"] = controller
+    extra = dict(trace.meta.extra)  # "controller" stays the one that recorded the log
+    extra["replay"] = {"controller": controller, "command": rep.stats.get("command")}
     return type(trace)(frame, trace.meta).with_meta(extra=extra)
 
 
