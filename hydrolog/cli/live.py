@@ -39,10 +39,14 @@ def _output_path(output: str) -> Path:
 @click.option("--load-schedule", default=None, help="With --emulate: payload schedule 'T:KG,T:KG,...'.")
 @click.option("--rig-seed", type=int, default=None, help="With --emulate: physical rig seed (default the lab's).")
 @click.option("--seed", type=int, default=0, show_default=True, help="With --emulate: sensor noise seed.")
+@click.option("--plant-rig", default=None,
+              help="With --emulate: the nominal rig file the emulator perturbs into the lab's machine "
+                   "(default: --rig; give it when --rig is a calibrated file).")
 @click.option("-o", "--output", default=None, help="Record everything received and sent (MCAP unless the suffix says).")
 @click.option("--json", "as_json", is_flag=True, help="Print the run's figures as JSON.")
 def live(use_can, interface, channel, bitrate, dbc, channel_map, controller, rig_file, settings, observe_only,
-         lockstep, duration, rate_limit, scenario, load_mass, load_schedule, rig_seed, seed, output, as_json):
+         lockstep, duration, rate_limit, scenario, load_mass, load_schedule, rig_seed, seed, plant_rig, output,
+         as_json):
     """Run the controller and the payload estimator live on the rig's CAN bus.
 
     Frames are decoded with the DBC, one sample is assembled per period, the controller's
@@ -76,10 +80,13 @@ def live(use_can, interface, channel, bitrate, dbc, channel_map, controller, rig
 
         run = run_emulated(rig, load_scenario(scenario), ctrl, config, codec, duration=duration,
                            load_mass=load_mass, load_schedule=load_schedule, rig_seed=rig_seed, seed=seed,
-                           observe_only=observe_only, on_status=status)
+                           observe_only=observe_only, on_status=status,
+                           plant_rig=rig_option_value(plant_rig) if plant_rig else rig)
         result = run.live
         extra = {"emulated": {"scenario": scenario, **dict(run.emulator.stats)} if run.emulator else None}
         bus_name = f"virtual:{run.channel}"
+        make_log = run.to_log
+        estimation = run.estimation() if result.stats["samples"] else None
     else:
         kw = {"bitrate": bitrate} if bitrate else {}
         bus = open_bus(interface, channel, **kw)
@@ -90,18 +97,23 @@ def live(use_can, interface, channel, bitrate, dbc, channel_map, controller, rig
             bus.shutdown()
         extra = {}
         bus_name = f"{interface}:{channel}"
+        make_log = result.to_log
+        estimation = None
     if status is not None:
         click.echo("", err=True)
     st = result.stats
     written = None
     if output and st["samples"]:
-        log = result.to_log({**extra, "bus": bus_name, "dbc": codec.source, "controller": st["controller"]})
+        log = make_log({**extra, "bus": bus_name, "dbc": codec.source, "controller": st["controller"]})
         written = write_log(log, _output_path(output))
     if st["fault"]:
         where = f"; record in {written}" if written else ""
         raise LiveError(f"{st['stop_reason']}; valves set to 0 V{where}")
     if as_json:
-        echo_json({k: v for k, v in {**st, "output": str(written) if written else None}.items()})
+        out = {**st, "output": str(written) if written else None}
+        if estimation is not None:
+            out["estimation"] = estimation
+        echo_json(out)
         return
     lo, hi = st["ci95_kg"]
     click.echo(f"stopped: {st['stop_reason']}")
@@ -112,5 +124,10 @@ def live(use_can, interface, channel, bitrate, dbc, channel_map, controller, rig
                f"{st['loop_ms_p99']:.2f} ms p99, {st['loop_ms_max']:.2f} ms max, period {rig.sample_time * 1e3:.0f} ms")
     click.echo(f"frames: {st['frames_received']} received, {st['frames_sent']} sent, "
                f"{st['incomplete_periods']} incomplete periods")
+    for seg in (estimation or {}).get("segments", []):
+        conv = "never settled" if seg["convergence_s"] is None else f"settled after {seg['convergence_s']:.2f} s"
+        err = "" if seg.get("error_pct") is None else f" ({seg['error_pct']:+.1f} %)"
+        click.echo(f"segment {seg['t_start']:7.2f}-{seg['t_end']:7.2f} s: true {seg['true_mass_kg']:.2f} kg, "
+                   f"estimate {seg['mass_kg']:.3f} kg{err}, {conv}")
     if written:
         click.echo(f"record: {written}")

@@ -57,16 +57,52 @@ class EmulatedRun:
     emulator: Any
     channel: str
 
+    def m_true(self):
+        """The emulator's payload per live sample, kg, shape (N,) (NaN where it has none)."""
+        import numpy as np
+
+        t = self.live.table[:, 0] if len(self.live.table) else np.zeros(0)
+        out = np.full(len(t), np.nan)
+        if self.emulator is None or not len(self.emulator.t):
+            return out
+        period = self.live.stats["period"]
+        k_emu = np.rint(self.emulator.t / period).astype(int)
+        k_live = np.rint(t / period).astype(int)
+        pos = np.searchsorted(k_emu, k_live)
+        ok = (pos < len(k_emu)) & (k_emu[np.minimum(pos, len(k_emu) - 1)] == k_live)
+        out[ok] = self.emulator.m_true[pos[ok]]
+        return out
+
+    def to_log(self, meta_extra=None):
+        """The live record plus ``m_true`` (the emulator's truth, a label as DESIGN.md allows)."""
+        import dataclasses
+
+        log = self.live.to_log(meta_extra)
+        frame = log.frame.copy()
+        frame["m_true"] = self.m_true()
+        return dataclasses.replace(log, frame=frame)
+
+    def estimation(self) -> dict:
+        """DESIGN.md estimation figures per constant-load segment against the emulator's truth."""
+        from hydrolog.report.segments import estimate_summary
+
+        f = self.live.to_frame()
+        return estimate_summary(f["t"].to_numpy(), f["m_hat"].to_numpy(), f["m_lo"].to_numpy(),
+                                f["m_hi"].to_numpy(), self.m_true(), self.live.stats.get("events", ()))
+
 
 def run_emulated(rig, scenario, controller, config: LiveConfig, codec: CanCodec, *, duration=None,
                  load_mass=None, load_schedule=None, rig_seed=None, seed=0, ideal=False,
                  observe_only=False, lockstep=True, faults=(), channel=None, live_bus=None,
-                 on_status=None) -> EmulatedRun:
+                 on_status=None, plant_rig=None) -> EmulatedRun:
     """Live mode against the rig emulator on python-can's virtual bus, in one process.
 
     Parameters
     ----------
-    rig : Rig (the model the controller uses; the emulator perturbs it by ``rig_seed``)
+    rig : Rig (the model the controller and the estimator use, e.g. a calibrated rig file)
+    plant_rig : Rig the emulator perturbs by ``rig_seed`` into the physical rig (default ``rig``;
+        with a calibrated ``rig`` pass the nominal rig file here, as the lab's machine stays
+        the same machine)
     scenario : hydrolog.sim.Scenario; duration : s (default: the scenario's)
     controller : Controller or None (observe-only)
     lockstep : bool; the emulator waits for each command (observe-only forces real time)
@@ -83,7 +119,7 @@ def run_emulated(rig, scenario, controller, config: LiveConfig, codec: CanCodec,
     bus = open_bus("virtual", channel) if own_bus else live_bus
     emu_bus = open_bus("virtual", channel)
     stop = threading.Event()
-    emu = RigEmulator.from_scenario(emu_bus, codec, rig, scenario, load_mass=load_mass,
+    emu = RigEmulator.from_scenario(emu_bus, codec, plant_rig or rig, scenario, load_mass=load_mass,
                                     load_schedule=load_schedule, rig_seed=rig_seed, seed=seed,
                                     ideal=ideal, lockstep=lockstep,
                                     command_timeout=config.emulator.command_timeout, faults=faults)

@@ -5,6 +5,7 @@ loop for sim-rig) runs in a thread of the test process while CliRunner runs the 
 """
 
 import json
+import re
 import sys
 import threading
 import types
@@ -174,6 +175,17 @@ def test_emulate_runs_a_scenario_in_process(scenario_file):
     st = json.loads(res.output)
     assert st["samples"] == 80 and st["lockstep"] and not st["fault"]
     assert st["ci95_kg"][0] <= st["mass_kg"] <= st["ci95_kg"][1]
+    seg = st["estimation"]["segments"]
+    assert len(seg) == 1 and seg[0]["true_mass_kg"] == 2.5 and seg[0]["mass_kg"] == st["mass_kg"]
+
+
+def test_emulate_human_summary_lists_segments(scenario_file, tmp_path):
+    res = _invoke(["live", "--can", "--emulate", str(scenario_file), "--controller", "pid", "--plant-rig",
+                   "lab4dof", "--duration", "1.0", "-o", str(tmp_path / "x.csv")])
+    assert res.exit_code == 0, res.output
+    assert "samples: 40" in res.output
+    assert re.search(r"segment +0\.00- +0\.9\d s: true 2\.50 kg, estimate \d\.\d{3} kg", res.output), res.output
+    assert f"record: {tmp_path / 'x.csv'}" in res.output
 
 
 def test_sim_rig_serves_a_live_loop(rig, codec, channel, scenario_file):

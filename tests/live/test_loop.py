@@ -73,6 +73,16 @@ def test_estimate_is_recorded_and_moves_towards_the_payload(diarc_run):
     assert np.all(frame["m_lo"] <= frame["m_hat"]) and np.all(frame["m_hat"] <= frame["m_hi"])
 
 
+def test_emulated_record_carries_the_truth_and_its_segment_figures(rig, codec, live_config):
+    sc = short_scenario(2.0, schedule=((0.0, 0.0), (1.0, 5.0)))
+    run = run_emulated(rig, sc, make_controller("pid", rig), live_config, codec)
+    m_true = run.to_log().frame["m_true"].to_numpy()
+    np.testing.assert_array_equal(m_true, np.where(np.arange(80) * 0.025 < 1.0 - 1e-9, 0.0, 5.0))
+    segs = run.estimation()["segments"]
+    assert [s["true_mass_kg"] for s in segs] == [0.0, 5.0]
+    assert segs[1]["t_start"] == pytest.approx(1.0)
+
+
 def test_status_line_names_estimate_interval_and_timing(diarc_run):
     st = diarc_run.live.stats
     line = format_status({"t": 2.975, "samples": st["samples"], "m_hat": st["mass_kg"], "ci95": st["ci95_kg"],
