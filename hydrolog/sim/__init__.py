@@ -165,7 +165,7 @@ def simulate(scenario, rig=None, controller="pid", load_mass=None, load_schedule
     meta = LogMeta(
         start_time=None, source=f"simulate:{sc.name}", format="sim", rig=rig.name, sample_period=Ts,
         extra={
-            "kind": "simulation", "scenario": sc.name, "scenario_source": sc.source,
+            "kind": "simulation", "scenario": sc.name, "scenario_source": _short_path(sc.source),
             "controller": controller, "controller_options": {k: _jsonable(v) for k, v in
                                                              (controller_options or {}).items()},
             "seed": int(seed), "rig_seed": None if ideal else physical.seed, "ideal": bool(ideal),
@@ -174,6 +174,18 @@ def simulate(scenario, rig=None, controller="pid", load_mass=None, load_schedule
         },
     )
     return Log(frame, meta).validate()
+
+
+def _short_path(path: str) -> str:
+    """A recipe's path relative to the repository (so logs do not carry the machine's layout)."""
+    from pathlib import Path
+
+    from hydrolog.rig import RECIPES
+
+    try:
+        return str(Path(path).resolve().relative_to(RECIPES.parent))
+    except (ValueError, OSError):
+        return str(path)
 
 
 def _jsonable(v):
