@@ -85,18 +85,28 @@ def routes_from_dbc(db, n: int) -> list[Route]:
 
 def routes_from_map(channel_map, db) -> list[Route]:
     """Routes from a channel map's CAN entries (``message``, ``signal``, ``unit``, ``scale``)."""
+    where = channel_map.source or channel_map.name
     routes = []
     for spec in channel_map.channels:
-        if not spec.message:
+        if not spec.signal:
             continue
-        try:
-            db.get_message_by_name(spec.message).get_signal_by_name(spec.signal)
-        except KeyError:
-            raise ConfigError(f"{channel_map.source or channel_map.name}: the DBC has no signal "
-                              f"{spec.message}.{spec.signal} (for {spec.channel})") from None
+        if spec.message:
+            try:
+                db.get_message_by_name(spec.message).get_signal_by_name(spec.signal)
+            except KeyError:
+                raise ConfigError(f"{where}: the DBC has no signal {spec.message}.{spec.signal} "
+                                  f"(for {spec.channel})") from None
+            message = spec.message
+        else:  # found by name in whichever message carries it (the map's rule)
+            carriers = [m.name for m in db.messages if any(sg.name == spec.signal for sg in m.signals)]
+            if len(carriers) != 1:
+                raise ConfigError(f"{where}: signal {spec.signal} (for {spec.channel}) is in "
+                                  f"{len(carriers)} DBC messages{': ' + ', '.join(carriers) if carriers else ''}; "
+                                  f"name the message")
+            message = carriers[0]
         if spec.offset != 0.0:
-            raise ConfigError(f"{channel_map.source}: live mode takes no offset on {spec.channel}")
-        routes.append(Route(spec.message, spec.signal, spec.channel, spec.scale * spec.factor))
+            raise ConfigError(f"{where}: live mode takes no offset on {spec.channel}")
+        routes.append(Route(message, spec.signal, spec.channel, spec.scale * spec.factor))
     return routes
 
 

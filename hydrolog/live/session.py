@@ -32,9 +32,9 @@ def make_codec(rig, config: LiveConfig, dbc=None, channel_map=None) -> CanCodec:
     """The CanCodec of ``dbc`` (a path or a recipes/dbc name; default the settings' DBC)."""
     cmap = None
     if channel_map is not None:
-        from hydrolog.io.channelmap import load_map
+        from hydrolog.io.channelmap import load_channel_map
 
-        cmap = load_map(channel_map)
+        cmap = load_channel_map(channel_map)
         if dbc is None and cmap.dbc:
             dbc = cmap.dbc_path()
     return CanCodec.from_dbc(dbc_path(dbc or config.dbc), n=rig.n, channel_map=cmap)

@@ -161,3 +161,27 @@ def test_unreadable_dbc_is_a_config_error(tmp_path):
     p.write_text("BO_ this is not a dbc")
     with pytest.raises(ConfigError, match="not a readable DBC"):
         CanCodec.from_dbc(p)
+
+
+def test_channel_map_routes_equal_the_name_routes(rig):
+    from hydrolog.live.config import load_live_config
+    from hydrolog.live.session import make_codec
+
+    by_map = make_codec(rig, load_live_config(), channel_map="can_default")
+    by_name = make_codec(rig, load_live_config())
+    key = lambda c: sorted((r.channel, r.message, r.signal, r.factor) for r in c.routes  # noqa: E731
+                           if r.channel != "m_true")
+    assert key(by_map) == key(by_name) and len(key(by_name)) == 21
+    assert by_map.sensor_ids == by_name.sensor_ids
+
+
+def test_map_signal_in_two_messages_must_name_the_message():
+    from hydrolog.io.channelmap import parse_channel_map
+    from hydrolog.live.adapter import routes_from_map
+
+    db = cantools.database.load_string(DBC_NO_PRESSURE.replace("BO_ 1 Angles: 8 A",
+                                                               "BO_ 2 Copy: 2 A\n SG_ q1 : 0|16@1- (0.0001,0) [-3|3] \"rad\" A\n\nBO_ 1 Angles: 8 A"), "dbc")
+    cmap = parse_channel_map({"name": "m", "joints": ["a", "b", "c", "d"],
+                              "channels": [{"channel": "q1", "signal": "q1", "unit": "rad"}]}, "m.toml")
+    with pytest.raises(ConfigError, match=r"signal q1 \(for q1\) is in 2 DBC messages: .*name the message"):
+        routes_from_map(cmap, db)
