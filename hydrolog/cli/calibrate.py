@@ -12,8 +12,10 @@ import click
 @click.option("--config", "config_file", default=None, metavar="TOML", help="Estimator settings (filters, weights).")
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), metavar="RIG_OUT.toml",
               help="Rig file to write; `hydrolog estimate --rig RIG_OUT.toml` takes it.")
+@click.option("--offsets/--no-offsets", default=False, show_default=True,
+              help="Also identify constant torque offsets (nearly collinear with gravity over P2P motion).")
 @click.option("--json", "as_json", is_flag=True, help="Print the identified values as JSON.")
-def calibrate(log_file, rig_file, map_file, config_file, output, as_json):
+def calibrate(log_file, rig_file, map_file, config_file, output, offsets, as_json):
     """Identify link masses, friction and torque offsets from an empty-arm LOG (no payload)
     by batch least squares on the estimator's filtered regressors, and write a rig file."""
     import datetime
@@ -26,13 +28,13 @@ def calibrate(log_file, rig_file, map_file, config_file, output, as_json):
 
     log = read_log(log_file, map_file)
     rig = rig_option_value(rig_file)
-    rig_out, rep = identify(log, rig, load_estimator_config(config_file))
+    rig_out, rep = identify(log, rig, load_estimator_config(config_file), offsets=offsets)
     rms = ", ".join(f"{v:.2f}" for v in rep["residual_rms_Nm"])
     header = (f"Calibrated by `hydrolog calibrate` on {datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC\n"
               f"from the empty-arm log {log_file} ({rep['samples']} samples), starting from rig "
               f"{rig.source or rig.name}.\n"
               f"Identified (batch LS on the filtered regressors, m_t = 0): link masses, Coulomb and "
-              f"viscous friction, torque offsets.\nEverything else is copied from the starting rig. "
+              f"viscous friction{', torque offsets' if offsets else ''}.\nEverything else is copied from the starting rig. "
               f"Residual RMS per joint: {rms} N m.")
     write_text_atomic(output, rig_to_toml(rig_out, header))
     if as_json:

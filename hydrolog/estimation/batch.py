@@ -114,12 +114,16 @@ def hac_payload_variance(A, r, Hinv, lags: int) -> float:
     return v
 
 
-def calibrate(log, rig, config=None, offsets: bool = True):
+def calibrate(log, rig, config=None, offsets: bool = False):
     """Identify link masses, friction and offsets from an empty-arm log (m_t = 0).
 
     Batch least squares with bounds (scipy.optimize.lsq_linear, BVLS) on the filtered
     regressors of the estimator (same filters, same weights): link masses within [0.5, 2] x
-    the starting rig's, friction >= 0, offsets free.
+    the starting rig's, friction >= 0, and with ``offsets=True`` the constant torque offsets
+    too.  Offsets are off by default: over point-to-point motion they are nearly collinear
+    with the links' gravity torques (as with the payload's, DESIGN.md), and identifying them
+    made the calibrated rig transfer worse to other trajectories on the simulated lab rig
+    (load_switch, 2.5 kg: 2.31 kg with offsets, 2.37 kg without).
 
     Returns
     -------

@@ -31,6 +31,7 @@ class EstimatorConfig:
     sigma : s, time constant of the regressor / torque filter of eq. 31
     sigma_v : s, time constant of the derivative filter that gives joint velocities
     coulomb_eps : rad/s, width of the smooth sign tanh(qd / eps) of the Coulomb column
+    coulomb_hold : rad/s, below this speed the Coulomb column keeps its last value (0 = off)
     v_min : rad/s, a joint's row is left out while its filtered speed is below (stiction band)
     forgetting_time : s, 1/alpha of eq. 34 (memory of RLS); 0 or inf = no forgetting
     p0_mass : kg^2, initial payload gain Gamma_bar_1 (eq. 38 resets to it)
@@ -53,8 +54,9 @@ class EstimatorConfig:
     sigma: float = 0.05
     sigma_v: float = 0.03
     coulomb_eps: float = 0.03
+    coulomb_hold: float = 0.0
     v_min: float = 0.0
-    forgetting_time: float = 20.0
+    forgetting_time: float = 60.0
     p0_mass: float = 100.0
     p0_link: float = 4.0
     p0_coulomb: float = 400.0
@@ -69,7 +71,7 @@ class EstimatorConfig:
     detect_threshold_kg: float = 1.2
     detect_threshold_rel: float = 0.2
     detect_tau: float = 0.3
-    detect_hold: float = 0.15
+    detect_hold: float = 0.3
     detect_refractory: float = 3.0
     ci_block: float = 2.0
     ci_floor_kg: float = 0.03
@@ -87,7 +89,7 @@ class EstimatorConfig:
             v = getattr(self, k)
             if not (isinstance(v, (int, float)) and v > 0):
                 raise ConfigError(f"{where}: '{k}' must be a positive number, got {v!r}")
-        for k in ("forgetting_time", "v_min", "warmup", "detect_threshold_kg", "detect_threshold_rel",
+        for k in ("forgetting_time", "coulomb_hold", "v_min", "warmup", "detect_threshold_kg", "detect_threshold_rel",
                   "detect_hold", "detect_refractory", "ci_floor_kg", "ci_floor_rel"):
             v = getattr(self, k)
             if not (isinstance(v, (int, float)) and v >= 0):

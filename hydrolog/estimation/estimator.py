@@ -53,11 +53,30 @@ N_CH = 56  # filtered channels: tau (4), p_b (5x4), G_b - k_b (5x4), tanh (4), q
 Z95 = 1.959963984540054
 
 
-def raw_channels(q, qd, tau, bt: BodyTerms, eps: float):
+def coulomb_sign(qd, eps: float, hold: float = 0.0, s0=None):
+    """Smooth sign of the Coulomb column with a Dahl-type memory at rest, shape (N, 4).
+
+    ``tanh(qd/eps)`` while a joint moves faster than ``hold`` rad/s; below, the value it had
+    when it slowed down is kept (presliding friction keeps its state at rest, as in the Dahl
+    and LuGre models; a seal that stopped moving down still holds the arm up).  ``s0`` (4,)
+    is the held value before the first sample (0 at a start).
+    """
+    s = np.tanh(qd / eps)
+    if hold <= 0:
+        return s
+    N = s.shape[0]
+    moving = np.abs(qd) >= hold
+    idx = np.where(moving, np.arange(N)[:, None], -1)
+    np.maximum.accumulate(idx, axis=0, out=idx)
+    s0 = np.zeros(s.shape[1]) if s0 is None else np.asarray(s0, float)
+    return np.where(idx >= 0, np.take_along_axis(s, np.maximum(idx, 0), 0), s0)
+
+
+def raw_channels(q, qd, tau, bt: BodyTerms, eps: float, hold: float = 0.0, s0=None):
     """The unfiltered channels of the regressor, shape (N, 56).
 
     q, qd : (N, 4) rad, rad/s; tau : (N, 4) N m.  Layout: tau, p_b = M_b qd (bodies 0..4),
-    G_b - C_b^T qd (bodies 0..4), tanh(qd/eps), qd, ones.
+    G_b - C_b^T qd (bodies 0..4), Coulomb sign (:func:`coulomb_sign`), qd, ones.
     """
     q = np.atleast_2d(q)
     qd = np.atleast_2d(qd)
@@ -67,7 +86,7 @@ def raw_channels(q, qd, tau, bt: BodyTerms, eps: float):
     x[:, 0:4] = tau
     x[:, 4:24] = p.reshape(N, 20)
     x[:, 24:44] = (G - k).reshape(N, 20)
-    x[:, 44:48] = np.tanh(qd / eps)
+    x[:, 44:48] = coulomb_sign(qd, eps, hold, s0)
     x[:, 48:52] = qd
     x[:, 52:56] = 1.0
     return x
@@ -209,16 +228,19 @@ class PayloadEstimator:
         tau = self.acts.torque(q, pa, pb)  # eq. 2
         dt = None if self._t_prev is None else t - self._t_prev
         qt = np.concatenate([q, tau])
+        cfg = self.cfg
         if self._restart(t, dt):
             qtv = self._fq.init(qt)
             qd = np.zeros(4)
-            x = raw_channels(qtv[:4], qd, qtv[4:], self.bt, self.cfg.coulomb_eps)[0]
+            x = raw_channels(qtv[:4], qd[None], qtv[4:], self.bt, cfg.coulomb_eps, cfg.coulomb_hold)[0]
             xf = self._fx.init(x)
         else:
             qtv = self._fq.step(qt, dt)
-            qd = (q - qtv[:4]) / self.cfg.sigma_v  # velocity: s/(sigma_v s+1)[q] = d/dt q_v
-            x = raw_channels(qtv[:4], qd, qtv[4:], self.bt, self.cfg.coulomb_eps)[0]
+            qd = (q - qtv[:4]) / cfg.sigma_v  # velocity: s/(sigma_v s+1)[q] = d/dt q_v
+            x = raw_channels(qtv[:4], qd[None], qtv[4:], self.bt, cfg.coulomb_eps, cfg.coulomb_hold,
+                             self._s_held)[0]
             xf = self._fx.step(x, dt)
+        self._s_held = x[44:48].copy()
         self._t_prev = t
         self._t_seen = t
         event = None
@@ -269,8 +291,7 @@ class PayloadEstimator:
         yE = w * (y - Phi[:, self.X] @ self._fixed)
         PhiE = Phi[:, self.E] * w[:, None]
         lam = self._lam(dt)
-        if rls.bound is not None and np.any(np.diagonal(rls.P) > rls.bound):
-            lam = 1.0  # covariance bound of eq. 34
+        lam0 = 1.0 if (rls.bound is not None and rls.P[0, 0] > rls.bound[0]) else lam  # payload's
         e = rls.update(PhiE, yE, lam)
         self.n_updates += 1
         phi0 = PhiE[:, 0]
@@ -278,10 +299,12 @@ class PayloadEstimator:
         u = float(phi0 @ e)  # payload score
         dm = u / g if g > 1e-9 else 0.0
         self.last_dm = dm
-        self._R00 = lam * self._R00 + g
+        self._R00 = lam0 * self._R00 + g
         event = None
         m_hat = float(rls.theta[0])
-        if self.cfg.detect and self.detector.step(dm, dt, m_hat):  # eq. 37
+        # the payload cannot leave [0, m_max]: a residual asking for that is model error
+        dm_eff = min(max(dm, -m_hat), self.m_max - m_hat)
+        if self.cfg.detect and self.detector.step(dm_eff, dt, m_hat):  # eq. 37
             event = {"t": t, "kind": "load_change", "residual_kg": dm, "m_before_kg": m_hat}
             self.events.append(event)
             rls.reset_gain(0)  # eq. 38: Gamma_1 <- Gamma_bar_1
@@ -458,7 +481,7 @@ def log_regressors(est: PayloadEstimator, t, q, pa, pb):
         qtv = _lowpass_run(np.hstack([qq, tau]), cfg.sigma_v, dts)
         qd = (qq - qtv[:, :4]) / cfg.sigma_v  # velocity: s/(sigma_v s+1)[q] = d/dt q_v
         qd[0] = 0.0
-        x = raw_channels(qtv[:, :4], qd, qtv[:, 4:], est.bt, cfg.coulomb_eps)
+        x = raw_channels(qtv[:, :4], qd, qtv[:, 4:], est.bt, cfg.coulomb_eps, cfg.coulomb_hold)
         xf = _lowpass_run(x, cfg.sigma, dts)
         y[i:j], Phi[i:j] = filtered_regressor(x, xf, cfg.sigma)
         start[i] = True

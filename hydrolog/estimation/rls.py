@@ -5,16 +5,16 @@ normalisation ``zeta = (1 + nu phi^T Gamma phi)^-1``, stopped while ``lambda_max
 Its discrete-time counterpart at the sample step h (the textbook exponentially weighted RLS,
 Ljung and Soderstrom 1983; Ioannou and Sun 1996, ch. 4.8) is, for the m rows of one sample:
 
-    S     = lambda I + phi P phi^T                      (the normalisation zeta, eq. 34)
-    K     = P phi^T S^-1
+    P-    = P / lambda                                  (forgetting: alpha Gamma)
+    S     = I + phi P- phi^T                            (the normalisation zeta, eq. 34)
+    K     = P- phi^T S^-1
     theta = theta + K (y - phi theta)                   (eq. 35)
-    P     = (P - K phi P) / lambda                      (eq. 34)
+    P     = P- - K phi P-                               (eq. 34: -zeta Gamma phi phi^T Gamma)
 
 with ``lambda = exp(-alpha h)`` (alpha the forgetting rate of eq. 34) and the rows pre-scaled
 by the per-joint weights (the ``nu`` of eq. 34).  The covariance bound of eq. 34 is applied in
-its diagonal form (the field's usual cheap variant): when any ``P_ii`` exceeds its bound
-``P_bar_ii`` the step does not forget (lambda = 1), so P cannot wind up while the data do not
-excite.  Eq. 36 projects the update onto the parameter box in the metric of P: a parameter
+its diagonal form, per parameter (see :func:`rls_update`): a parameter whose ``P_ii`` exceeds
+its bound ``P_bar_ii`` stops forgetting, so P cannot wind up while the data do not excite it.  Eq. 36 projects the update onto the parameter box in the metric of P: a parameter
 that leaves [lo, hi] is put back on the face and the others move along P's column, exactly
 ``(I - P n n^T / n^T P n)`` applied to the step.  Eq. 38's gain reset puts the payload's row
 and column of P back to its initial gain.
@@ -46,12 +46,24 @@ def project_box(theta, P, lo, hi):
 def rls_update(theta, P, phi, y, lam, P_bar=None, lo=None, hi=None):
     """One RLS step with forgetting (eq. 34-35), the covariance bound, and projection (eq. 36).
 
+    Time update (forgetting, the ``alpha Gamma`` term of eq. 34), stopped per parameter whose
+    variance exceeds its bound (the covariance bound; a parameter that the data do not excite
+    stops forgetting without freezing the others: selective forgetting, Parkum et al. 1992):
+
+        P- = D P D,   D = diag(lambda_i^-1/2),  lambda_i = 1 where P_ii > P_bar_i else lambda
+
+    then the measurement update (the ``-zeta Gamma phi phi^T Gamma`` term):
+
+        S = I + phi P- phi^T,  K = P- phi^T S^-1,  theta += K (y - phi theta),  P = P- - K phi P-
+
+    Without a bound this is exactly the textbook exponentially weighted RLS.
+
     Parameters
     ----------
     theta : ndarray, shape (n,), parameter estimate (SI units of each parameter)
     P : ndarray, shape (n, n), covariance-like gain Gamma of eq. 34
     phi : ndarray, shape (m, n), weighted regressor rows of this sample
-    y : ndarray, shape (m,), weighted measured (filtered) torques, N m
+    y : ndarray, shape (m,), weighted measured (filtered) torques
     lam : float, forgetting factor in (0, 1]; 1 = no forgetting
     P_bar : ndarray, shape (n,), optional bound on diag(P) (covariance bound of eq. 34)
     lo, hi : ndarray, shape (n,), optional parameter bounds (eq. 36)
@@ -59,17 +71,21 @@ def rls_update(theta, P, phi, y, lam, P_bar=None, lo=None, hi=None):
     Returns
     -------
     theta : ndarray, shape (n,); P : ndarray, shape (n, n); e : ndarray, shape (m,), the a
-    priori residual ``y - phi theta`` (N m, weighted).
+    priori residual ``y - phi theta`` (weighted).
     """
-    if P_bar is not None and np.any(np.diagonal(P) > P_bar):
-        lam = 1.0  # covariance bound of eq. 34: stop forgetting
+    if lam != 1.0:
+        if P_bar is None:
+            P = P / lam
+        else:
+            d = np.where(np.diagonal(P) > P_bar, 1.0, lam ** -0.5)  # covariance bound, eq. 34
+            P = P * np.outer(d, d)
     PhT = P @ phi.T  # (n, m)
     S = phi @ PhT
-    S[np.diag_indices_from(S)] += lam
+    S[np.diag_indices_from(S)] += 1.0
     K = np.linalg.solve(S, PhT.T).T  # (n, m), S symmetric
     e = y - phi @ theta
     theta = theta + K @ e  # eq. 35
-    P = (P - K @ PhT.T) / lam  # eq. 34
+    P = P - K @ PhT.T  # eq. 34
     P = 0.5 * (P + P.T)
     if lo is not None:
         theta = project_box(theta, P, lo, hi)

@@ -121,7 +121,8 @@ def run_job(job: dict) -> dict:
 
     nominal = load_rig(job["rig"])
     log = simulate(job["scenario"], rig=nominal, controller=job["controller"], load_mass=job.get("mass"),
-                   duration=job.get("duration"), rig_seed=job.get("rig_seed"), seed=job["seed"])
+                   load_schedule=job.get("load_schedule"), duration=job.get("duration"),
+                   rig_seed=job.get("rig_seed"), seed=job["seed"])
     cfg = load_estimator_config(job.get("estimator"))
     out = {k: job.get(k) for k in ("scenario", "mass", "seed", "rig_seed")}
     out["by_rig"] = {}
@@ -390,8 +391,9 @@ def run_handling(recipe: dict, out: Path, jobs: int = 2) -> dict:
     payloads = _get(recipe, "payloads", [2.5, 5.0], "num_list")
     seeds = _get(recipe, "seeds", [1, 2, 3], "int_list")
     tp = _get(recipe, "probe_time", 40.0, float)
-    jl = [{"scenario": scenario, "mass": m, "seed": s, "rigs": rigs, "probe_times": [tp], **c}
-          for m in payloads for s in seeds]
+    pick = _get(recipe, "pick_time", 2.0, float)
+    jl = [{"scenario": scenario, "mass": m, "seed": s, "rigs": rigs, "probe_times": [tp],
+           "load_schedule": [(0.0, 0.0), (pick, m)], **c} for m in payloads for s in seeds]
     results = _run_all(jl, jobs)
     data = {"kind": "handling", "recipe": recipe.get("_source"), "rig_seed": c["rig_seed"],
             "calibration": cal, "probe_time_s": tp, "rigs": {}}
