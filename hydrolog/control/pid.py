@@ -21,9 +21,12 @@ Gain sets (both per joint 1..4):
 
 - :data:`PAPER_GAINS`, section 5.2: kp = [10, 14, 44, 6] V/rad, ki = [2, 2.5, 1.5, 4] V/(rad s),
   kd = [0.5, 0.3, 0.5, 1] V s/rad, no feed-forward.  On the simulated lab4dof rig these are
-  far too soft (about 0.1 rad/s per volt at the valves: a loop bandwidth near 1 rad/s).
+  far too soft (about 0.1 rad/s per volt at the valves: a loop bandwidth near 1 rad/s);
+  on paper_p2p with 5 kg they leave max |e| of 5-17 deg.
 - the retuned set for the simulated rig, read from ``recipes/controllers/pid.toml``
-  (:func:`load_pid_gains`), documented there with the figures it reached.
+  (:func:`load_pid_gains`): kp = [60, 110, 90, 70] V/rad, ki = [20, 40, 30, 25] V/(rad s),
+  kd as the paper, kff = [5, 11, 9, 7] V s/rad; on paper_p2p with 5 kg, max |e| of 0.19-0.29
+  deg.  The file says how they were chosen and what they reached.
 """
 
 from __future__ import annotations
