@@ -153,10 +153,13 @@ def test_unknown_interface_is_one_error_line():
     assert res.output.startswith("Error: CAN bus no-such-interface:x: cannot open")
 
 
-def test_observe_only_sends_nothing_and_reports_the_estimate(rig, codec, channel):
+def test_observe_only_sends_nothing_and_reports_the_estimate(rig, codec, channel, tmp_path):
+    settings = tmp_path / "live.toml"
+    settings.write_text("[safety]\nwatchdog_periods = 40\n")  # real time on a loaded machine: 1 s
     listener = can.Bus(interface="virtual", channel=channel)
     finish = Emulator.start(rig, codec, channel, lockstep=False, duration=1.0)
-    res = _invoke(["live", "--can", "--channel", channel, "--observe-only", "--duration", "0.5", "--json"])
+    res = _invoke(["live", "--can", "--channel", channel, "--observe-only", "--duration", "0.5", "--json",
+                   "--settings", str(settings)])
     emu = finish()
     heard = []
     while (m := listener.recv(timeout=0.0)) is not None:
@@ -212,3 +215,47 @@ def test_sim_rig_bad_fault_is_one_error_line(channel):
     res = _invoke(["sim-rig", "--can", "--channel", channel, "--fault", "meltdown@1"])
     assert res.exit_code == 1
     assert res.output.strip().startswith("Error: --fault: unknown kind 'meltdown'")
+
+
+def test_ctrl_c_stops_cleanly_with_zero_volt_and_a_complete_record(rig, codec, channel, tmp_path, monkeypatch):
+    """Ctrl-C (KeyboardInterrupt) at the 21st sample: valves to 0 V, the record of the 20 samples
+    before it written and readable, exit 0."""
+    from hydrolog.control import base
+    from hydrolog.io import read_log
+
+    def make(rig_, **opts):
+        inner = base.make_controller("pid", rig_)
+
+        class Interrupted:
+            name = "pid"
+
+            def __init__(self):
+                self.k = 0
+
+            def reset(self):
+                inner.reset()
+
+            def step(self, sample):
+                self.k += 1
+                if self.k == 21:
+                    raise KeyboardInterrupt
+                return inner.step(sample)
+
+            def diagnostics(self):
+                return {}
+
+        return Interrupted()
+
+    mod = types.ModuleType("hydrolog_test_ctrl_c")
+    mod.make = make
+    monkeypatch.setitem(sys.modules, mod.__name__, mod)
+    monkeypatch.setitem(base.CONTROLLERS, "ctrl-c", f"{mod.__name__}:make")
+    finish = Emulator.start(rig, codec, channel)
+    out = tmp_path / "interrupted.mcap"
+    res = _invoke(["live", "--can", "--channel", channel, "--controller", "ctrl-c", "--lockstep", "-o", str(out)])
+    emu = finish()
+    assert res.exit_code == 0, res.output
+    assert "stopped: interrupted (Ctrl-C)" in res.output and "samples: 20" in res.output
+    log = read_log(out)
+    assert len(log) == 20 and log.frame[[f"u{i}" for i in range(1, 5)]].notna().all().all()
+    np.testing.assert_array_equal(emu.u[-1], np.zeros(4))

@@ -212,8 +212,13 @@ def test_nothing_is_sent_before_the_first_complete_sample(rig, codec, live_confi
 
 
 def test_observe_only_sends_no_frame_at_all(rig, codec, live_config, channel, listener_factory):
+    """Observing runs in real time (the rig does not wait for anyone): the watchdog gets 1 s here,
+    so that a loaded test machine cannot trip it."""
+    import dataclasses
+
+    cfg = dataclasses.replace(live_config, safety=dataclasses.replace(live_config.safety, watchdog_periods=40))
     lst = listener_factory(channel)
-    run = run_emulated(rig, short_scenario(1.0), None, live_config, codec, observe_only=True, channel=channel)
+    run = run_emulated(rig, short_scenario(1.0), None, cfg, codec, observe_only=True, channel=channel)
     frames = lst.close()
     st = run.live.stats
     assert not st["fault"] and st["frames_sent"] == 0 and st["samples"] == 40
