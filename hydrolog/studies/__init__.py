@@ -22,6 +22,8 @@ KINDS: dict[str, str] = {
     "table3": "hydrolog.studies.estimation:run_table3",
     "load_changes": "hydrolog.studies.estimation:run_load_changes",
     "handling": "hydrolog.studies.estimation:run_handling",
+    "controllers": "hydrolog.studies.controllers:run_controllers",
+    "handling_tracking": "hydrolog.studies.controllers:run_handling_tracking",
 }
 
 

@@ -1,0 +1,328 @@
+"""Controller studies on the simulated rig: section 4 (Table 2's form) and Set 2's tracking.
+
+kinds
+-----
+controllers : section 4: one scenario (paper_sim: 10 kg sphere, P2P) with C1 (pid), C2
+    (diarc) and C3 (diarc-noload) on the default non-ideal plant at the rig's 25 ms sample
+    time; per controller and joint the max error, RMSE (deg) and IAE (deg s), in Table 2's
+    form, and the reduction of C2's max error against C3 and C1 in %.  Figures are taken
+    from ``eval_from_s`` on (the same window for every controller; the whole-run figures are
+    reported beside them).  Optionally the paper's Table 1 gains at several sample times
+    (``table1_sample_times``), to show at which rate they run.
+handling_tracking : Set 2 with C2: per payload the joint and load-point tracking (max and the
+    95th percentile of |e|) and the closed-loop estimate of C2's own estimator at
+    ``probe_time``.
+
+Output: ``<kind>.md`` and ``<kind>.json`` in the output folder.  Runs go to parallel
+processes (``jobs``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from hydrolog.errors import ConfigError
+
+LABELS = {"pid": "C1", "diarc": "C2", "diarc-noload": "C3"}
+
+
+# ---------------------------------------------------------------- small helpers
+
+
+def _get(recipe, key, default, kind):
+    v = recipe.get(key, default)
+    src = recipe.get("_source", "study recipe")
+    if v is None:
+        return None
+    if kind == "num_list":
+        if not isinstance(v, list) or not v or any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in v):
+            raise ConfigError(f"{src}: '{key}' must be a non-empty array of numbers")
+        return [float(x) for x in v]
+    if kind == "int_list":
+        if not isinstance(v, list) or not v or any(isinstance(x, bool) or not isinstance(x, int) for x in v):
+            raise ConfigError(f"{src}: '{key}' must be a non-empty array of integers")
+        return list(v)
+    if kind == "str_list":
+        if not isinstance(v, list) or not v or any(not isinstance(x, str) for x in v):
+            raise ConfigError(f"{src}: '{key}' must be a non-empty array of names")
+        return list(v)
+    if kind is float:
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or v < 0 or not math.isfinite(v):
+            raise ConfigError(f"{src}: '{key}' must be a number >= 0, got {v!r}")
+        return float(v)
+    if kind is int and (isinstance(v, bool) or not isinstance(v, int)):
+        raise ConfigError(f"{src}: '{key}' must be an integer, got {v!r}")
+    if kind is str and not isinstance(v, str):
+        raise ConfigError(f"{src}: '{key}' must be a string, got {v!r}")
+    return v
+
+
+def _known(recipe, keys):
+    bad = sorted(k for k in recipe if not k.startswith("_") and k not in keys)
+    if bad:
+        raise ConfigError(f"{recipe.get('_source', 'study recipe')}: unknown key '{bad[0]}'")
+
+
+def md_table(headers, rows) -> str:
+    lines = ["| " + " | ".join(headers) + " |", "|" + "|".join("---" for _ in headers) + "|"]
+    lines += ["| " + " | ".join(str(x) for x in r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def _f(v, spec=".3f"):
+    return "n/a" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, spec)
+
+
+def _clean(o):
+    if isinstance(o, dict):
+        return {str(k): _clean(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_clean(v) for v in o]
+    if isinstance(o, np.ndarray):
+        return _clean(o.tolist())
+    if isinstance(o, (np.floating, float)):
+        return float(o) if math.isfinite(float(o)) else None
+    if isinstance(o, (np.integer,)):
+        return int(o)
+    if isinstance(o, np.bool_):
+        return bool(o)
+    return o
+
+
+def _write(out: Path, kind: str, md: str, data: dict) -> None:
+    for name, text in ((f"{kind}.md", md), (f"{kind}.json", json.dumps(_clean(data), indent=2, allow_nan=False))):
+        p = out / name
+        fd, tmp = tempfile.mkstemp(prefix=f".{name}.", dir=out)
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+        os.replace(tmp, p)
+
+
+def _run_all(fn, jobs_list, jobs):
+    if jobs <= 1 or len(jobs_list) <= 1:
+        return [fn(j) for j in jobs_list]
+    with ProcessPoolExecutor(max_workers=min(jobs, len(jobs_list))) as ex:
+        return list(ex.map(fn, jobs_list))
+
+
+# ---------------------------------------------------------------- one run
+
+
+def run_job(job: dict) -> dict:
+    """Simulate one closed-loop run and take its tracking (and, for DIARC, estimate) figures."""
+    from hydrolog.report.tracking import tracking_figures
+    from hydrolog.rig import load_rig
+    from hydrolog.sim import simulate
+
+    rig = load_rig(job["rig"])
+    if job.get("sample_time"):
+        rig = rig.replace(sample_time=float(job["sample_time"]))
+    log = simulate(job["scenario"], rig=rig, controller=job["controller"], load_schedule=job.get("schedule"),
+                   duration=job.get("duration"), rig_seed=job.get("rig_seed"), seed=job["seed"],
+                   controller_options=job.get("options") or None)
+    t, q, qref = log.t, log.block("q"), log.block("qref")
+    geom = rig.arm.geom
+    out = {k: job[k] for k in ("controller", "seed") if k in job}
+    out.update({k: job.get(k) for k in ("mass", "sample_time", "label")})
+    whole = tracking_figures(t, q, qref, geom)
+    m = t >= job.get("eval_from", 0.0)
+    win = tracking_figures(t[m], q[m], qref[m], geom)
+    for name, tr in (("whole", whole), ("window", win)):
+        tab = tr.per_joint()
+        out[name] = {"max_error_deg": tab.max_error_deg.tolist(), "rmse_deg": tab.rmse_deg.tolist(),
+                     "iae_deg_s": tab.iae_deg_s.tolist(), "p95_deg": tab.p95_deg.tolist(),
+                     "cartesian": tr.cartesian(),
+                     "cart_max_axis_cm": [tr.stats[f"cart_max_error_cm_{a}"] for a in "xyz"],
+                     "cart_p95_axis_cm": [tr.stats[f"cart_p95_cm_{a}"] for a in "xyz"]}
+    out["plant"] = {k: log.meta.extra["plant"][k] for k in ("saturation_fraction", "end_stop_time_s",
+                                                             "pump_demand_ratio")}
+    u = log.block("u")
+    out["diverged"] = bool(not np.all(np.isfinite(q[np.isfinite(q).any(1)])) or
+                           max(out["whole"]["max_error_deg"]) > 5.0)
+    out["u_sat_fraction"] = float(np.mean(np.abs(u) >= 0.999 * rig.joints[0].valve.u_max))
+    if job["controller"].startswith("diarc") and job.get("estimate", True):
+        # the closed-loop estimate: replaying the log through the same estimator gives exactly
+        # what DIARC's indirect part had (tests/test_replay.py)
+        from hydrolog.estimation import estimate_log
+
+        est = estimate_log(log, rig)
+        out["estimate"] = {"final_kg": float(est.m_hat[-1]), "probes": {}}
+        for tp in job.get("probe_times", []):
+            k = int(np.searchsorted(t, tp))
+            if k < len(t):
+                out["estimate"]["probes"][str(tp)] = {
+                    "m_hat": float(est.m_hat[k]),
+                    "max_abs_err_after": float(np.nanmax(np.abs(est.m_hat[k:] - log.frame["m_true"].to_numpy()[k:])))}
+    return out
+
+
+# ---------------------------------------------------------------- section 4, Table 2
+
+
+def _reduction(a, b):
+    """Reduction of a against b in %: 100 (b - a) / b."""
+    return 100.0 * (b - a) / b if b > 0 else float("nan")
+
+
+def controllers_acceptance(table: dict) -> dict:
+    """Issue 5: per joint C2 max < C3 max < C1 max; C2 cuts C3's max by >= 25 % on joints 2-4."""
+    c1, c2, c3 = (np.array(table[k]["max_error_deg"]) for k in ("C1", "C2", "C3"))
+    red3 = [_reduction(a, b) for a, b in zip(c2, c3)]
+    red1 = [_reduction(a, b) for a, b in zip(c2, c1)]
+    order = [bool(a < b < c) for a, b, c in zip(c2, c3, c1)]
+    return {"order_c2_lt_c3_lt_c1": order, "all_ordered": all(order),
+            "reduction_vs_c3_pct": red3, "reduction_vs_c1_pct": red1,
+            "reduction_vs_c3_ge_25pct_joints_2_4": all(r >= 25.0 for r in red3[1:])}
+
+
+def _aggregate(runs):
+    """Over seeds: the worst max error, the mean RMSE and IAE, per joint."""
+    w = [r["window"] for r in runs]
+    return {"max_error_deg": np.max([x["max_error_deg"] for x in w], 0).tolist(),
+            "rmse_deg": np.mean([x["rmse_deg"] for x in w], 0).tolist(),
+            "iae_deg_s": np.mean([x["iae_deg_s"] for x in w], 0).tolist(),
+            "whole_max_error_deg": np.max([r["whole"]["max_error_deg"] for r in runs], 0).tolist(),
+            "cart_max_error_cm": max(x["cartesian"]["max_error_cm"] for x in w)}
+
+
+def run_controllers(recipe: dict, out: Path, jobs: int = 2) -> dict:
+    """Section 4 on the simulated rig: Table 2's form for C1, C2, C3; controllers.md/.json."""
+    _known(recipe, {"kind", "description", "scenario", "rig", "rig_seed", "seeds", "duration", "load_mass",
+                    "eval_from_s", "controllers", "table1_sample_times", "table1_duration"})
+    scenario = _get(recipe, "scenario", "paper_sim", str)
+    rig = _get(recipe, "rig", "lab4dof", str)
+    seeds = _get(recipe, "seeds", [0], "int_list")
+    duration = _get(recipe, "duration", None, float)
+    load_mass = _get(recipe, "load_mass", None, float)
+    eval_from = _get(recipe, "eval_from_s", 0.0, float)
+    ctrls = _get(recipe, "controllers", ["pid", "diarc", "diarc-noload"], "str_list")
+    if set(ctrls) != set(LABELS):
+        raise ConfigError(f"{recipe.get('_source')}: 'controllers' must be pid, diarc and diarc-noload")
+    t1_rates = _get(recipe, "table1_sample_times", [], "num_list") if recipe.get("table1_sample_times") else []
+    t1_dur = _get(recipe, "table1_duration", 10.0, float)
+    sched = None if load_mass is None else f"0:{load_mass}"
+    base = {"scenario": scenario, "rig": rig, "rig_seed": _get(recipe, "rig_seed", None, int),
+            "duration": duration, "schedule": sched, "eval_from": eval_from}
+    jl = [dict(base, controller=c, seed=s) for c in ctrls for s in seeds]
+    jl += [dict(base, controller="diarc", seed=seeds[0], duration=t1_dur, sample_time=ts,
+                options={"gains": "table1"}, label="table1", estimate=False) for ts in t1_rates]
+    results = _run_all(run_job, jl, jobs)
+    main = [r for r in results if r.get("label") != "table1"]
+    table = {LABELS[c]: _aggregate([r for r in main if r["controller"] == c]) for c in ctrls}
+    acc = controllers_acceptance(table)
+
+    md = [f"# Section 4 on the simulated rig: {scenario}, C1 / C2 / C3", "",
+          f"Non-ideal plant (the lab's rig, noise seeds {seeds}), sample time from the rig file, "
+          f"figures over t >= {eval_from:g} s (max over seeds, RMSE and IAE averaged). "
+          "Table 2's form; RMSE in deg here (the paper's column says 1e-6 deg).", ""]
+    rows = []
+    for lab in ("C1", "C2", "C3"):
+        d = table[lab]
+        for j in range(4):
+            rows.append([lab if j == 0 else "", f"Joint-{j + 1}", _f(d["max_error_deg"][j]), _f(d["rmse_deg"][j], ".4f"),
+                         _f(d["iae_deg_s"][j]), _f(d["whole_max_error_deg"][j])])
+    md.append(md_table(["Controller", "Angle", "Max error (deg)", "RMSE (deg)", "IAE (deg s)",
+                        "Max error, whole run (deg)"], rows))
+    md += ["", "Reduction of C2's max error (%):", "",
+           md_table(["", "Joint-1", "Joint-2", "Joint-3", "Joint-4"],
+                    [["vs C3"] + [_f(x, ".1f") for x in acc["reduction_vs_c3_pct"]],
+                     ["vs C1"] + [_f(x, ".1f") for x in acc["reduction_vs_c1_pct"]]]),
+           "", f"Load point max error: " + ", ".join(f"{k} {_f(table[k]['cart_max_error_cm'])} cm" for k in table),
+           "", "Acceptance (issue 5): C2 < C3 < C1 per joint: "
+           + ", ".join(f"j{j + 1} {'yes' if o else 'NO'}" for j, o in enumerate(acc["order_c2_lt_c3_lt_c1"]))
+           + f"; C2 cuts C3's max by >= 25 % on joints 2-4: {'yes' if acc['reduction_vs_c3_ge_25pct_joints_2_4'] else 'NO'}"]
+    est = [r.get("estimate") for r in main if r["controller"] == "diarc"]
+    if est and est[0]:
+        md += ["", "C2's closed-loop payload estimate at the end: "
+               + ", ".join(f"{_f(e['final_kg'])} kg" for e in est)]
+    t1 = [r for r in results if r.get("label") == "table1"]
+    if t1:
+        md += ["", "## Table 1 gains (the paper's) at several sample times", "",
+               "k1 dt > ~1 makes the position loop of a flow-controlled actuator unstable: at 25 ms "
+               "Table 1's k1 = [100, 70, 55, 90] gives k1 dt = [2.5, 1.75, 1.4, 2.25].", "",
+               md_table(["Sample time (ms)", "Max error j1..j4 (deg)", "Time at +-u_max (%)", "Diverged"],
+                        [[_f(1000 * r["sample_time"], ".1f"), ", ".join(_f(x) for x in r["whole"]["max_error_deg"]),
+                          _f(100 * r["u_sat_fraction"], ".1f"), "yes" if r["diverged"] else "no"] for r in t1])]
+    data = {"kind": "controllers", "recipe": recipe.get("_source"), "scenario": scenario, "seeds": seeds,
+            "eval_from_s": eval_from, "table2": table, "acceptance": acc, "runs": results,
+            "rigs": {"nominal": {"acceptance": acc}}}
+    _write(out, "controllers", "\n".join(md) + "\n", data)
+    return data
+
+
+# ---------------------------------------------------------------- Set 2 tracking
+
+
+def handling_acceptance(rows) -> dict:
+    """Issue 5, Set 2 with C2: joints <= 0.7 deg max and <= 0.2 deg 95 % of the time; the load
+    point <= 1 cm max and <= 0.5 cm 95 %; the max error with the heaviest payload within 20 %
+    of that with the lightest (worst joint and load point)."""
+    ok_joint = all(max(r["max_error_deg"]) <= 0.7 and max(r["p95_deg"]) <= 0.2 for r in rows)
+    ok_cart = all(r["cart_max_cm"] <= 1.0 and r["cart_p95_cm"] <= 0.5 for r in rows)
+    by_m = sorted(rows, key=lambda r: r["mass_kg"])
+    light = [r for r in by_m if r["mass_kg"] == by_m[0]["mass_kg"]]
+    heavy = [r for r in by_m if r["mass_kg"] == by_m[-1]["mass_kg"]]
+    jl, jh = max(max(r["max_error_deg"]) for r in light), max(max(r["max_error_deg"]) for r in heavy)
+    cl, ch = max(r["cart_max_cm"] for r in light), max(r["cart_max_cm"] for r in heavy)
+    ratio_j = abs(jh - jl) / jl if jl > 0 else float("nan")
+    ratio_c = abs(ch - cl) / cl if cl > 0 else float("nan")
+    return {"joint_within_limits": ok_joint, "cartesian_within_limits": ok_cart,
+            "heavy_vs_light_joint_change_pct": 100 * ratio_j, "heavy_vs_light_cart_change_pct": 100 * ratio_c,
+            "heavy_within_20pct_of_light": bool(ratio_j <= 0.2 and ratio_c <= 0.2)}
+
+
+def run_handling_tracking(recipe: dict, out: Path, jobs: int = 2) -> dict:
+    """Set 2 with C2 (or the recipe's controller): joint and load-point tracking per payload."""
+    _known(recipe, {"kind", "description", "scenario", "rig", "rig_seed", "seeds", "duration", "payloads",
+                    "pick_time", "controller", "probe_time"})
+    scenario = _get(recipe, "scenario", "handling", str)
+    payloads = _get(recipe, "payloads", [2.5, 5.0], "num_list")
+    seeds = _get(recipe, "seeds", [0], "int_list")
+    pick = _get(recipe, "pick_time", 2.0, float)
+    tp = _get(recipe, "probe_time", 40.0, float)
+    ctrl = _get(recipe, "controller", "diarc", str)
+    base = {"scenario": scenario, "rig": _get(recipe, "rig", "lab4dof", str),
+            "rig_seed": _get(recipe, "rig_seed", None, int), "duration": _get(recipe, "duration", None, float),
+            "controller": ctrl, "eval_from": 0.0, "probe_times": [tp]}
+    jl = [dict(base, seed=s, mass=m, schedule=f"0:0,{pick}:{m}") for m in payloads for s in seeds]
+    results = _run_all(run_job, jl, jobs)
+    rows = []
+    for r in results:
+        w = r["whole"]
+        row = {"mass_kg": r["mass"], "seed": r["seed"], "max_error_deg": w["max_error_deg"], "p95_deg": w["p95_deg"],
+               "cart_max_cm": w["cartesian"]["max_error_cm"], "cart_p95_cm": w["cartesian"]["p95_cm"],
+               "cart_max_axis_cm": w["cart_max_axis_cm"], "cart_p95_axis_cm": w["cart_p95_axis_cm"]}
+        e = r.get("estimate")
+        if e and str(tp) in e["probes"]:
+            p = e["probes"][str(tp)]
+            row["m_hat_at_probe"] = p["m_hat"]
+            row["estimate_error_pct_at_probe"] = 100 * abs(p["m_hat"] - r["mass"]) / r["mass"]
+            row["final_kg"] = e["final_kg"]
+        rows.append(row)
+    acc = handling_acceptance(rows)
+    md = [f"# Set 2 (handling) with {LABELS.get(ctrl, ctrl)} on the simulated rig: {scenario}", "",
+          f"Payload picked at {pick:g} s; figures over the whole run; the load point's error is "
+          "|p(q) - p(qref)| (per-axis maxima beside it).", "",
+          md_table(["Mass kg", "Seed", "Joint max |e| j1..j4 (deg)", "95 % of |e| j1..j4 (deg)",
+                    "Load point max (cm)", "95 % (cm)", "Max x/y/z (cm)", f"m_hat at {tp:g} s", "Error %"],
+                   [[_f(r["mass_kg"], ".1f"), r["seed"], ", ".join(_f(x) for x in r["max_error_deg"]),
+                     ", ".join(_f(x) for x in r["p95_deg"]), _f(r["cart_max_cm"]), _f(r["cart_p95_cm"]),
+                     "/".join(_f(x, ".2f") for x in r["cart_max_axis_cm"]), _f(r.get("m_hat_at_probe")),
+                     _f(r.get("estimate_error_pct_at_probe"), ".1f")] for r in rows]),
+          "", "Acceptance (issue 5): joints <= 0.7 deg and 95 % <= 0.2 deg: "
+          + ("yes" if acc["joint_within_limits"] else "NO")
+          + "; load point <= 1 cm and 95 % <= 0.5 cm: " + ("yes" if acc["cartesian_within_limits"] else "NO")
+          + f"; heaviest vs lightest max error change: joints {_f(acc['heavy_vs_light_joint_change_pct'], '.1f')} %, "
+          f"load point {_f(acc['heavy_vs_light_cart_change_pct'], '.1f')} % (<= 20 %: "
+          + ("yes" if acc["heavy_within_20pct_of_light"] else "NO") + ")"]
+    data = {"kind": "handling_tracking", "recipe": recipe.get("_source"), "scenario": scenario,
+            "controller": ctrl, "rows": rows, "acceptance": acc, "rigs": {"nominal": {"acceptance": acc}}}
+    _write(out, "handling_tracking", "\n".join(md) + "\n", data)
+    return data
