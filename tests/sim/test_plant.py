@@ -4,7 +4,6 @@ step against its own refinement, end stops, pump limit, deadband and stiction.""
 import dataclasses
 
 import numpy as np
-import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp

@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hydrolog.errors import ConfigError
-from hydrolog.sim.scenario import (SCENARIO_NAMES, check_trajectory, load_scenario, parse_schedule,
+from hydrolog.sim.scenario import (SCENARIO_NAMES, load_scenario, parse_schedule,
                                    scenario_from_dict, validate_scenario)
 from hydrolog.sim.trajectory import P2P, LoadSchedule, min_jerk
 
