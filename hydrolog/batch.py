@@ -77,6 +77,7 @@ class BatchResult:
 
     items: tuple[BatchItem, ...]
     triggers: tuple = ()
+    skipped: tuple = ()  # (path, reason) of inputs that are no log at all
 
     @property
     def failures(self) -> list[BatchItem]:
@@ -99,6 +100,7 @@ class BatchResult:
         return {"n_inputs": len(self.items), "n_ok": len(self.rows), "n_failed": len(self.failures),
                 "rows": self.rows,
                 "failures": [{"path": it.path, "error": it.error} for it in self.failures],
+                "skipped": [{"path": p, "reason": r} for p, r in self.skipped],
                 "fail_if": [t.to_dict() for t in self.triggers]}
 
 
@@ -140,23 +142,36 @@ def _folder_logs(root: Path, suffixes) -> list[Path]:
     return sorted(out)
 
 
-def expand_inputs(inputs: Iterable[str | os.PathLike], suffixes: Sequence[str] | None = None) -> list[Path]:
+def expand_inputs(inputs: Iterable[str | os.PathLike], suffixes: Sequence[str] | None = None,
+                  skipped: list | None = None) -> list[Path]:
     """Files, folders (their log files, recursively, sorted) and glob patterns -> log paths.
 
-    A file named explicitly is kept whatever its suffix (so that a bad file is reported, not
-    skipped); folders and globs keep files with a known log suffix.  Duplicates are dropped,
-    first occurrence wins.
+    A file named explicitly with a log suffix is kept even when it is not a good log (so that
+    it is reported, not dropped).  Files that are no log at all -- ``.meta.json`` sidecars, a
+    suffix no reader knows (``remake.sh``), as a shell's ``dir/*`` names them -- are left out
+    and appended to ``skipped`` as ``(path, reason)``.  Duplicates are dropped, first
+    occurrence wins.
 
     Raises
     ------
     LogReadError
-        An input that is neither a file, a folder nor a pattern matching something.
+        An input that is neither a file, a folder nor a pattern matching something, or inputs
+        that hold no log at all.
     """
     suffixes = tuple(s.lower() for s in (suffixes or known_suffixes()))
     out: list[Path] = []
+    left: list[tuple[str, str]] = []
     for raw in inputs:
         p = Path(raw)
-        if p.is_file() or _is_bag_folder(p):
+        if _is_bag_folder(p):
+            found = [p]
+        elif p.is_file():
+            if p.name.endswith(".meta.json"):
+                left.append((str(p), "metadata sidecar of a CSV log"))
+                continue
+            if p.suffix.lower() not in suffixes:
+                left.append((str(p), f"not a log format ({p.suffix or 'no suffix'})"))
+                continue
             found = [p]
         elif p.is_dir():
             found = _folder_logs(p, suffixes)
@@ -167,6 +182,11 @@ def expand_inputs(inputs: Iterable[str | os.PathLike], suffixes: Sequence[str] |
         if not found:
             raise LogReadError(f"{raw}: no log files ({', '.join(suffixes)}) found there")
         out += found
+    if not out:
+        names = ", ".join(p for p, _ in left) or "nothing"
+        raise LogReadError(f"no log files among the inputs ({names}); known suffixes: {', '.join(suffixes)}")
+    if skipped is not None:
+        skipped += left
     seen, uniq = set(), []
     for p in out:
         key = os.path.abspath(p)
@@ -269,7 +289,8 @@ def run_batch(inputs: Iterable[str | os.PathLike], config: BatchConfig = BatchCo
         if e.delta:
             raise ConfigError(f"--fail-if '{e.text}': a signed threshold is a change between two runs; "
                               f"use it with 'hydrolog compare'")
-    paths = [str(p) for p in expand_inputs(inputs)]
+    skipped: list = []
+    paths = [str(p) for p in expand_inputs(inputs, skipped=skipped)]
     if on_start is not None:
         on_start(paths)
     if config.dask_address:
@@ -286,7 +307,7 @@ def run_batch(inputs: Iterable[str | os.PathLike], config: BatchConfig = BatchCo
     for item in items:
         if item.ok:
             triggers += check_row(exprs, item.row, run=str(item.row.get("name", item.path)))
-    return BatchResult(tuple(items), tuple(triggers))
+    return BatchResult(tuple(items), tuple(triggers), tuple(skipped))
 
 
 def write_batch(result: BatchResult, out_dir) -> tuple[Path, Path]:

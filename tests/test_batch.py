@@ -32,8 +32,15 @@ def test_expand_inputs_files_folders_globs(logs, tmp_path):
     assert expand_inputs([str(logs / "run*.csv")]) == good
     # duplicates are dropped, first occurrence wins; an explicit file is kept whatever it is
     assert expand_inputs([good[1], str(logs / "run*.csv")]) == [good[1], good[0], good[2]]
-    (tmp_path / "notes.txt").write_text("x")
-    assert expand_inputs([tmp_path / "notes.txt"]) == [tmp_path / "notes.txt"]
+    # what a shell's dir/* names besides logs (sidecars, scripts) is skipped, and said
+    (tmp_path / "remake.sh").write_text("x")
+    skipped = []
+    got = expand_inputs([*sorted(logs.iterdir()), tmp_path / "remake.sh"], skipped=skipped)
+    assert got == sorted(logs.glob("*.csv"))  # bad.csv kept: it has a log suffix
+    assert sorted(p.split("/")[-1] for p, _ in skipped) == ["remake.sh", "run0.meta.json", "run1.meta.json",
+                                                             "run2.meta.json"]
+    with pytest.raises(LogReadError, match="no log files among the inputs"):
+        expand_inputs([tmp_path / "remake.sh"])
     with pytest.raises(LogReadError, match="no such file or folder"):
         expand_inputs([tmp_path / "missing.csv"])
     with pytest.raises(LogReadError, match="no log files"):

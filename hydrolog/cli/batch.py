@@ -100,6 +100,8 @@ def batch(inputs, out_dir, jobs, fail_if, dask_address, dask_timeout, rig_file, 
     if as_json:
         echo_json(result.to_dict())
     else:
+        for path, why in result.skipped:
+            click.echo(f"skipped {path}: {why}")
         for t in result.triggered:
             click.echo(f"FAIL-IF {t.detail}")
         click.echo(f"{len(result.rows)} of {len(result.items)} logs summarised -> {csv}, {js}")

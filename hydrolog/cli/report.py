@@ -6,8 +6,7 @@ import click
 
 
 @click.command()
-@click.argument("inputs", nargs=-1, required=True, type=click.Path(exists=True, dir_okay=False),
-                metavar="INPUT...")
+@click.argument("inputs", nargs=-1, required=True, type=click.Path(), metavar="INPUT...")
 @click.option("-o", "--output", "out_dir", required=True, type=click.Path(file_okay=False),
               help="Report folder (created if missing).")
 @click.option("--rig", "rig_file", default="lab4dof", show_default=True, help="Rig file or recipe name.")
@@ -17,7 +16,9 @@ import click
 @click.option("--title", default=None, help="Report title.")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary rows as JSON.")
 def report(inputs, out_dir, rig_file, controller, channel_map, title, as_json):
-    """Report on logs (estimated and replayed here) or traces (from estimate/replay -o):
+    """Report on logs (estimated and replayed here) or traces (from estimate/replay -o);
+    INPUT may be files, folders or patterns, and files that are no log (.meta.json
+    sidecars, scripts) are skipped and listed.  The report holds
     tracking per joint (Table 2 form), payload estimation per segment (Table 3 form), and
     plots of tracking errors, load point, payload, parameters, pressures, valve commands and
     excitation, in DIR/report.md, DIR/report.html (opens offline), DIR/summary.json."""
@@ -31,4 +32,6 @@ def report(inputs, out_dir, rig_file, controller, channel_map, title, as_json):
     if as_json:
         echo_json(json.loads(files.summary.read_text())["rows"])
         return
+    for item in json.loads(files.summary.read_text()).get("skipped", []):
+        click.echo(f"skipped {item['path']}: {item['reason']}")
     click.echo(f"wrote {files.markdown}, {files.html}, {files.summary} and {len(files.pngs)} PNGs")

@@ -82,7 +82,8 @@ def plot_load_point_error(ax, t, p, pref):
 
 
 def plot_payload(ax, t, m_hat, m_lo=None, m_hi=None, m_true=None,
-                 events: Iterable[float] = (), transitions: Iterable[tuple[float, float]] = ()):
+                 events: Iterable[float] = (), transitions: Iterable[tuple[float, float]] = (),
+                 unsettled: Iterable[tuple[float, float]] = ()):
     """Payload estimate with its 95 % band, the true mass, events and transitions (Fig. 8, 12).
 
     Parameters
@@ -93,10 +94,14 @@ def plot_payload(ax, t, m_hat, m_lo=None, m_hi=None, m_true=None,
     m_true : ndarray, shape (N,), kg, true payload where known (NaN or None elsewhere)
     events : times of detected load changes, s (eq. 37-38: Gamma_1 reset), drawn as lines
     transitions : (t0, t1) stretches, s, from a load change until the estimate settles, shaded
+    unsettled : (t0, t1) segments, s, where the estimate never settled, hatched
     """
     t = np.asarray(t, float)
     for k, (t0, t1) in enumerate(transitions):
         ax.axvspan(t0, t1, color="0.85", lw=0, label="transition" if k == 0 else None)
+    for k, (t0, t1) in enumerate(unsettled):
+        ax.axvspan(t0, t1, facecolor="none", edgecolor="C3", hatch="//", lw=0, alpha=0.35,
+                   label="never settled" if k == 0 else None)
     if m_lo is not None and m_hi is not None:
         ax.fill_between(t, m_lo, m_hi, color="C0", alpha=0.25, lw=0, label="95 % interval")
     ax.plot(t, m_hat, color="C0", lw=1.0, label="estimate m_hat")
@@ -247,7 +252,8 @@ def figure_load_point_error(trace, rig) -> Figure:
     return fig
 
 
-def figure_payload(trace, transitions: Iterable[tuple[float, float]] = ()) -> Figure:
+def figure_payload(trace, transitions: Iterable[tuple[float, float]] = (),
+                   unsettled: Iterable[tuple[float, float]] = ()) -> Figure:
     """Payload estimate, band, true mass, detected events, shaded transitions."""
     f = trace.frame
     events = [float(e["t"]) for e in (trace.meta.extra.get("events") or [])
@@ -257,7 +263,7 @@ def figure_payload(trace, transitions: Iterable[tuple[float, float]] = ()) -> Fi
                  f["m_lo"].to_numpy() if "m_lo" in f else None,
                  f["m_hi"].to_numpy() if "m_hi" in f else None,
                  f["m_true"].to_numpy() if "m_true" in f else None,
-                 events=events, transitions=transitions)
+                 events=events, transitions=transitions, unsettled=unsettled)
     return fig
 
 
@@ -310,7 +316,8 @@ def figure_excitation(trace, threshold: float | None = None) -> Figure:
 
 
 def trace_figures(trace, rig=None, transitions: Iterable[tuple[float, float]] = (),
-                  excitation_threshold: float | None = None) -> dict[str, Figure]:
+                  excitation_threshold: float | None = None,
+                  unsettled: Iterable[tuple[float, float]] = ()) -> dict[str, Figure]:
     """Every figure that the trace's columns allow, by file stem (``joint_errors``, ``payload``, ...)."""
     f = trace.frame
     n = len(_cols(f, "q"))
@@ -321,7 +328,7 @@ def trace_figures(trace, rig=None, transitions: Iterable[tuple[float, float]] = 
         if rig is not None and n == 4:
             out["load_point_error"] = figure_load_point_error(trace, rig)
     if has("m_hat"):
-        out["payload"] = figure_payload(trace, transitions)
+        out["payload"] = figure_payload(trace, transitions, unsettled)
     if any(c.startswith("theta_") for c in f.columns):
         out["parameters"] = figure_parameters(trace)
     if _cols(f, "pa") and len(_cols(f, "pa")) == len(_cols(f, "pb")):
@@ -341,13 +348,18 @@ def figure_png(fig: Figure, dpi: int = 90) -> bytes:
 
 
 def transitions_from_segments(segments: Sequence[Mapping]) -> list[tuple[float, float]]:
-    """(t_start, t_start + convergence_s) for each segment after the first; the whole
-    segment when it never settles.  ``segments`` are the ``estimate --json`` segment objects."""
+    """(t_start, t_start + convergence_s) of each segment after the first that settles.
+    ``segments`` are the ``estimate --json`` segment objects (hydrolog.report.segments)."""
     out = []
     for k, s in enumerate(segments):
-        if k == 0:
+        conv = s.get("convergence_s")
+        if k == 0 or conv is None:
             continue
         t0, t1 = float(s["t_start"]), float(s["t_end"])
-        conv = s.get("convergence_s")
-        out.append((t0, t1 if conv is None else min(t1, t0 + float(conv))))
+        out.append((t0, min(t1, t0 + float(conv))))
     return out
+
+
+def unsettled_from_segments(segments: Sequence[Mapping]) -> list[tuple[float, float]]:
+    """(t_start, t_end) of each segment whose estimate never settled."""
+    return [(float(s["t_start"]), float(s["t_end"])) for s in segments if s.get("convergence_s") is None]

@@ -350,7 +350,8 @@ def table3(summary) -> pd.DataFrame:
 
 _OVERVIEW = (("name", "Run"), ("kind", "Input"), ("duration_s", "Duration (s)"), ("mass_kg", "Payload (kg)"),
              ("ci95_lo_kg", "95 % low (kg)"), ("ci95_hi_kg", "95 % high (kg)"), ("true_mass_kg", "True (kg)"),
-             ("error_pct", "Error (%)"), ("convergence_s", "Convergence (s)"), ("excitation", "Excitation"),
+             ("error_pct", "Worst segment error (%)"), ("convergence_s", "Worst convergence (s)"),
+             ("excitation", "Excitation"),
              ("n_events", "Load changes"), ("max_error_deg", "Max joint error (deg)"),
              ("cart_max_error_cm", "Max load-point error (cm)"))
 
@@ -359,7 +360,10 @@ def overview_table(summaries) -> pd.DataFrame:
     rows = []
     for s in summaries:
         r = s.row()
-        rows.append({label: r.get(k) for k, label in _OVERVIEW})
+        row = {label: r.get(k) for k, label in _OVERVIEW}
+        if r.get("convergence_s") is None and r.get("n_segments"):
+            row["Worst convergence (s)"] = "never settled"
+        rows.append(row)
     return pd.DataFrame(rows)
 
 
@@ -392,11 +396,12 @@ def _run_notes(summary, extra=None) -> str:
 
 def run_sections(summary, trace, rig, prefix: str = "", level: int = 2):
     """Sections and figures of one run: notes, Table 2 and 3 forms, every plot the trace allows."""
-    from hydrolog.report.plots import trace_figures, transitions_from_segments
+    from hydrolog.report.plots import trace_figures, transitions_from_segments, unsettled_from_segments
 
     segs = list((summary.estimate or {}).get("segments") or [])
     figs = trace_figures(trace, rig, transitions=transitions_from_segments(segs),
-                         excitation_threshold=LOW_EXCITATION) if trace is not None else {}
+                         excitation_threshold=LOW_EXCITATION,
+                         unsettled=unsettled_from_segments(segs)) if trace is not None else {}
     named = {f"{prefix}{k}": v for k, v in figs.items()}
     caps = {f"{prefix}{k}": _CAPTIONS.get(k, k) for k in figs}
     controller = (trace.meta.extra or {}).get("controller") if trace is not None else None
@@ -423,16 +428,24 @@ def run_sections(summary, trace, rig, prefix: str = "", level: int = 2):
 def report_runs(inputs: Sequence, out_dir, rig="lab4dof", controller: str | None = None,
                 channel_map=None, title: str | None = None) -> ReportFiles:
     """``hydrolog report``: estimate and replay each log (traces are taken as they are), then
-    write one report of every run (overview, Tables 2 and 3 forms, plots) to ``out_dir``."""
+    write one report of every run (overview, Tables 2 and 3 forms, plots) to ``out_dir``.
+
+    ``inputs`` are files, folders or glob patterns (:func:`hydrolog.batch.expand_inputs`):
+    what is no log at all (``.meta.json`` sidecars, scripts) is skipped and listed."""
     from hydrolog.report.summary import summarize_path
     from hydrolog.rig import load_rig
 
+    from hydrolog.batch import expand_inputs
+
     rig_obj = load_rig(rig) if isinstance(rig, (str, os.PathLike)) else rig
-    runs = [summarize_path(p, rig_obj, controller=controller, channel_map=channel_map) for p in inputs]
+    skipped: list = []
+    paths = expand_inputs(inputs, skipped=skipped)
+    runs = [summarize_path(p, rig_obj, controller=controller, channel_map=channel_map) for p in paths]
     summaries = [s for s, _ in runs]
     sections = []
-    if len(runs) > 1:
-        sections.append(Section("Overview", tables=[Table("Runs", overview_table(summaries))]))
+    note = "\n\n".join(f"Skipped {p}: {why}." for p, why in skipped)
+    if len(runs) > 1 or skipped:
+        sections.append(Section("Overview", text=note, tables=[Table("Runs", overview_table(summaries))]))
     figures, captions = {}, {}
     used = set()
     for s, tr in runs:
@@ -448,5 +461,6 @@ def report_runs(inputs: Sequence, out_dir, rig="lab4dof", controller: str | None
         captions.update(caps)
     title = title or ("hydrolog report: " + ", ".join(s.name for s in summaries))
     summary = {"title": title, "rig": getattr(rig_obj, "name", str(rig)),
-               "rows": [s.row() for s in summaries], "runs": [s.to_dict() for s in summaries]}
+               "rows": [s.row() for s in summaries], "runs": [s.to_dict() for s in summaries],
+               "skipped": [{"path": p, "reason": r} for p, r in skipped]}
     return write_report(out_dir, title, sections, figures, summary, captions)

@@ -134,8 +134,16 @@ def test_trace_figures_skip_what_the_trace_lacks(trace):
     assert set(figs) == {"payload", "pressures"}
 
 
-def test_transitions_from_segments_runs_to_convergence_or_segment_end():
+def test_transitions_run_to_convergence_and_unsettled_segments_are_apart():
     segs = [{"t_start": 0.0, "t_end": 10.0, "convergence_s": 2.0},
             {"t_start": 10.0, "t_end": 20.0, "convergence_s": 3.5},
             {"t_start": 20.0, "t_end": 30.0, "convergence_s": None}]
-    assert plots.transitions_from_segments(segs) == [(10.0, 13.5), (20.0, 30.0)]
+    assert plots.transitions_from_segments(segs) == [(10.0, 13.5)]
+    assert plots.unsettled_from_segments(segs) == [(20.0, 30.0)]
+
+
+def test_payload_plot_hatches_unsettled_segments(trace):
+    f = trace.frame
+    ax = plots.plot_payload(_ax(), f["t"], f["m_hat"], unsettled=[(1.0, 2.0), (4.0, 5.0)])
+    assert len(ax.patches) == 2 and all(p.get_hatch() == "//" for p in ax.patches)
+    assert "never settled" in [h.get_label() for h in ax.get_legend().legend_handles]
