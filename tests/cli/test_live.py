@@ -81,8 +81,6 @@ def test_live_needs_can():
 
 
 def test_live_against_the_emulator_records_a_log_that_replays(rig, codec, channel, tmp_path):
-    from hydrolog.control import make_controller
-    from hydrolog.control.base import Sample
     from hydrolog.io import read_log
 
     finish = Emulator.start(rig, codec, channel)
@@ -96,13 +94,9 @@ def test_live_against_the_emulator_records_a_log_that_replays(rig, codec, channe
     assert emu.stats["commands_received"] == 80
     log = read_log(tmp_path / "run.mcap")  # no suffix: MCAP
     assert len(log) == 80 and log.meta.extra.get("kind") == "live"
-    f = log.frame
-    ctrl = make_controller("diarc", rig)
-    ctrl.reset()
-    col = lambda r, k: np.array([r[f"{k}{i}"] for i in range(1, 5)])  # noqa: E731
-    u = np.array([ctrl.step(Sample(r["t"], col(r, "q"), col(r, "pa"), col(r, "pb"), col(r, "qref"), r["ps"]))
-                  for _, r in f.iterrows()])
-    np.testing.assert_allclose(u, f[[f"u{i}" for i in range(1, 5)]].to_numpy(), rtol=0, atol=1e-9)
+    rep = _invoke(["replay", str(tmp_path / "run.mcap"), "--controller", "diarc", "--json"])
+    assert rep.exit_code == 0, rep.output
+    assert max(json.loads(rep.output)["command"]["max_diff_v"]) <= 1e-9  # `hydrolog replay` gives u back
 
 
 @pytest.mark.parametrize("fault, why", [

@@ -65,6 +65,15 @@ def test_record_replays_to_the_same_commands(diarc_run, rig, tmp_path):
         np.testing.assert_allclose(u, frame[[f"u{i}" for i in range(1, 5)]].to_numpy(), rtol=0, atol=1e-9)
 
 
+def test_record_replays_through_hydrolog_replay(diarc_run, rig):
+    from hydrolog.replay import replay_log
+
+    log = diarc_run.live.to_log()
+    res = replay_log(log, rig, controller="diarc")
+    assert max(res.stats["command"]["max_diff_v"]) <= 1e-9
+    np.testing.assert_allclose(res.trace.frame["m_hat"].to_numpy(), log.frame["m_hat"].to_numpy(), rtol=0, atol=1e-12)
+
+
 def test_estimate_is_recorded_and_moves_towards_the_payload(diarc_run):
     frame = diarc_run.live.to_frame()
     m = frame["m_hat"].to_numpy()
