@@ -244,7 +244,8 @@ def render_html(title: str, sections: Sequence[Section], pngs: Mapping[str, byte
 
 def write_report(out_dir, title: str, sections: Sequence[Section] = (),
                  figures: Mapping[str, Any] | None = None, summary: Mapping[str, Any] | None = None,
-                 captions: Mapping[str, str] | None = None) -> ReportFiles:
+                 captions: Mapping[str, str] | None = None, basename: str = "report",
+                 summary_name: str = "summary.json") -> ReportFiles:
     """Write a report folder: ``report.md``, ``report.html``, ``summary.json`` and ``<figure>.png``.
 
     Parameters
@@ -256,6 +257,8 @@ def write_report(out_dir, title: str, sections: Sequence[Section] = (),
         in a last "Figures" section
     summary : JSON-able mapping written to ``summary.json`` (NaN -> null)
     captions : name -> caption of the figure (defaults to the name)
+    basename : stem of the markdown and HTML files (a study may write ``table3.md``/``.html``)
+    summary_name : file name of the JSON summary (``table3.json``)
 
     Returns
     -------
@@ -277,9 +280,9 @@ def write_report(out_dir, title: str, sections: Sequence[Section] = (),
     placed = {n for s in sections for n in s.figures}
     left = [n for n in figures if n not in placed]
     secs = list(sections) + ([Section("Figures", figures=left)] if left else [])
-    md = write_text_atomic(out / "report.md", render_markdown(title, secs, names, captions))
-    ht = write_text_atomic(out / "report.html", render_html(title, secs, pngs, captions))
-    sj = write_text_atomic(out / "summary.json", dumps_json(summary or {}))
+    md = write_text_atomic(out / f"{basename}.md", render_markdown(title, secs, names, captions))
+    ht = write_text_atomic(out / f"{basename}.html", render_html(title, secs, pngs, captions))
+    sj = write_text_atomic(out / summary_name, dumps_json(summary or {}))
     return ReportFiles(md, ht, sj, paths)
 
 

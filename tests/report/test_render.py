@@ -112,3 +112,12 @@ def test_markdown_table_has_one_cell_per_value(values):
                     max_leaves=10))
 def test_dumps_json_always_gives_strict_json(obj):
     json.loads(render.dumps_json(obj))  # allow_nan=False inside: NaN/inf must have become null
+
+
+def test_a_study_can_name_its_files(tmp_path):
+    tab = pd.DataFrame({"Mass kg": [0.0, 2.5], "Avg. kg": [0.1, 2.6]})
+    files = write_report(tmp_path, "Table 3", [Section("Nominal rig", tables=[Table("Table 3", tab)])],
+                         summary={"rows": 2}, basename="table3", summary_name="table3.json")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["table3.html", "table3.json", "table3.md"]
+    assert "| 2.5 | 2.6 |" in files.markdown.read_text()
+    assert "<td>2.6</td>" in files.html.read_text()
