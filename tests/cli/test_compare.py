@@ -76,3 +76,14 @@ def test_bad_fail_if_and_bad_summary(runs, tmp_path):
     bad.write_text("[1, 2]")
     res = _compare(bad, runs[0])
     assert res.exit_code == 1 and res.output.startswith("Error:") and "summary.json" in res.output
+
+
+@pytest.mark.parametrize("b_error,expect", [(4.01, 1), (3.99, 0), (3.0, 0), (1.0, 0)])
+def test_literal_error_pct_plus_1_on_summaries(tmp_path, b_error, expect):
+    """'error_pct>+1' with A at 3 %: exit 1 exactly when B's error is above 4 %."""
+    for name, e in (("a", 3.0), ("b", b_error)):
+        (tmp_path / f"{name}.json").write_text(json.dumps({"rows": [{"name": "run", "error_pct": e,
+                                                                       "mass_kg": 5.0}]}))
+    res = _compare(tmp_path / "a.json", tmp_path / "b.json", "--fail-if", "error_pct>+1")
+    assert res.exit_code == expect, res.output
+    assert ("--fail-if triggered: error_pct>+1" in res.output) == bool(expect)
