@@ -93,6 +93,8 @@ class DiarcConfig:
     coulomb_velocity: float = 0.02
     fd_step: float = 1e-4
     use_estimator: bool = True
+    deadband_comp: float = 0.0
+    deadband_width: float = 0.02
     source: str = ""
 
     def with_gain_set(self, name: str) -> "DiarcConfig":
@@ -106,7 +108,7 @@ class DiarcConfig:
 
 _VEC = ("k1", "k2", "k3", "gamma1", "gamma2")
 _COMMON_VEC = ("omega_ratio", "d1_max", "d2_max", "nu1", "nu2")
-_COMMON_FLOAT = ("eta1", "eta2", "theta_max_scale", "beta_min_ratio",
+_COMMON_FLOAT = ("eta1", "deadband_width", "eta2", "theta_max_scale", "beta_min_ratio",
                  "velocity_bandwidth", "coulomb_velocity", "fd_step")
 
 
@@ -162,6 +164,10 @@ def load_diarc_config(path=None) -> DiarcConfig:
         elif k in _COMMON_FLOAT:
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not float(v) > 0:
                 raise ConfigError(f"{p}: 'common.{k}' must be a positive number, got {v!r}")
+            kw[k] = float(v)
+        elif k == "deadband_comp":
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 <= float(v) < 1:
+                raise ConfigError(f"{p}: 'common.deadband_comp' must be a voltage in [0, 1) V, got {v!r}")
             kw[k] = float(v)
         elif k == "reference_window":
             if isinstance(v, bool) or not isinstance(v, int) or v < 2:
@@ -257,9 +263,17 @@ def project_d(d_hat, rate, d_max, dt):
     return np.clip(new, -d_max, d_max)
 
 
-def valve_command(Q_Ld, pa, pb, ps, pt, kq, V_a, V_b, A_a, A_b, u_max):
-    """U_v from Q_Ld through the inverse of eq. 5, saturated at +-u_max, shape (4,), V."""
-    return hyd.valve_voltage(Q_Ld, pa, pb, ps, pt, kq, V_a, V_b, A_a, A_b, u_max=u_max)
+def valve_command(Q_Ld, pa, pb, ps, pt, kq, V_a, V_b, A_a, A_b, u_max, deadband=0.0, width=0.02):
+    """U_v from Q_Ld through the inverse of eq. 5, saturated at +-u_max, shape (4,), V.
+
+    ``deadband`` (V, default 0: eq. 5 alone) adds the inverse of a valve deadband, smoothed
+    over ``width`` V around zero: U + deadband tanh(U / width) (not in the paper; see
+    recipes/controllers/diarc.toml).
+    """
+    u = hyd.valve_voltage(Q_Ld, pa, pb, ps, pt, kq, V_a, V_b, A_a, A_b)
+    if deadband > 0:
+        u = u + deadband * np.tanh(u / width)
+    return u if u_max is None else np.clip(u, -u_max, u_max)
 
 
 # ================================================================= the controller
@@ -412,7 +426,8 @@ class DiarcController:
         if sample.ps is not None and math.isfinite(float(sample.ps)):
             ps = float(sample.ps)
         pt = self.rig.hydraulics.tank_pressure
-        u = valve_command(Q_Ld, pa, pb, ps, pt, self.kq, Va, Vb, acts.area_a, acts.area_b, self.u_max)
+        u = valve_command(Q_Ld, pa, pb, ps, pt, self.kq, Va, Vb, acts.area_a, acts.area_b, self.u_max,
+                          c.deadband_comp, c.deadband_width)
 
         # ---- eq. 25: fast dynamic compensation, integrated over the sample time
         self.d1_hat = project_d(self.d1_hat, self.gamma1 * Z2, c.d1_max, dt)

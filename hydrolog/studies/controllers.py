@@ -310,7 +310,7 @@ def run_handling_tracking(recipe: dict, out: Path, jobs: int = 2) -> dict:
     md = [f"# Set 2 (handling) with {LABELS.get(ctrl, ctrl)} on the simulated rig: {scenario}", "",
           f"Payload picked at {pick:g} s; figures over the whole run; the load point's error is "
           "|p(q) - p(qref)| (per-axis maxima beside it).", "",
-          md_table(["Mass kg", "Seed", "Joint max |e| j1..j4 (deg)", "95 % of |e| j1..j4 (deg)",
+          md_table(["Mass kg", "Seed", "Joint max abs(e) j1..j4 (deg)", "95 % of abs(e) j1..j4 (deg)",
                     "Load point max (cm)", "95 % (cm)", "Max x/y/z (cm)", f"m_hat at {tp:g} s", "Error %"],
                    [[_f(r["mass_kg"], ".1f"), r["seed"], ", ".join(_f(x) for x in r["max_error_deg"]),
                      ", ".join(_f(x) for x in r["p95_deg"]), _f(r["cart_max_cm"]), _f(r["cart_p95_cm"]),

@@ -1,6 +1,5 @@
 """DIARC (C2) and DIARC without payload (C3): the parts of section 3.1 and the closed loop."""
 
-import dataclasses
 
 import numpy as np
 import pytest
@@ -15,6 +14,7 @@ from hydrolog.control.filters import (FadingMemoryFilter, ReferenceDifferentiato
                                       reference_derivatives)
 from hydrolog.errors import ConfigError, ControlError
 from hydrolog.model import hydraulics as hyd
+from hydrolog.sim import Plant, nominal_rig
 
 
 class TrueTheta:
@@ -30,59 +30,6 @@ class TrueTheta:
 
     def update(self, sample):
         return None
-
-
-class IdealPlant:
-    """The model itself as the plant: arm (eq. 1), chambers (eq. 4 per chamber), valve (eq. 5).
-
-    No noise, no valve lag, model friction (Coulomb set to 0 by the tests), RK4 at 1 ms.
-    """
-
-    def __init__(self, rig, load_mass, q0, pb0=3.0e6):
-        self.rig, self.m = rig, load_mass
-        self.arm, self.acts = rig.arm, rig.actuators
-        self.kq = np.array([j.valve.kq for j in rig.joints])
-        h = rig.hydraulics
-        self.beta, self.ps, self.pt = h.bulk_modulus, h.supply_pressure, h.tank_pressure
-        q0 = np.asarray(q0, float)
-        F = self.arm.gravity(q0, load_mass) / self.acts.mu(q0)  # pressures that hold the arm
-        pb = np.full(4, pb0)
-        pa = (F + pb * self.acts.area_b) / self.acts.area_a
-        self.y = np.concatenate([q0, np.zeros(4), pa, pb])
-
-    def f(self, y, u):
-        q, qd, pa, pb = y[:4], y[4:8], y[8:12], y[12:]
-        a = self.acts
-        Va, Vb = a.chamber_volumes(a.piston_position(q))
-        mu = a.mu(q)
-        tau = mu * a.force(pa, pb) - self.arm.friction(qd)
-        qdd = self.arm.forward_dynamics(q, qd, tau, self.m)
-        Qa, Qb = hyd.valve_flows(u, pa, pb, self.ps, self.pt, self.kq)
-        dpa, dpb = hyd.pressure_rates(Qa, Qb, mu * qd, pa, pb, Va, Vb, a.area_a, a.area_b,
-                                      self.beta, a.leakage)
-        return np.concatenate([qd, qdd, dpa, dpb])
-
-    def step(self, u, dt, h=1e-3):
-        n = int(round(dt / h))
-        h = dt / n
-        for _ in range(n):
-            y = self.y
-            k1 = self.f(y, u)
-            k2 = self.f(y + h / 2 * k1, u)
-            k3 = self.f(y + h / 2 * k2, u)
-            k4 = self.f(y + h * k3, u)
-            self.y = y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-
-    def sample(self, t, qref):
-        return Sample(t, self.y[:4].copy(), self.y[8:12].copy(), self.y[12:].copy(), qref)
-
-
-@pytest.fixture(scope="module")
-def rig_nocoulomb(rig):
-    """The lab rig with no Coulomb friction: the model's friction is then smooth and exact."""
-    joints = tuple(dataclasses.replace(j, friction=dataclasses.replace(j.friction, coulomb=0.0))
-                   for j in rig.joints)
-    return rig.replace(joints=joints)
 
 
 # ----------------------------------------------------------------- eq. 25 projection
@@ -141,6 +88,21 @@ def test_valve_command_saturates(rig):
                         h.supply_pressure, h.tank_pressure, kq, Va, Vb, acts.area_a, acts.area_b,
                         u_max=np.full(4, 10.0))
     np.testing.assert_array_equal(u, [10.0, -10.0, 10.0, -10.0])
+
+
+def test_deadband_inverse_is_odd_and_adds_the_deadband_away_from_zero(rig):
+    acts = rig.actuators
+    kq = np.array([j.valve.kq for j in rig.joints])
+    h = rig.hydraulics
+    Va, Vb = acts.chamber_volumes(acts.stroke / 2)
+    args = (np.full(4, 3e6), np.full(4, 3e6), h.supply_pressure, h.tank_pressure, kq, Va, Vb,
+            acts.area_a, acts.area_b, np.full(4, 10.0))
+    Q = np.array([2e-4, -2e-4, 0.0, 1e-6])
+    u0 = D.valve_command(Q, *args)
+    u1 = D.valve_command(Q, *args, deadband=0.08, width=0.02)
+    np.testing.assert_allclose(u1[:2] - u0[:2], [0.08, -0.08], rtol=1e-9)
+    assert u1[2] == 0.0
+    np.testing.assert_allclose(D.valve_command(-Q, *args, deadband=0.08, width=0.02), -u1)
 
 
 # ----------------------------------------------------------------- differentiators
@@ -214,7 +176,7 @@ def test_one_step_equals_the_plain_functions(rig):
     Q = D.virtual_flow(A_O, mu, z4, phi2, Z2, Z3, z4, c.omega12, c.k3_si, k2s2)
     h = rig.hydraulics
     u_ref = D.valve_command(Q, pa, pb, h.supply_pressure, h.tank_pressure, c.kq, Va, Vb,
-                            acts.area_a, acts.area_b, c.u_max)
+                            acts.area_a, acts.area_b, c.u_max, cfg.deadband_comp, cfg.deadband_width)
     np.testing.assert_allclose(u, u_ref, rtol=1e-12, atol=1e-12)
     # eq. 19 at rest: only dF_Ld/dt of qd_eq = -k1 Z1 moving ... which is zero with qd = 0
     np.testing.assert_allclose(dF, 0.0, atol=1e-6)
@@ -274,25 +236,30 @@ def test_commands_are_deterministic_and_held_through_dropouts(rig):
     np.testing.assert_array_equal(np.array([a.step(s) for s in samples]), ua)
 
 
-def test_z1_decays_exponentially_in_the_ideal_plant(rig_nocoulomb):
-    """True parameters, no disturbance: Z1 from a 0.6 deg offset decays like exp(-lambda t)."""
-    rig = rig_nocoulomb
+def test_z1_decays_exponentially_in_the_ideal_plant(rig):
+    """True parameters, no disturbance: Z1 from a 0.6 deg offset decays like exp(-lambda t).
+
+    The simulator's ideal plant (nominal rig, model friction, no noise, no deadband); the
+    controller knows the payload and, the valve having no deadband, compensates none.
+    """
     qref = np.array([0.0, 0.4, -0.8, 0.0])
     z0 = np.radians([0.6, -0.6, 0.6, -0.6])
-    plant = IdealPlant(rig, 5.0, qref + z0)
-    c = D.make_diarc(rig, estimator=TrueTheta(rig, 5.0))
+    plant = Plant(nominal_rig(rig), 5.0, ideal=True, q0=qref + z0)
+    c = D.make_diarc(rig, estimator=TrueTheta(rig, 5.0), deadband_comp=0.0)
     dt = rig.sample_time
     Z = []
     for k in range(int(2.0 / dt)):
-        s = plant.sample(k * dt, qref)
-        Z.append(s.q - qref)
-        plant.step(c.step(s), dt)
+        m = plant.measure(None)
+        Z.append(m.q - qref)
+        plant.step(c.step(Sample(k * dt, m.q, m.pa, m.pb, qref, m.ps)), dt)
     Z = np.abs(np.array(Z))
     t = np.arange(len(Z)) * dt
-    # exponential envelope: |Z1(t)| <= |Z1(0)| * 1.5 exp(-lambda t) with lambda = 2/s for every joint
+    # exponential envelope: |Z1(t)| <= 1.5 |Z1(0)| exp(-lambda t) with lambda = 2/s, every joint
     envelope = 1.5 * np.abs(z0) * np.exp(-2.0 * t)[:, None]
-    assert np.all(Z <= envelope + 1e-6), np.degrees(Z.max(0))
+    assert np.all(Z <= envelope), np.degrees(Z.max(0))
     assert np.all(Z[-1] < 0.05 * np.abs(z0))
+    # and the first 0.2 s already remove 90 % of it
+    assert np.all(Z[int(0.2 / dt)] < 0.1 * np.abs(z0))
 
 
 # ----------------------------------------------------------------- config and errors
