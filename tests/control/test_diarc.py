@@ -90,7 +90,7 @@ def test_valve_command_saturates(rig):
     np.testing.assert_array_equal(u, [10.0, -10.0, 10.0, -10.0])
 
 
-def test_deadband_inverse_is_odd_and_adds_the_deadband_away_from_zero(rig):
+def test_deadband_inverse_adds_the_deadband_away_from_zero(rig):
     acts = rig.actuators
     kq = np.array([j.valve.kq for j in rig.joints])
     h = rig.hydraulics
@@ -102,7 +102,8 @@ def test_deadband_inverse_is_odd_and_adds_the_deadband_away_from_zero(rig):
     u1 = D.valve_command(Q, *args, deadband=0.08, width=0.02)
     np.testing.assert_allclose(u1[:2] - u0[:2], [0.08, -0.08], rtol=1e-9)
     assert u1[2] == 0.0
-    np.testing.assert_allclose(D.valve_command(-Q, *args, deadband=0.08, width=0.02), -u1)
+    np.testing.assert_allclose(u1, u0 + 0.08 * np.tanh(u0 / 0.02), rtol=1e-12)
+    assert abs(u1[3]) < 0.08  # smoothed through zero: no jump for a tiny flow
 
 
 # ----------------------------------------------------------------- differentiators
