@@ -2,7 +2,6 @@
 
 import io
 import json
-import shutil
 
 import pandas as pd
 import pytest

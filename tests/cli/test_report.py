@@ -1,7 +1,6 @@
 """`hydrolog report`: every file from a log and from a trace; HTML self-contained; PNGs real."""
 
 import base64
-import io
 import json
 import re
 
