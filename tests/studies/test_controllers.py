@@ -1,0 +1,61 @@
+"""Controller studies: the acceptance arithmetic and a short end-to-end run."""
+
+import json
+
+import numpy as np
+import pytest
+
+from hydrolog.errors import ConfigError
+from hydrolog.studies import run_study
+from hydrolog.studies.controllers import controllers_acceptance, handling_acceptance
+
+
+def _table(c1, c2, c3):
+    return {k: {"max_error_deg": v} for k, v in (("C1", c1), ("C2", c2), ("C3", c3))}
+
+
+def test_controllers_acceptance_orders_and_reductions():
+    acc = controllers_acceptance(_table([0.4, 0.4, 0.4, 0.4], [0.1, 0.1, 0.2, 0.15], [0.2, 0.2, 0.3, 0.2]))
+    assert acc["all_ordered"]
+    np.testing.assert_allclose(acc["reduction_vs_c3_pct"], [50.0, 50.0, 100 / 3, 25.0])
+    np.testing.assert_allclose(acc["reduction_vs_c1_pct"], [75.0, 75.0, 50.0, 62.5])
+    assert acc["reduction_vs_c3_ge_25pct_joints_2_4"]
+    acc = controllers_acceptance(_table([0.4, 0.4, 0.25, 0.4], [0.1, 0.1, 0.2, 0.16], [0.2, 0.2, 0.3, 0.2]))
+    assert acc["order_c2_lt_c3_lt_c1"] == [True, True, False, True]
+    assert not acc["reduction_vs_c3_ge_25pct_joints_2_4"]  # joint 4: 20 %
+
+
+def test_handling_acceptance():
+    row = lambda m, mx, p95, cm, cp: {"mass_kg": m, "max_error_deg": mx, "p95_deg": p95,  # noqa: E731
+                                      "cart_max_cm": cm, "cart_p95_cm": cp}
+    ok = [row(2.5, [0.5, 0.3, 0.3, 0.3], [0.1] * 4, 0.8, 0.3), row(5.0, [0.55, 0.3, 0.3, 0.3], [0.1] * 4, 0.9, 0.3)]
+    acc = handling_acceptance(ok)
+    assert acc["joint_within_limits"] and acc["cartesian_within_limits"] and acc["heavy_within_20pct_of_light"]
+    np.testing.assert_allclose(acc["heavy_vs_light_joint_change_pct"], 10.0)
+    bad = [row(2.5, [0.5] * 4, [0.25] * 4, 0.8, 0.3), row(5.0, [0.7] * 4, [0.1] * 4, 1.2, 0.3)]
+    acc = handling_acceptance(bad)
+    assert not acc["joint_within_limits"] and not acc["cartesian_within_limits"]
+    assert not acc["heavy_within_20pct_of_light"]
+
+
+def test_short_controllers_study(tmp_path):
+    rec = tmp_path / "c.toml"
+    rec.write_text('kind = "controllers"\nscenario = "paper_sim"\nseeds = [0]\nduration = 2.0\n'
+                   'table1_sample_times = [0.025]\ntable1_duration = 1.0\n')
+    data = run_study(rec, tmp_path / "out", jobs=1)
+    md = (tmp_path / "out" / "controllers.md").read_text()
+    assert "| C2 | Joint-1 |" in md and "vs C3" in md and "Table 1 gains" in md
+    back = json.loads((tmp_path / "out" / "controllers.json").read_text())
+    assert set(back["table2"]) == {"C1", "C2", "C3"}
+    assert len(data["acceptance"]["reduction_vs_c3_pct"]) == 4
+    assert [r["sample_time"] for r in back["runs"] if r.get("label") == "table1"] == [0.025]
+
+
+def test_recipe_errors(tmp_path):
+    rec = tmp_path / "c.toml"
+    rec.write_text('kind = "controllers"\nseeds = [0]\nduraton = 2.0\n')
+    with pytest.raises(ConfigError, match="unknown key 'duraton'"):
+        run_study(rec, tmp_path / "out")
+    rec.write_text('kind = "controllers"\ncontrollers = ["pid", "diarc"]\n')
+    with pytest.raises(ConfigError, match="'controllers' must be pid, diarc and diarc-noload"):
+        run_study(rec, tmp_path / "out")
