@@ -239,3 +239,37 @@ def test_observe_only_sends_no_frame_at_all(rig, codec, live_config, channel, li
 def test_live_loop_needs_a_controller_unless_observing(rig, codec, live_config):
     with pytest.raises(LiveError, match="needs a controller"):
         LiveLoop(None, codec, rig, None, live_config)
+
+
+def test_observer_records_the_commands_another_controller_sends(rig, codec, live_config, channel):
+    """Observe-only beside a running controller (the way to try hydrolog on a working rig): the
+    observer's u columns are the command frames it heard, period by period; it sends nothing."""
+    import dataclasses
+    import threading
+
+    from hydrolog.live.emulator import RigEmulator
+
+    relaxed = dataclasses.replace(live_config, safety=dataclasses.replace(live_config.safety, watchdog_periods=40))
+    buses = [open_bus("virtual", channel) for _ in range(3)]
+    try:
+        emu = RigEmulator.from_scenario(buses[0], codec, rig, short_scenario(1.0), lockstep=True,
+                                        command_timeout=1.0)
+        driver = LiveLoop(buses[1], codec, rig, make_controller("pid", rig), live_config, lockstep=True)
+        observer = LiveLoop(buses[2], codec, rig, None, relaxed, observe_only=True)
+        box = {}
+        ths = [threading.Thread(target=lambda: box.setdefault("emu", emu.run(1.0)), daemon=True),
+               threading.Thread(target=lambda: box.setdefault("drv", driver.run(max_samples=40)), daemon=True)]
+        for th in ths:
+            th.start()
+        obs = observer.run(max_samples=40)
+        for th in ths:
+            th.join(5.0)
+    finally:
+        for b in buses:
+            b.shutdown()
+    assert obs.stats["frames_sent"] == 0 and obs.stats["samples"] == 40
+    sent = box["drv"].to_frame()[[f"usent{i}" for i in range(1, 5)]].to_numpy()
+    heard = obs.to_frame()[[f"u{i}" for i in range(1, 5)]].to_numpy()
+    np.testing.assert_array_equal(heard[:-1], sent[:-1])  # the last command may come after the end
+    np.testing.assert_array_equal(obs.to_frame()[["q1", "pa1"]].to_numpy(),
+                                  box["drv"].to_frame()[["q1", "pa1"]].to_numpy())
