@@ -3,7 +3,6 @@
 import threading
 import uuid
 
-import numpy as np
 import pytest
 
 

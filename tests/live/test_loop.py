@@ -1,9 +1,6 @@
 """The live loop against the rig emulator on python-can's virtual bus: lock-step runs, replay of the
 record to 1e-9 V, and every fault ending with 0 V on every valve."""
 
-import sys
-import types
-
 import can
 import numpy as np
 import pytest
