@@ -1,6 +1,6 @@
 """Per-sample cost of the live loop (decode + step + encode) against the rig's 25 ms period.
 
-    nice python benchmarks/bench_live.py [--seconds 30] [--controllers pid,diarc] [--bus]
+    nice python benchmarks/bench_live.py [--seconds 30] [--controllers pid,diarc] [--bus] [--realtime 10]
 
 1. Frames: a simulated run of paper_p2p (hydrolog.sim.simulate, the lab's rig) is encoded
    into the rig's CAN frames with the DBC (recipes/dbc/lab4dof.dbc), once, outside the timing.
@@ -11,6 +11,9 @@
 3. ``--bus``: the whole thing on python-can's virtual bus against the rig emulator in
    lock-step (frames really sent and received, the plant simulated in the same process),
    reported as log seconds per wall second.
+4. ``--realtime S``: the same with the emulator paced at the rig's 25 ms and the live loop in
+   real-time mode (watchdog of 4 periods and the overrun check armed): does it hold on this
+   machine?
 
 Prints mean, median, p99 and max in ms, and the share of the 25 ms period.
 """
@@ -77,6 +80,8 @@ def main():
     ap.add_argument("--seconds", type=float, default=30.0, help="seconds of paper_p2p to replay")
     ap.add_argument("--controllers", default="pid,diarc", help="comma-separated controller names")
     ap.add_argument("--bus", action="store_true", help="also run on the virtual bus against the emulator")
+    ap.add_argument("--realtime", type=float, default=0.0,
+                    help="also run this many seconds in real time (emulator paced at 25 ms, overrun check on)")
     args = ap.parse_args()
 
     from hydrolog.live.adapter import CanCodec
@@ -125,6 +130,20 @@ def main():
             print(f"virtual bus, lock-step, {name}: {st['log_s']:.1f} s of log in {st['wall_s']:.1f} s wall "
                   f"= {st['realtime_factor']:.2f}x real time (plant simulated in the same process); "
                   f"loop {st['loop_ms_mean']:.2f} ms mean, {st['loop_ms_p99']:.2f} p99, "
+                  f"stop: {st['stop_reason']}")
+
+
+    if args.realtime > 0:
+        from hydrolog.control import make_controller
+        from hydrolog.live.session import run_emulated
+
+        for name in args.controllers.split(","):
+            run = run_emulated(rig, load_scenario("paper_p2p"), make_controller(name, rig), config, codec,
+                               duration=args.realtime, load_mass=5.0, lockstep=False)
+            st, es = run.live.stats, run.emulator.stats
+            print(f"virtual bus, real time, {name}: {st['samples']} samples in {st['wall_s']:.1f} s wall, "
+                  f"loop {st['loop_ms_mean']:.2f} ms mean, {st['loop_ms_p99']:.2f} p99, "
+                  f"{st['loop_ms_max']:.2f} max; emulator late periods {es['late_periods']}; "
                   f"stop: {st['stop_reason']}")
 
 
