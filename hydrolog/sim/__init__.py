@@ -6,6 +6,10 @@ substeps (:mod:`hydrolog.sim.plant`).  The log records, per sample, exactly the 
 controller saw (t, q, pa, pb, ps, qref), the command it sent (u) and the true payload
 (m_true); ``meta.extra`` holds the seeds, the scenario, the controller and the plant's
 diagnostics (time in saturation, end-stop contact, supply sag and pump demand).
+
+A scenario's ``dropout_rate`` blanks whole samples (NaN q, pa, pb, ps: the controller holds its
+command); its ``time_jitter`` moves the recorded time stamps (1 sigma, clipped to 40 % of a
+period) while the plant is still sampled every period.  Neither applies with ``ideal``.
 """
 
 from __future__ import annotations

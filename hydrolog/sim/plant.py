@@ -27,7 +27,10 @@ velocity.  The stiff couplings are taken at the end of the step: the hydraulic s
 fall with the chamber pressure (stiff when a chamber is down to its dead volume), the friction (its
 secant slope F(v)/v, which is >= 0, so friction never injects energy and sticks stably near
 zero velocity), the end-stop spring and damper, and the supply line's relief and valve draw.
-The orifice flows and the rigid-body terms are explicit.
+The orifice flows and the rigid-body terms are explicit.  Against a 20x finer step the 1 ms
+step moves the joints by < 0.01 deg and the pressures by < 1 bar over 10 s of paper_p2p; it
+damps the hydraulic resonance (hundreds of rad/s) more than the oil would.  :class:`Plant`
+runs the same step on Python floats (:mod:`hydrolog.sim.fast`), about 3x faster.
 """
 
 from __future__ import annotations
