@@ -206,3 +206,14 @@ def test_perturbed_rig_is_deterministic_and_within_its_spreads(rig):
     assert 0.8 <= a.rig.hydraulics.bulk_modulus / rig.hydraulics.bulk_modulus <= 1.2
     assert np.all((a.inertia_scale >= 0.9) & (a.inertia_scale <= 1.1))
     assert not np.allclose([j.link.mass for j in a.rig.joints], [j.link.mass for j in rig.joints])
+
+
+@settings(max_examples=8, deadline=None)
+@given(seed=st.integers(0, 10_000), load=st.floats(0.0, 10.0))
+def test_random_commands_keep_the_plant_finite_and_pressures_non_negative(rig, seed, load):
+    rng = np.random.default_rng(seed)
+    plant = Plant(perturb_rig(rig, seed % 50), load_mass=load, q0=np.array([0.0, 0.4, -0.9, 0.1]))
+    for _ in range(20):  # 0.5 s of random valve commands held for 25 ms each
+        s = plant.step(rng.uniform(-10, 10, 4), 0.025)
+        assert np.all(np.isfinite(s.q)) and np.all(np.isfinite(s.qd))
+        assert np.all(s.pa >= 0) and np.all(s.pb >= 0) and 0 <= s.ps <= 9.5e6
