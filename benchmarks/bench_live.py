@@ -1,6 +1,6 @@
 """Per-sample cost of the live loop (decode + step + encode) against the rig's 25 ms period.
 
-    nice python benchmarks/bench_live.py [--seconds 30] [--controllers pid,diarc] [--bus] [--realtime 10]
+    nice python benchmarks/bench_live.py [--seconds 30] [--controllers pid,diarc] [--bus] [--realtime 10] [--watchdog 3]
 
 1. Frames: a simulated run of paper_p2p (hydrolog.sim.simulate, the lab's rig) is encoded
    into the rig's CAN frames with the DBC (recipes/dbc/lab4dof.dbc), once, outside the timing.
@@ -80,6 +80,8 @@ def main():
     ap.add_argument("--seconds", type=float, default=30.0, help="seconds of paper_p2p to replay")
     ap.add_argument("--controllers", default="pid,diarc", help="comma-separated controller names")
     ap.add_argument("--bus", action="store_true", help="also run on the virtual bus against the emulator")
+    ap.add_argument("--watchdog", type=int, default=0,
+                    help="also measure, N times, how long after the rig falls silent the 0 V frame goes out")
     ap.add_argument("--realtime", type=float, default=0.0,
                     help="also run this many seconds in real time (emulator paced at 25 ms, overrun check on)")
     args = ap.parse_args()
@@ -145,6 +147,38 @@ def main():
                   f"loop {st['loop_ms_mean']:.2f} ms mean, {st['loop_ms_p99']:.2f} p99, "
                   f"{st['loop_ms_max']:.2f} max; emulator late periods {es['late_periods']}; "
                   f"stop: {st['stop_reason']}")
+
+    for _ in range(args.watchdog):
+        watchdog_latency(rig, codec, config)
+
+
+def watchdog_latency(rig, codec, config):
+    """Real time, DIARC, the emulator falls silent at 2 s: a listener's timestamps give the delay
+    from the last sensor frame to the 0 V frame (deadline: watchdog_periods periods after the last
+    complete sample, then at most half a period to notice)."""
+    import uuid
+
+    import can
+
+    from hydrolog.control import make_controller
+    from hydrolog.live.emulator import Fault
+    from hydrolog.live.session import run_emulated
+    from hydrolog.sim import load_scenario
+
+    ch = f"bench-wd-{uuid.uuid4().hex[:8]}"
+    lst = can.Bus(interface="virtual", channel=ch)
+    run = run_emulated(rig, load_scenario("paper_p2p"), make_controller("diarc", rig), config, codec,
+                       duration=3.0, lockstep=False, faults=[Fault("silence", 2.0)], channel=ch)
+    frames = []
+    while (m := lst.recv(0.0)) is not None:
+        frames.append(m)
+    lst.shutdown()
+    last_sensor = max(m.timestamp for m in frames if m.arbitration_id in codec.sensor_ids)
+    zero = [m for m in frames if codec.is_command(m.arbitration_id)][-1]
+    wd = config.safety.watchdog_periods * rig.sample_time
+    print(f"watchdog, real time: {run.live.stats['stop_reason']}; last frame sent "
+          f"{codec.decode_command(bytes(zero.data)).tolist()} V, {1e3 * (zero.timestamp - last_sensor):.1f} ms "
+          f"after the last sensor frame (watchdog {wd * 1e3:.0f} ms)")
 
 
 if __name__ == "__main__":

@@ -30,7 +30,11 @@ from hydrolog.cli.common import echo_json, rig_option_value
 def sim_rig(use_can, interface, channel, bitrate, dbc, channel_map, rig_file, settings, scenario, load_mass,
             load_schedule, duration, rig_seed, seed, ideal, lockstep, faults, as_json):
     """Emulate the rig on a CAN bus: send the sensor frames every period, apply the valve
-    commands received (zero-order hold), in real time or in lock-step with a live loop."""
+    commands received (zero-order hold), in real time or in lock-step with a live loop.
+
+    python-can's virtual bus lives inside one process (use `hydrolog live --can --emulate`);
+    between two processes on one machine use `--interface udp_multicast --channel 239.74.163.99`
+    on both sides."""
     from hydrolog.live.config import load_live_config
     from hydrolog.live.emulator import Fault, RigEmulator
     from hydrolog.live.session import make_codec, open_bus
