@@ -166,6 +166,21 @@ def run_job(job: dict) -> dict:
 # ---------------------------------------------------------------- section 4, Table 2
 
 
+def hydraulic_frequencies(rig, q, load_mass: float = 0.0):
+    """Undamped hydraulic natural frequency of each joint, rad/s, shape (4,).
+
+    omega_h = sqrt(beta A_O mu^2 / M_ii): the oil columns' stiffness (eq. 4: beta A_O mu^2,
+    N m/rad) against the joint's own inertia (diagonal of M(q) with the payload).
+    """
+    from hydrolog.model.hydraulics import a_o
+
+    acts = rig.actuators
+    q = np.asarray(q, float)
+    Va, Vb = acts.chamber_volumes(acts.piston_position(q))
+    k = rig.hydraulics.bulk_modulus * a_o(Va, Vb, acts.area_a, acts.area_b) * acts.mu(q) ** 2
+    return np.sqrt(k / np.diag(rig.arm.mass_matrix(q, load_mass)))
+
+
 def _reduction(a, b):
     """Reduction of a against b in %: 100 (b - a) / b."""
     return 100.0 * (b - a) / b if b > 0 else float("nan")
@@ -244,10 +259,25 @@ def run_controllers(recipe: dict, out: Path, jobs: int = 2) -> dict:
                + ", ".join(f"{_f(e['final_kg'])} kg" for e in est)]
     t1 = [r for r in results if r.get("label") == "table1"]
     if t1:
+        from hydrolog.control.diarc import load_diarc_config
+        from hydrolog.rig import load_rig
+        from hydrolog.sim import load_scenario
+
+        rg = load_rig(base["rig"])
+        sc = load_scenario(scenario)
+        q0 = sc.trajectory.evaluate(np.array([0.0]))[0][0]
+        wh = hydraulic_frequencies(rg, q0, load_mass if load_mass is not None else sc.load.mass_at(np.array([0.0]))[0])
+        k1 = np.array(dict(load_diarc_config().sets)["table1"].k1)
         md += ["", "## Table 1 gains (the paper's) at several sample times", "",
-               "k1 dt > ~1 makes the position loop of a flow-controlled actuator unstable: at 25 ms "
-               "Table 1's k1 = [100, 70, 55, 90] gives k1 dt = [2.5, 1.75, 1.4, 2.25].", "",
-               md_table(["Sample time (ms)", "Max error j1..j4 (deg)", "Time at +-u_max (%)", "Diverged"],
+               f"Table 1's k1 = {k1.tolist()} 1/s asks the position loop for more than the rig gives: "
+               f"k1 dt = {[round(float(x), 2) for x in k1 * rg.sample_time]} at {1000 * rg.sample_time:g} ms "
+               "(a sampled loop around a flow-controlled actuator needs k1 dt well below 1), and k1 is of "
+               f"the order of the joints' hydraulic natural frequencies {[round(float(x)) for x in wh]} rad/s "
+               f"(k1 / omega_h = {[round(float(x), 2) for x in k1 / wh]}, start pose with the payload; a "
+               "position bandwidth must stay well below omega_h), so a faster sample time alone does not "
+               "cure it.  The retuned k1 (10-16 1/s) is what runs here.", "",
+               md_table(["Sample time (ms)", "Max error j1..j4 (deg)", "Time at +-u_max (%)",
+                         "Unusable (> 5 deg)"],
                         [[_f(1000 * r["sample_time"], ".1f"), ", ".join(_f(x) for x in r["whole"]["max_error_deg"]),
                           _f(100 * r["u_sat_fraction"], ".1f"), "yes" if r["diverged"] else "no"] for r in t1])]
     data = {"kind": "controllers", "recipe": recipe.get("_source"), "scenario": scenario, "seeds": seeds,
