@@ -62,7 +62,7 @@ def can_tolerance() -> dict[str, float]:
 
 def same_table(a: Log, b: Log, exact: bool = True, cols=None) -> None:
     """Assert ``b`` holds ``a``'s columns (or ``cols``) with the same values (NaN where NaN);
-    not exact: within the DBC's half LSB, and t within 1 us (candump's stamp resolution)."""
+    not exact: within the DBC's half LSB, and t within the CAN formats' 1 us stamp resolution."""
     cols = list(a.frame.columns) if cols is None else cols
     assert list(b.frame.columns) == cols
     tol = can_tolerance() if not exact else {}
@@ -71,7 +71,9 @@ def same_table(a: Log, b: Log, exact: bool = True, cols=None) -> None:
         if exact:
             np.testing.assert_array_equal(y, x, err_msg=c)
         else:
-            np.testing.assert_allclose(y, x, err_msg=c, rtol=0, atol=tol.get(c, 1e-6 if c == "t" else 0))
+            # t: the first and each stamp rounded to 1 us (candump, asc, trc print 6 decimals
+            # of absolute epoch seconds), plus float64's 0.24 us spacing near 2e9 s
+            np.testing.assert_allclose(y, x, err_msg=c, rtol=0, atol=tol.get(c, 1.6e-6 if c == "t" else 0))
 
 
 @pytest.fixture

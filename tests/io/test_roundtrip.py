@@ -85,13 +85,14 @@ def test_exact_writers_round_trip_any_table(tmp_path, log, name, fmt):
     same_table(log, back, exact=True)
 
 
-@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(log=tables())
-def test_candump_round_trip_within_dbc_scaling(tmp_path, log):
-    path = tmp_path / "x.log"
+@pytest.mark.parametrize("suffix", [".log", ".asc", ".blf", ".trc"])
+def test_can_writers_round_trip_within_dbc_scaling(tmp_path, log, suffix):
+    path = tmp_path / f"x{suffix}"
     write_log(log, path)
     back = read_log(path)
-    cols = carried_columns(log.frame.columns, "candump")
+    cols = carried_columns(log.frame.columns, write_format(path))
     t0 = log.t[0]
     shifted = Log(log.frame.assign(t=log.frame["t"] - t0), log.meta)
     same_table(shifted, back, exact=False, cols=cols)
