@@ -331,6 +331,18 @@ def cartesian_table(summary) -> pd.DataFrame:
                           "IAE (cm s)": r.get("iae_cm_s"), "95 % below (cm)": r.get("p95_cm")}])
 
 
+def command_table(extra) -> pd.DataFrame:
+    """Per joint max |u_cmd - u| and RMS, V, from the replay's command figures (trace metadata)."""
+    rep = (extra or {}).get("replay")
+    cmd = rep.get("command") if isinstance(rep, Mapping) else None
+    if not cmd:
+        return pd.DataFrame()
+    mx, rms = list(cmd.get("max_diff_v") or []), list(cmd.get("rms_diff_v") or [])
+    return pd.DataFrame({"Controller replayed": rep.get("controller", ""),
+                         "Angle": [f"Joint-{i + 1}" for i in range(len(mx))],
+                         "Max |u_cmd - u| (V)": mx, "RMS (V)": rms})
+
+
 def table3(summary) -> pd.DataFrame:
     """Estimation per constant-load segment in the form of the paper's Table 3 (kg, %, s)."""
     segs = list((summary.estimate or {}).get("segments") or [])
@@ -416,6 +428,10 @@ def run_sections(summary, trace, rig, prefix: str = "", level: int = 2):
     tc = cartesian_table(summary)
     if len(tc):
         tables.append(Table("Load-point tracking", tc))
+    tv = command_table(trace.meta.extra if trace is not None else {})
+    if len(tv):
+        tables.append(Table("Replayed commands against the recorded ones", tv,
+                            note="u_cmd - u per joint over samples where both are finite."))
     t3 = table3(summary)
     if len(t3):
         tables.append(Table("Payload estimation per constant-load segment (form of Table 3)", t3,

@@ -56,10 +56,13 @@ def test_html_embeds_every_png_and_links_nothing(report_dir):
 def test_report_tables_follow_the_paper(report_dir):
     md = (report_dir / "report.md").read_text()
     assert "| Controller | Angle | Max error (deg) | RMSE (deg) | IAE (deg s) |" in md
-    assert md.count("| pid | Joint-") == 4
+    assert md.count("| pid | Joint-") == 8  # Table 2 and the replayed-commands table
     assert "Table 3" in md and "| Mass kg | Avg. kg | Max. kg | Min. kg | RMSE kg | SD kg |" in md
     rows = [ln for ln in md.splitlines() if re.match(r"\| \d+\.\d–\d+\.\d \|", ln)]
     assert len(rows) == 2  # two constant-load segments: 0 kg, then 2.5 kg
+    # the log was recorded with PID and is replayed with PID: the commands come back
+    cmd = [ln for ln in md.splitlines() if ln.startswith("| pid | Joint-") and ln.count("|") == 5]
+    assert len(cmd) == 4 and all(float(ln.split("|")[3]) < 1e-9 for ln in cmd)
 
 
 def test_summary_json_holds_the_row_and_the_estimate(report_dir):
