@@ -108,7 +108,8 @@ def live(use_can, interface, channel, bitrate, dbc, channel_map, controller, rig
         written = write_log(log, _output_path(output))
     if st["fault"]:
         where = f"; record in {written}" if written else ""
-        raise LiveError(f"{st['stop_reason']}; valves set to 0 V{where}")
+        valves = {True: "; valves set to 0 V", None: "; no command was ever sent"}.get(st["valves_zeroed"], "")
+        raise LiveError(f"{st['stop_reason']}{valves}{where}")
     if as_json:
         out = {**st, "output": str(written) if written else None}
         if estimation is not None:

@@ -130,7 +130,8 @@ class LiveResult:
         u1..n (controller command, V), usent1..n (sent on the bus, V), m_hat, m_lo, m_hi (kg),
         loop_ms (decode + step + encode of that sample, ms)
     stats : mapping: samples, frames_received, frames_sent, incomplete_periods, stop_reason,
-        fault (bool), wall_s, log_s, realtime_factor, loop_ms_mean, loop_ms_p99, loop_ms_max,
+        fault (bool), valves_zeroed (True: the 0 V frame went out at the end; False: it could
+        not be sent; None: nothing was ever sent), wall_s, log_s, realtime_factor, loop_ms_mean, loop_ms_p99, loop_ms_max,
         mass_kg, ci95_kg, events, observe_only
     """
 
@@ -219,14 +220,21 @@ class LiveLoop:
         return self.codec.decode_command(data)
 
     def _zero_valves(self) -> str | None:
-        """Send 0 V on every valve (if anything was ever sent); returns an error text or None."""
+        """Send 0 V on every valve (if anything was ever sent); returns an error text or None.
+
+        Sets ``self.zeroed``: True once the 0 V frame went out, False when it could not, None
+        when nothing was ever sent (observe-only, or no complete sample yet).
+        """
         if self.observe_only or self.frames_sent == 0:
+            self.zeroed = None
             return None
         try:
             self._send(np.zeros(self.n))
             self.safety.reset()
         except Exception as err:  # the bus may be the thing that failed
+            self.zeroed = False
             return f"could not send the 0 V command: {err}"
+        self.zeroed = True
         return None
 
     # ------------------------------------------------------------------ run
@@ -249,6 +257,7 @@ class LiveLoop:
         ix = rec.index
         n = self.n
         self.frames_sent = 0
+        self.zeroed = None
         frames_in = 0
         fault = False
         reason = ""
@@ -350,6 +359,7 @@ class LiveLoop:
         stats = {
             "samples": len(table), "frames_received": frames_in, "frames_sent": self.frames_sent,
             "incomplete_periods": self.assembler.incomplete, "stop_reason": reason, "fault": fault,
+            "valves_zeroed": self.zeroed,
             "wall_s": wall, "log_s": log_s, "realtime_factor": log_s / wall if wall > 0 else None,
             "loop_ms_mean": float(np.mean(ms)), "loop_ms_p99": float(np.percentile(ms, 99)),
             "loop_ms_max": float(np.max(ms)), "mass_kg": st["m_hat"], "ci95_kg": st["ci95"],

@@ -61,8 +61,8 @@ class Emulator:
         th = threading.Thread(target=lambda: box.setdefault("r", emu.run(duration, stop=stop)), daemon=True)
         th.start()
 
-        def finish():
-            th.join(5.0)  # it ends by itself: done, or no command for 1.5 s after a fault
+        def finish(wait=5.0):
+            th.join(wait)  # it ends by itself: done, or no command for 1.5 s after a fault
             stop.set()
             th.join(5.0)
             bus.shutdown()
@@ -139,6 +139,25 @@ def test_live_bus_exception_through_a_python_can_plugin_exits_1(rig, codec, chan
     assert res.exit_code == 1
     assert res.output.strip() == "Error: bus error: transceiver fault; valves set to 0 V"
     np.testing.assert_array_equal(emu.u[-1], np.zeros(4))
+
+
+class _DeafBus(VirtualBus):
+    def send(self, msg, timeout=None):
+        raise can.CanOperationError("no ACK")
+
+
+def test_live_that_cannot_send_says_so_not_that_valves_are_zero(rig, codec, channel, monkeypatch):
+    mod = types.ModuleType("hydrolog_test_deaf_bus")
+    mod.DeafBus = _DeafBus
+    monkeypatch.setitem(sys.modules, mod.__name__, mod)
+    monkeypatch.setitem(can.interfaces.BACKENDS, "deaf", (mod.__name__, "DeafBus"))
+    monkeypatch.setattr(can.util, "VALID_INTERFACES", can.util.VALID_INTERFACES | {"deaf"})
+    finish = Emulator.start(rig, codec, channel)
+    res = _invoke(["live", "--can", "--interface", "deaf", "--channel", channel, "--controller", "pid",
+                   "--lockstep"])
+    finish(wait=0.0)  # the emulator still waits for a first command: stop it
+    assert res.exit_code == 1
+    assert res.output.strip() == "Error: bus error on send: no ACK; no command was ever sent"
 
 
 def test_unknown_interface_is_one_error_line():

@@ -185,3 +185,19 @@ def test_map_signal_in_two_messages_must_name_the_message():
                               "channels": [{"channel": "q1", "signal": "q1", "unit": "rad"}]}, "m.toml")
     with pytest.raises(ConfigError, match=r"signal q1 \(for q1\) is in 2 DBC messages: .*name the message"):
         routes_from_map(cmap, db)
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), data=st.data())
+def test_frame_order_within_a_period_does_not_matter(codec, rig, seed, data):
+    rng = np.random.default_rng(seed)
+    periods = [codec.encode_sensors(_values(rng)) for _ in range(3)]
+    in_order, shuffled = SampleAssembler(codec, rig.sample_time), SampleAssembler(codec, rig.sample_time)
+    for frames in periods:
+        perm = data.draw(st.permutations(frames))
+        a = [in_order.push(f, codec.decode(f, d)) for f, d in frames]
+        b = [shuffled.push(f, codec.decode(f, d)) for f, d in perm]
+        assert all(x is None for x in a[:-1] + b[:-1])
+        for fld in ("q", "pa", "pb", "qref"):
+            np.testing.assert_array_equal(getattr(a[-1], fld), getattr(b[-1], fld))
+        assert a[-1].t == b[-1].t and a[-1].ps == b[-1].ps

@@ -118,7 +118,7 @@ def test_fault_in_a_frame_stops_with_zero_volt_in_the_same_period(rig, codec, li
                                                                    listener_factory, kind, reason):
     run, cmds = _fault_run(rig, codec, live_config, channel, listener_factory, Fault(kind, 0.5))
     st = run.live.stats
-    assert st["fault"] and reason in st["stop_reason"]
+    assert st["fault"] and reason in st["stop_reason"] and st["valves_zeroed"] is True
     # periods 0..19 were answered, period 20 (t = 0.5 s) brought the fault: its answer is 0 V
     assert len(cmds) == 21 and st["samples"] <= 21
     np.testing.assert_array_equal(cmds[-1], np.zeros(4))
@@ -158,6 +158,30 @@ def test_bus_exception_stops_with_zero_volt(rig, codec, live_config, channel, li
     assert st["samples"] >= 1
     np.testing.assert_array_equal(cmds[-1], np.zeros(4))
     assert len(cmds) == st["samples"] + 1
+
+
+class SendFailsBus(VirtualBus):
+    """A virtual bus whose send raises after a number of frames (a transceiver that died)."""
+
+    def send(self, msg, timeout=None):
+        self.sent = getattr(self, "sent", 0) + 1
+        if self.sent > 15:
+            raise can.CanOperationError("no ACK")
+        return super().send(msg, timeout)
+
+
+def test_send_failure_stops_and_says_the_zero_command_could_not_go_out(rig, codec, live_config, channel,
+                                                                        listener_factory):
+    bus = SendFailsBus(channel=channel)
+    try:
+        run, cmds = _fault_run(rig, codec, live_config, channel, listener_factory, live_bus=bus)
+    finally:
+        bus.shutdown()
+    st = run.live.stats
+    assert st["fault"]
+    assert st["stop_reason"] == "bus error on send: no ACK; could not send the 0 V command: no ACK"
+    assert len(cmds) == 15 and st["samples"] == 16  # the 16th sample's command never left
+    assert st["valves_zeroed"] is False
 
 
 def test_period_overrun_stops_with_zero_volt(rig, codec, live_config, channel, listener_factory):
@@ -213,7 +237,7 @@ def test_nothing_is_sent_before_the_first_complete_sample(rig, codec, live_confi
     live_bus.shutdown(), rig_bus.shutdown()
     frames = lst.close()
     assert res.stats["fault"] and res.stats["stop_reason"].startswith("watchdog")
-    assert res.stats["frames_sent"] == 0 and res.stats["samples"] == 0
+    assert res.stats["frames_sent"] == 0 and res.stats["samples"] == 0 and res.stats["valves_zeroed"] is None
     assert len(frames) == len(ang)  # the listener heard the rig's frames and nothing else
 
 
