@@ -56,12 +56,14 @@ def vif(A, j: int = 0) -> float:
     return float(H[j, j] * Hi[j, j])
 
 
-def _weighted(y, Phi, mask, est, cols):
-    w = est.w
-    fixed = [i for i in range(17) if i not in cols]
-    yy = (y[mask] - np.einsum("kij,j->ki", Phi[mask][:, :, fixed], est.theta_rig[fixed])) * w
-    A = Phi[mask][:, :, cols] * w[None, :, None]
-    return A.reshape(-1, len(cols)), yy.reshape(-1)
+def _vif_sub(H, cols) -> float:
+    """VIF of the first of ``cols`` from the normal matrix H (17, 17) restricted to cols."""
+    Hs = H[np.ix_(cols, cols)]
+    try:
+        Hi = np.linalg.inv(Hs)
+    except np.linalg.LinAlgError:
+        return float("inf")
+    return float(Hs[0, 0] * Hi[0, 0])
 
 
 def excitation_report(y, Phi, learnt, est) -> dict:
@@ -77,14 +79,12 @@ def excitation_report(y, Phi, learnt, est) -> dict:
     if mask.sum() < 20:
         return {"payload_excitation": 0.0, "vif": None, "vif_with_offsets": None, "vif_all": None,
                 "message": "too few usable samples to judge the excitation"}
+    A = Phi[mask] * est.w[None, :, None]  # (K, 4, 17)
+    H = np.einsum("kin,kim->nm", A, A)  # the weighted normal matrix of all 17 columns
     E = [int(i) for i in est.E]
-    with_off = sorted(set(E) | set(GROUPS["off"]))
-    A, _ = _weighted(y, Phi, mask, est, E)
-    v = vif(A, 0)
-    A2, _ = _weighted(y, Phi, mask, est, with_off)
-    v2 = vif(A2, 0)
-    A3, _ = _weighted(y, Phi, mask, est, list(range(17)))
-    v3 = vif(A3, 0)
+    v = _vif_sub(H, E)
+    v2 = _vif_sub(H, sorted(set(E) | set(GROUPS["off"])))
+    v3 = _vif_sub(H, list(range(17)))
     exc = 1.0 / v if np.isfinite(v) and v > 0 else 0.0
     if exc < 0.1:
         msg = (f"poor: the payload is nearly collinear with the other estimated parameters "

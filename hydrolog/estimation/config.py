@@ -34,6 +34,8 @@ class EstimatorConfig:
     coulomb_hold : rad/s, below this speed the Coulomb column keeps its last value (0 = off)
     v_min : rad/s, a joint's row is left out while its filtered speed is below (stiction band)
     forgetting_time : s, 1/alpha of eq. 34 (memory of RLS); 0 or inf = no forgetting
+    rls_block : samples per RLS measurement update (1 = every sample; 8 = every 0.2 s at 40 Hz,
+        exactly the 8 sequential updates without forgetting between them, ~6x faster)
     p0_mass : kg^2, initial payload gain Gamma_bar_1 (eq. 38 resets to it)
     p0_link : kg^2; p0_coulomb, p0_viscous, p0_offset : (N m)^2, (N m s/rad)^2, (N m)^2
     bound_factor : covariance bound of eq. 34 as a multiple of the initial diag(P)
@@ -57,6 +59,7 @@ class EstimatorConfig:
     coulomb_hold: float = 0.0
     v_min: float = 0.0
     forgetting_time: float = 60.0
+    rls_block: int = 8
     p0_mass: float = 100.0
     p0_link: float = 4.0
     p0_coulomb: float = 400.0
@@ -94,6 +97,8 @@ class EstimatorConfig:
             v = getattr(self, k)
             if not (isinstance(v, (int, float)) and v >= 0):
                 raise ConfigError(f"{where}: '{k}' must be a number >= 0, got {v!r}")
+        if isinstance(self.rls_block, bool) or not isinstance(self.rls_block, int) or self.rls_block < 1:
+            raise ConfigError(f"{where}: 'rls_block' must be an integer >= 1, got {self.rls_block!r}")
         if len(self.torque_scale) != 4 or any(not s > 0 for s in self.torque_scale):
             raise ConfigError(f"{where}: 'torque_scale' must list 4 positive numbers")
         if self.payload_max is not None and not self.payload_max > 0:

@@ -171,6 +171,7 @@ class PayloadEstimator:
         self.detector = LoadChangeDetector.from_config(cfg)
         self._T = cfg.forgetting_time if cfg.forgetting_time and math.isfinite(cfg.forgetting_time) else 0.0
         self._block = max(2, int(round(cfg.ci_block / self.ts)))
+        self._k = int(cfg.rls_block)
         self._fixed = self.theta_rig[self.X]
         self._d = np.arange(4)
         self._lam_cache = (None, 1.0)
@@ -205,6 +206,8 @@ class PayloadEstimator:
         self._bn = 0
         self.kappa = float(self._block)
         self.last_dm = 0.0
+        self._buf = []
+        self._buf_event = None
 
     # ---------------------------------------------------------------- one sample
     def update(self, sample) -> EstimatorStep:
@@ -235,6 +238,7 @@ class PayloadEstimator:
             x = raw_channels(qtv[:4], qd[None], qtv[4:], self.bt, cfg.coulomb_eps, cfg.coulomb_hold)[0]
             xf = self._fx.init(x)
         else:
+            dt = float(snap_steps(dt, self.ts))
             qtv = self._fq.step(qt, dt)
             qd = (q - qtv[:4]) / cfg.sigma_v  # velocity: s/(sigma_v s+1)[q] = d/dt q_v
             x = raw_channels(qtv[:4], qd[None], qtv[4:], self.bt, cfg.coulomb_eps, cfg.coulomb_hold,
@@ -245,9 +249,11 @@ class PayloadEstimator:
         self._t_seen = t
         event = None
         learnt = False
+        if self._buf_event is not None:  # a block flushed at the restart found a change
+            event, self._buf_event = self._buf_event, None
         if t - self._t_init >= self.cfg.warmup - 1e-12 and dt is not None and not self._just_started:
             y, Phi = filtered_regressor(x[None], xf[None], self.cfg.sigma)
-            event = self._learn(t, dt, y[0], Phi[0])
+            event = self._learn(t, dt, y[0], Phi[0]) or event
             learnt = True
         self._just_started = False
         return self._step(t, learnt, event)
@@ -259,6 +265,9 @@ class PayloadEstimator:
         if self._t_seen is not None and t - self._t_seen > lim:
             self.dropped += max(0, int(round((t - self._t_seen) / self.ts)) - 1)
         if restart:
+            ev = self._flush()  # the last block of the previous run
+            if ev is not None:
+                self._buf_event = ev
             if self._t_prev is not None:
                 self.gaps += 1
                 self.detector.hold_off()
@@ -278,65 +287,109 @@ class PayloadEstimator:
             self._lam_cache = (dt, math.exp(-dt / self._T))  # lambda = exp(-alpha h), eq. 34
         return self._lam_cache[1]
 
-    def _learn(self, t: float, dt: float, y, Phi) -> dict | None:
-        """RLS, detection and interval statistics on one filtered sample.
+    def _learn(self, t: float, dt: float, y, Phi):
+        """Queue one filtered sample; RLS learns from blocks of ``cfg.rls_block`` samples.
 
-        y : (4,) N m filtered torque; Phi : (4, 17) filtered regressor.
+        y : (4,) N m filtered torque; Phi : (4, 17) filtered regressor.  Returns the event
+        dict if this sample completed a block in which a load change was detected.
         """
-        w = self.w
-        if self.cfg.v_min > 0:
-            # joints inside the stiction band carry unknown static friction: drop their rows
-            w = np.where(np.abs(Phi[self._d, 9 + self._d]) >= self.cfg.v_min, w, 0.0)
+        self._buf.append((t, dt, y, Phi))
+        if len(self._buf) >= self._k:
+            return self._flush()
+        return None
+
+    def _flush(self):
+        """Learn from the queued samples (one block update); returns a detected event or None."""
+        if not self._buf:
+            return None
+        ts = np.array([b[0] for b in self._buf])
+        dts = np.array([b[1] for b in self._buf])
+        Y = np.array([b[2] for b in self._buf])
+        Ph = np.array([b[3] for b in self._buf])
+        self._buf = []
+        return self._learn_block(ts, dts, Y, Ph)
+
+    def _learn_block(self, ts, dts, Y, Ph):
+        """RLS, detection and interval statistics on a block of k filtered samples.
+
+        The k samples' 4k rows enter one measurement update of eq. 34-35 (exactly the k
+        sequential updates without forgetting between them), with the block's forgetting
+        ``prod lambda(dt)`` applied before it.  Detection (eq. 37) looks at every sample's a
+        priori residual against the estimate at the block's start; a detected change resets
+        the payload's gain (eq. 38) before the block's data are learnt, so they move it at once.
+
+        ts, dts : (k,) s; Y : (k, 4) N m; Ph : (k, 4, 17).  Returns the event dict or None.
+        """
+        cfg = self.cfg
         rls = self.rls
-        yE = w * (y - Phi[:, self.X] @ self._fixed)
-        PhiE = Phi[:, self.E] * w[:, None]
-        lam = self._lam(dt)
-        lam0 = 1.0 if (rls.bound is not None and rls.P[0, 0] > rls.bound[0]) else lam  # payload's
-        e = rls.update(PhiE, yE, lam)
-        self.n_updates += 1
-        phi0 = PhiE[:, 0]
-        g = float(phi0 @ phi0)
-        u = float(phi0 @ e)  # payload score
-        dm = u / g if g > 1e-9 else 0.0
-        self.last_dm = dm
-        self._R00 = lam0 * self._R00 + g
-        event = None
+        k = len(ts)
+        w = self.w[None, :]
+        if cfg.v_min > 0:
+            # joints inside the stiction band carry unknown static friction: drop their rows
+            w = np.where(np.abs(Ph[:, self._d, 9 + self._d]) >= cfg.v_min, w, 0.0)
+        yE = w * (Y - Ph[:, :, self.X] @ self._fixed)  # (k, 4)
+        PhiE = Ph[:, :, self.E] * w[:, :, None]  # (k, 4, n)
+        E = yE - PhiE @ rls.theta  # a priori residuals, (k, 4)
+        phi0 = PhiE[:, :, 0]
+        g = np.einsum("ki,ki->k", phi0, phi0)
+        u = np.einsum("ki,ki->k", phi0, E)  # payload score per sample
+        ee = np.einsum("ki,ki->k", E, E) / 4.0
+        dm = np.where(g > 1e-9, u / np.where(g > 1e-9, g, 1.0), 0.0)
+        lams = np.exp(-dts / self._T) if self._T > 0 else np.ones(k)
         m_hat = float(rls.theta[0])
-        # the payload cannot leave [0, m_max]: a residual asking for that is model error
-        dm_eff = min(max(dm, -m_hat), self.m_max - m_hat)
-        if self.cfg.detect and self.detector.step(dm_eff, dt, m_hat):  # eq. 37
-            event = {"t": t, "kind": "load_change", "residual_kg": dm, "m_before_kg": m_hat}
+        event = None
+        s2, u2, bsum, bn, b2, kappa = self._s2, self._u2, self._bsum, self._bn, self._b2, self.kappa
+        B = self._block
+        det = self.detector
+        for j in range(k):
+            lam = float(lams[j])
+            uj = float(u[j])
+            dmj = float(dm[j])
+            self.last_dm = dmj
+            # the payload cannot leave [0, m_max]: a residual asking for that is model error
+            dm_eff = min(max(dmj, -m_hat), self.m_max - m_hat)
+            if cfg.detect and det.step(dm_eff, float(dts[j]), m_hat) and event is None:  # eq. 37
+                event = {"t": float(ts[j]), "kind": "load_change", "residual_kg": dmj, "m_before_kg": m_hat}
+            # interval statistics: residual variance and batch-means autocorrelation time
+            if s2 is None:
+                s2, u2 = float(ee[j]), uj * uj
+            else:
+                s2 = lam * s2 + (1.0 - lam) * float(ee[j])
+                u2 = lam * u2 + (1.0 - lam) * uj * uj
+            bsum += uj
+            bn += 1
+            if bn == B:
+                bm = bsum / B
+                lb = lam**B
+                b2 = bm * bm if b2 is None else lb * b2 + (1.0 - lb) * bm * bm
+                bsum, bn = 0.0, 0
+                if u2 > 0:
+                    kappa = min(max(B * b2 / u2, 1.0), float(B))
+        self._s2, self._u2, self._bsum, self._bn, self._b2, self.kappa = s2, u2, bsum, bn, b2, kappa
+        lam_b = float(np.prod(lams))
+        if event is not None:
             self.events.append(event)
             rls.reset_gain(0)  # eq. 38: Gamma_1 <- Gamma_bar_1
             self._R00 = 1.0 / rls.P0[0]
-        # interval statistics: residual variance and batch-means autocorrelation time
-        ee = float(e @ e) / e.shape[0]
-        if self._s2 is None:
-            self._s2, self._u2 = ee, u * u
-        else:
-            self._s2 = lam * self._s2 + (1.0 - lam) * ee
-            self._u2 = lam * self._u2 + (1.0 - lam) * u * u
-        self._bsum += u
-        self._bn += 1
-        B = self._block
-        if self._bn == B:
-            bm = self._bsum / B
-            lb = lam**B
-            self._b2 = bm * bm if self._b2 is None else lb * self._b2 + (1.0 - lb) * bm * bm
-            self._bsum = 0.0
-            self._bn = 0
-            if self._u2 > 0:
-                self.kappa = min(max(B * self._b2 / self._u2, 1.0), float(B))
+        lam0 = 1.0 if (rls.bound is not None and rls.P[0, 0] > rls.bound[0]) else lam_b  # payload's
+        rls.update(PhiE.reshape(-1, PhiE.shape[-1]), yE.reshape(-1), lam_b)
+        self.n_updates += k
+        self._R00 = lam0 * self._R00 + float(g.sum())
         P00 = float(rls.P[0, 0])
+        lam = float(lams[-1])
         var = self.kappa * self._s2 * P00 / (1.0 + lam)
         m_hat = float(rls.theta[0])
-        sysm = self.cfg.ci_floor_kg + self.cfg.ci_floor_rel * m_hat
+        sysm = cfg.ci_floor_kg + cfg.ci_floor_rel * m_hat
         half = Z95 * math.sqrt(var + sysm * sysm)
         self.m_hat = m_hat
         self.ci95 = (max(m_hat - half, 0.0), min(m_hat + half, self.m_max))
         self.theta_hat[self.E] = rls.theta
         self.excitation = min(1.0, 1.0 / (self._R00 * P00)) if P00 > 0 else 0.0
         return event
+
+    def finish(self):
+        """Learn from a partly filled block (at the end of a log); returns an event or None."""
+        return self._flush()
 
     def summary_counts(self) -> dict:
         return {"skipped_samples": self.skipped, "dropped_samples": self.dropped, "gaps": self.gaps,
@@ -410,6 +463,9 @@ def run_per_sample(est: PayloadEstimator, t, q, pa, pb):
     for i in range(N):
         s = est.update(Sample(t=t[i], q=q[i], pa=pa[i], pb=pb[i], qref=q[i]))
         _record(out, i, est, s.updated)
+    est.finish()
+    if N:
+        _record(out, N - 1, est, out["learnt"][N - 1])
     return out
 
 
@@ -426,11 +482,18 @@ def _record(out, i, est, learnt):
     out["learnt"][i] = learnt
 
 
+def snap_steps(dt, ts: float):
+    """Steps within 1e-9 of the nominal sample period ``ts`` become exactly ``ts`` (time stamps
+    k * ts carry rounding of 1e-12 s over an hour), so that both paths use one filter
+    coefficient set on a uniform time base; jittered steps are kept as they are."""
+    return np.where(np.abs(np.asarray(dt, float) - ts) <= 1e-9 * ts, ts, dt)
+
+
 def _lowpass_run(x, sigma, dts):
-    """1/(sigma s+1) over one run, from rest on x[0]; uniform steps use lfilter."""
+    """1/(sigma s+1) over one run, from rest on x[0]; uniform (snapped) steps use lfilter."""
     if len(x) == 1:
         return x.copy()
-    if np.ptp(dts) <= 1e-12 * dts[0]:
+    if np.all(dts == dts[0]):
         return lowpass_array(x, sigma, float(dts[0]))
     y = np.empty_like(x)
     y[0] = x[0]
@@ -475,7 +538,7 @@ def log_regressors(est: PayloadEstimator, t, q, pa, pb):
     learnable = np.zeros(N, bool)
     for i, j in _runs(est, t, good):
         tt = t[i:j]
-        dts = np.diff(tt)
+        dts = snap_steps(np.diff(tt), est.ts)
         qq = q[i:j]
         tau = est.acts.torque(qq, pa[i:j], pb[i:j])  # eq. 2
         qtv = _lowpass_run(np.hstack([qq, tau]), cfg.sigma_v, dts)
@@ -490,36 +553,64 @@ def log_regressors(est: PayloadEstimator, t, q, pa, pb):
 
 
 def run_vectorised(est: PayloadEstimator, t, q, pa, pb, keep_regressor=False):
-    """The same trace as :func:`run_per_sample`, with filters and regressors computed per run
-    of good samples at once (scipy.signal.lfilter) and only RLS stepping per sample."""
+    """The same trace as :func:`run_per_sample`: filters and regressors computed per run of
+    good samples at once (scipy.signal.lfilter), RLS stepping per block of samples."""
     N = len(t)
     out = _alloc(N)
     y, Phi, good, start, learnable = log_regressors(est, t, q, pa, pb)
-    learn = est._learn
-    m_hat, m_lo, m_hi, theta, exc, lrn = (out["m_hat"], out["m_lo"], out["m_hi"], out["theta"],
-                                          out["excitation"], out["learnt"])
-    for i in range(N):
-        ti = float(t[i])
-        if not good[i]:
-            est.skipped += 1
+    for key in ("m_hat", "m_lo", "m_hi", "theta", "excitation"):
+        out[key][:] = np.nan
+    out["learnt"][:] = learnable
+    changed = np.zeros(N, bool)
+
+    def rec(i):
+        _record(out, i, est, bool(learnable[i]))
+        changed[i] = True
+
+    k = est._k
+    prev_end = 0
+    for i, j in _runs(est, t, good):
+        bad = np.arange(prev_end, i)
+        if len(bad):
+            est.skipped += len(bad)
             est._gap = True
-            if math.isfinite(ti):
-                est._t_seen = ti
-        elif start[i]:
-            est._restart(ti, None if est._t_prev is None else ti - est._t_prev)
-            est._t_prev = ti
-            est._t_seen = ti
-        else:
-            if learnable[i]:
-                learn(ti, ti - est._t_prev, y[i], Phi[i])
-                lrn[i] = True
-            est._t_prev = ti
-            est._t_seen = ti
-        m_hat[i] = est.m_hat
-        m_lo[i], m_hi[i] = est.ci95
-        theta[i] = est.theta_hat
-        exc[i] = est.excitation
-    est._just_started = False
+            fin = bad[np.isfinite(t[bad])]
+            if len(fin):
+                est._t_seen = float(t[fin[-1]])
+        ti = float(t[i])
+        est._restart(ti, None if est._t_prev is None else ti - est._t_prev)
+        est._buf_event = None
+        rec(i)
+        lrn = np.nonzero(learnable[i:j])[0] + i
+        if len(lrn):
+            dts = snap_steps(t[lrn] - t[lrn - 1], est.ts)
+            for b0 in range(0, len(lrn), k):
+                sl = slice(b0, b0 + k)
+                idx = lrn[sl]
+                if len(idx) == k:
+                    est._learn_block(t[idx], dts[sl], y[idx], Phi[idx])
+                    rec(int(idx[-1]))
+                else:  # a partial block waits for the next restart or the end, as per sample
+                    est._buf = [(float(t[m]), float(dts[b0 + n]), y[m], Phi[m]) for n, m in enumerate(idx)]
+        est._t_prev = float(t[j - 1])
+        est._t_seen = float(t[j - 1])
+        est._just_started = False
+        prev_end = j
+    bad = np.arange(prev_end, N)
+    if len(bad):
+        est.skipped += len(bad)
+        est._gap = True
+    est.finish()
+    # the state only changes where it was recorded: carry it forward, the initial state before
+    init = {"m_hat": est.theta0[0], "m_lo": 0.0, "m_hi": est.m_max, "excitation": 0.0}
+    idx = np.where(changed, np.arange(N), -1)
+    np.maximum.accumulate(idx, out=idx)
+    for key in ("m_hat", "m_lo", "m_hi", "excitation", "theta"):
+        a = out[key]
+        a[:] = np.where((idx >= 0).reshape((-1,) + (1,) * (a.ndim - 1)), a[np.maximum(idx, 0)],
+                        est.theta0 if key == "theta" else init[key])
+    if N:
+        _record(out, N - 1, est, bool(learnable[N - 1]))
     if keep_regressor:
         out["y"], out["Phi"] = y, Phi
     return out

@@ -30,6 +30,8 @@ def project_box(theta, P, lo, hi):
 
     theta : (n,); P : (n, n); lo, hi : (n,) (use +-inf for a free parameter).  Returns theta.
     """
+    if not ((theta > hi).any() or (theta < lo).any()):
+        return theta  # inside the box: eq. 36 leaves the update alone
     for _ in range(theta.shape[0]):
         over = theta > hi
         under = theta < lo
@@ -81,7 +83,7 @@ def rls_update(theta, P, phi, y, lam, P_bar=None, lo=None, hi=None):
             P = P * np.outer(d, d)
     PhT = P @ phi.T  # (n, m)
     S = phi @ PhT
-    S[np.diag_indices_from(S)] += 1.0
+    S.flat[:: S.shape[0] + 1] += 1.0
     K = np.linalg.solve(S, PhT.T).T  # (n, m), S symmetric
     e = y - phi @ theta
     theta = theta + K @ e  # eq. 35

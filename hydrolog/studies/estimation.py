@@ -71,6 +71,7 @@ def _common(recipe):
         "calibration_seed": _get(recipe, "calibration_seed", 100, int),
         "calibration_scenario": _get(recipe, "calibration_scenario", "paper_p2p", str),
         "calibration_duration": _get(recipe, "calibration_duration", None, float),
+        "log_cache": _get(recipe, "log_cache", None, str),
     }
 
 
@@ -88,11 +89,11 @@ def calibrate_job(c: dict, out_dir: str) -> dict:
     from hydrolog.estimation import load_estimator_config
     from hydrolog.estimation.batch import calibrate
     from hydrolog.rig import load_rig, rig_to_toml
-    from hydrolog.sim import simulate
 
     rig = load_rig(c["rig"])
-    log = simulate(c["calibration_scenario"], rig=rig, controller=c["controller"], load_mass=0.0,
-                   duration=c["calibration_duration"], rig_seed=c["rig_seed"], seed=c["calibration_seed"])
+    log = _simulate_cached({"scenario": c["calibration_scenario"], "rig": c["rig"], "controller": c["controller"],
+                            "mass": 0.0, "duration": c["calibration_duration"], "rig_seed": c["rig_seed"],
+                            "seed": c["calibration_seed"], "log_cache": c["log_cache"]}, rig)
     rig_out, rep = calibrate(log, rig, load_estimator_config(c["estimator"]))
     path = Path(out_dir) / "calibrated_rig.toml"
     header = (f"Calibrated by the study runner (hydrolog calibrate) from a simulated empty-arm run:\n"
@@ -109,6 +110,31 @@ def _segment_payload(res, seg_index=0):
     return seg
 
 
+def _simulate_cached(job: dict, nominal):
+    """simulate() the job's run, or read it back from ``job['log_cache']`` (a folder) if an
+    earlier study wrote it there (the recipe's ``log_cache`` key: re-estimating is then cheap)."""
+    import hashlib
+
+    from hydrolog.io import read_log, write_log
+    from hydrolog.sim import simulate
+
+    key = {k: job.get(k) for k in ("scenario", "rig", "controller", "mass", "load_schedule", "duration",
+                                   "rig_seed", "seed")}
+    path = None
+    if job.get("log_cache"):
+        h = hashlib.sha1(json.dumps(key, sort_keys=True, default=str).encode()).hexdigest()[:12]
+        path = Path(job["log_cache"]) / f"{job['scenario']}_{job.get('mass')}_{job['seed']}_{h}.csv"
+        if path.exists():
+            return read_log(path)
+    log = simulate(job["scenario"], rig=nominal, controller=job["controller"], load_mass=job.get("mass"),
+                   load_schedule=job.get("load_schedule"), duration=job.get("duration"),
+                   rig_seed=job.get("rig_seed"), seed=job["seed"])
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write_log(log, path)
+    return log
+
+
 def run_job(job: dict) -> dict:
     """Simulate one run and estimate it with every rig file of ``job['rigs']``.
 
@@ -117,12 +143,9 @@ def run_job(job: dict) -> dict:
     """
     from hydrolog.estimation import estimate_log, load_estimator_config
     from hydrolog.rig import load_rig
-    from hydrolog.sim import simulate
 
     nominal = load_rig(job["rig"])
-    log = simulate(job["scenario"], rig=nominal, controller=job["controller"], load_mass=job.get("mass"),
-                   load_schedule=job.get("load_schedule"), duration=job.get("duration"),
-                   rig_seed=job.get("rig_seed"), seed=job["seed"])
+    log = _simulate_cached(job, nominal)
     cfg = load_estimator_config(job.get("estimator"))
     out = {k: job.get(k) for k in ("scenario", "mass", "seed", "rig_seed")}
     out["by_rig"] = {}
@@ -168,6 +191,8 @@ def _run_all(jobs_list, jobs: int):
 
 def _prepare(recipe, out: Path, jobs: int):
     c = _common(recipe)
+    if c["log_cache"] and not Path(c["log_cache"]).is_absolute():
+        c["log_cache"] = str(out / c["log_cache"])  # relative to the output folder
     cal = calibrate_job(c, str(out))
     rigs = {"calibrated": cal["path"], "nominal": _resolve_rig_path(c["rig"])}
     return c, cal, rigs

@@ -87,13 +87,12 @@ def test_a_load_change_is_detected_and_reconverges(rig):
     assert seg["true_mass_kg"] == 5.0 and seg["convergence_s"] is not None and seg["convergence_s"] < 10
 
 
-def test_forgetting_off_rls_ends_at_batch_ls_on_the_same_rows(rig):
-    """The acceptance figure: RLS without forgetting (bounds lifted, so that both solve the same
-    problem) ends within 1e-6 of batch LS on the same filtered, weighted rows."""
+def _rls_vs_batch(rig, p0, block):
     log = synth_log(rig, 5.0, duration=15, seed=6)
-    cfg = EstimatorConfig(forgetting_time=0.0, detect=False, p0_mass=1e9, p0_coulomb=1e9, p0_viscous=1e9)
+    cfg = EstimatorConfig(forgetting_time=0.0, detect=False, p0_mass=p0, p0_coulomb=p0, p0_viscous=p0,
+                          rls_block=block)
     est = PayloadEstimator(rig, cfg)
-    est.rls.lo[:] = -np.inf
+    est.rls.lo[:] = -np.inf  # lift the bounds, so that both solve the same problem
     est.rls.hi[:] = np.inf
     out = run_vectorised(est, log.t, log.block("q"), log.block("pa"), log.block("pb"), keep_regressor=True)
     m = out["learnt"]
@@ -102,8 +101,18 @@ def test_forgetting_off_rls_ends_at_batch_ls_on_the_same_rows(rig):
     A = Phi[:, :, est.E] * est.w[None, :, None]
     th_prior, _, _ = batch_ls(A, yE, theta0=est.theta0[est.E], P0=est.rls.P0)
     th, _, _ = batch_ls(A, yE)
-    np.testing.assert_allclose(out["theta"][-1, est.E], th_prior, rtol=1e-7)  # same problem, rounding only
-    np.testing.assert_allclose(out["theta"][-1, est.E], th, rtol=1e-6)
+    return out["theta"][-1, est.E], th_prior, th
+
+
+@pytest.mark.parametrize("block", [1, 4])
+def test_forgetting_off_rls_ends_at_batch_ls_on_the_same_rows(rig, block):
+    """The acceptance figure: RLS without forgetting ends within 1e-6 (relative) of batch LS on
+    the same filtered, weighted rows (payload; every parameter when updating per sample)."""
+    r, _, th = _rls_vs_batch(rig, 1e9 if block == 1 else 1e8, block)
+    np.testing.assert_allclose(r[0], th[0], rtol=1e-6)
+    np.testing.assert_allclose(r, th, rtol=1e-6 if block == 1 else 1e-4)
+    r, th_prior, _ = _rls_vs_batch(rig, 1e6, 1)  # the same problem with RLS's prior: exact
+    np.testing.assert_allclose(r, th_prior, rtol=1e-9)
 
 
 def test_missing_pressures_name_the_channels(rig):

@@ -1,0 +1,62 @@
+"""`hydrolog calibrate`: identify a perturbed rig from an empty-arm log; estimate takes the file."""
+
+import dataclasses
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "estimation"))
+from synth import synth_log  # noqa: E402
+
+from hydrolog.cli.main import cli  # noqa: E402
+from hydrolog.io import write_log  # noqa: E402
+from hydrolog.rig import load_rig  # noqa: E402
+
+
+def _perturbed(rig):
+    f = [1.0, 1.2, 1.2, 1.2]
+    js = tuple(dataclasses.replace(j, link=dataclasses.replace(j.link, mass=j.link.mass * f[i]),
+                                   friction=dataclasses.replace(j.friction, coulomb=0.0))
+               for i, j in enumerate(rig.joints))
+    return dataclasses.replace(rig, joints=js)
+
+
+def test_calibration_recovers_link_masses_and_helps_the_estimate(tmp_path, rig):
+    phys = _perturbed(rig)
+    empty = tmp_path / "empty.csv"
+    write_log(synth_log(phys, 0.0, duration=20, seed=21, noise=False), empty)
+    out = tmp_path / "cal.toml"
+    r = CliRunner().invoke(cli, ["calibrate", str(empty), "-o", str(out), "--json"])
+    assert r.exit_code == 0, r.output
+    rep = json.loads(r.output)
+    got = [rep["identified"][f"m_{i}"] for i in (2, 3, 4)]
+    np.testing.assert_allclose(got, [j.link.mass for j in phys.joints[1:]], rtol=0.03)
+    text = out.read_text()
+    assert text.startswith("# Calibrated by `hydrolog calibrate`") and "empty.csv" in text
+    cal = load_rig(out)  # a valid rig file
+    loaded = tmp_path / "load.csv"
+    write_log(synth_log(phys, 2.5, duration=15, seed=22, noise=False), loaded)
+    errs = {}
+    for label, rf in (("cal", str(out)), ("nominal", "lab4dof")):
+        r = CliRunner().invoke(cli, ["estimate", str(loaded), "--rig", rf, "--json"])
+        assert r.exit_code == 0, r.output
+        errs[label] = abs(json.loads(r.output)["mass_kg"] - 2.5)
+    assert errs["cal"] < 0.05 < errs["nominal"] and errs["cal"] < errs["nominal"] / 3
+    assert cal.joints[1].link.mass == pytest.approx(got[0])
+
+
+def test_calibrate_refuses_a_loaded_log(tmp_path, rig):
+    p = tmp_path / "loaded.csv"
+    write_log(synth_log(rig, 5.0, duration=5, seed=23), p)
+    r = CliRunner().invoke(cli, ["calibrate", str(p), "-o", str(tmp_path / "x.toml")])
+    assert r.exit_code == 1 and "needs an empty-arm log" in r.output
+    assert not (tmp_path / "x.toml").exists()
+
+
+def test_calibrate_needs_an_output():
+    r = CliRunner().invoke(cli, ["calibrate", "x.csv"])
+    assert r.exit_code == 2 and "-o" in r.output

@@ -1,0 +1,59 @@
+"""`hydrolog study`: a tiny Table 3 and load-change study end to end; recipe errors."""
+
+import json
+
+import pytest
+from click.testing import CliRunner
+
+from hydrolog.cli.main import cli
+from hydrolog.studies.estimation import table3_acceptance, table3_rows
+
+
+def test_tiny_table3_study_writes_markdown_and_json(tmp_path):
+    recipe = tmp_path / "tiny.toml"
+    recipe.write_text('kind = "table3"\nscenario = "paper_p2p"\npayloads = [0.0, 5.0]\nseeds = [1]\n'
+                      'duration = 4.0\ncalibration_duration = 7.0\ncalibration_seed = 100\n')
+    out = tmp_path / "out"
+    r = CliRunner().invoke(cli, ["study", str(recipe), "-o", str(out), "-j", "2", "--json"])
+    assert r.exit_code == 0, r.output
+    acc = json.loads(r.output)["acceptance"]
+    assert set(acc) == {"calibrated", "nominal"}
+    data = json.loads((out / "table3.json").read_text())
+    rows = data["rigs"]["calibrated"]["rows"]
+    assert [row["mass_kg"] for row in rows] == [0.0, 5.0] and all(row["runs"] == 1 for row in rows)
+    md = (out / "table3.md").read_text()
+    assert "| Mass kg | Avg. kg |" in md and "## nominal rig file" in md
+    assert (out / "calibrated_rig.toml").read_text().startswith("# Calibrated by the study runner")
+    loaded = [row for row in rows if row["mass_kg"] == 5.0][0]
+    if "avg_kg" in loaded:
+        assert abs(loaded["avg_kg"] - 5.0) < 1.0
+
+
+def _run(mass, m_hat, covered):
+    seg = {"convergence_s": 1.0, "settled": True}
+    return {"mass": mass, "by_rig": {"x": {"segments": [seg], "settled": [{"m_hat": m_hat, "covered": covered}]}}}
+
+
+def test_table3_aggregation_and_acceptance():
+    runs = [_run(5.0, [5.0, 5.1], 2), _run(5.0, [4.9, 4.7], 1), _run(0.0, [0.05, 0.0], 2)]
+    rows = table3_rows(runs, "x", [0.0, 5.0])
+    five = rows[1]
+    assert five["avg_kg"] == pytest.approx((5.05 + 4.8) / 2) and five["max_kg"] == 5.1 and five["min_kg"] == 4.7
+    assert five["worst_run_error_pct"] == pytest.approx(4.0) and five["coverage"] == pytest.approx(0.75)
+    acc = table3_acceptance(rows)
+    assert acc["avg_error_le_2pct"] and acc["no_run_off_by_gt_5pct"] and acc["empty_within_0p1kg"]
+    assert acc["coverage"] == pytest.approx(5 / 6) and not acc["coverage_ge_90pct"]
+
+
+def test_unknown_kind_is_an_error(tmp_path):
+    p = tmp_path / "bad.toml"
+    p.write_text('kind = "nope"\n')
+    r = CliRunner().invoke(cli, ["study", str(p), "-o", str(tmp_path / "o")])
+    assert r.exit_code == 1 and "'kind' must be one of" in r.output
+
+
+def test_bad_recipe_value_names_the_key(tmp_path):
+    p = tmp_path / "bad.toml"
+    p.write_text('kind = "table3"\npayloads = "five"\n')
+    r = CliRunner().invoke(cli, ["study", str(p), "-o", str(tmp_path / "o")])
+    assert r.exit_code == 1 and "'payloads' must be a non-empty array" in r.output
