@@ -407,14 +407,8 @@ def _with_replay(trace, log, rig, controller: str):
     n = log.n_joints
     if not log.has(*[f"qref{i}" for i in range(1, n + 1)]):
         return trace
-    try:
-        from hydrolog.replay import replay_log
-    except ModuleNotFoundError as err:  # replay not in this build: report without ucmd
-        if err.name not in ("hydrolog.replay",):
-            raise
-        extra = dict(trace.meta.extra)
-        extra["replay"] = "not available in this build"
-        return trace.with_meta(extra=extra)
+    from hydrolog.replay import replay_log
+
     rep = replay_log(log, rig, controller=controller)
     rf = rep.trace.frame
     cols = [c for c in rf.columns if re.fullmatch(r"ucmd\d+", c)]
