@@ -146,6 +146,12 @@ def replay_log(log: Log, rig, controller: str = "diarc", controller_options=None
             m_lo[k], m_hi[k] = est.ci95
             theta[k] = est.theta_hat
             excitation[k] = getattr(est, "excitation", np.nan)
+    if est is not None and N and hasattr(est, "finish"):
+        est.finish()  # the estimator learns from a partly filled block at a log's end, as estimate_log does
+        m_hat[-1] = est.m_hat
+        m_lo[-1], m_hi[-1] = est.ci95
+        theta[-1] = est.theta_hat
+        excitation[-1] = getattr(est, "excitation", np.nan)
     wall = time.perf_counter() - wall0
 
     cols = {f"ucmd{i + 1}": ucmd[:, i] for i in range(n)}
