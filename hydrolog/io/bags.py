@@ -40,14 +40,31 @@ def _wrap(path: Path, err: Exception) -> LogReadError:
     return LogReadError(f"{path}: not a readable {what}: {type(err).__name__}: {err}")
 
 
-def _topics(reader) -> list[TopicInfo]:
-    """Per-topic type and count; the time range is the bag's (per-topic ranges would need a scan)."""
+SCAN_LIMIT = 64 * 2**20   # bytes: below this, listing scans the messages for per-topic times
+
+
+def _size(path: Path) -> int:
+    return sum(p.stat().st_size for p in path.iterdir()) if path.is_dir() else path.stat().st_size
+
+
+def _topics(reader, path: Path | None = None) -> list[TopicInfo]:
+    """Per-topic type and count; per-topic time ranges from a scan of the raw messages (no
+    decoding) when the bag is small, else the bag's own range."""
     t0 = reader.start_time / 1e9 if reader.message_count else None
     t1 = reader.end_time / 1e9 if reader.message_count else None
+    first: dict[str, int] = {}
+    last: dict[str, int] = {}
+    if path is not None and reader.message_count and _size(path) <= SCAN_LIMIT:
+        for conn, stamp, _ in reader.messages():
+            first.setdefault(conn.topic, stamp)
+            last[conn.topic] = stamp
     out = []
     for name, info in sorted(reader.topics.items()):
         n = int(info.msgcount or 0)
-        out.append(TopicInfo(name, info.msgtype or "?", n, t0 if n else None, t1 if n else None))
+        if name in first:
+            out.append(TopicInfo(name, info.msgtype or "?", n, first[name] / 1e9, last[name] / 1e9))
+        else:
+            out.append(TopicInfo(name, info.msgtype or "?", n, t0 if n else None, t1 if n else None))
     return out
 
 
@@ -56,7 +73,7 @@ def bag_topics(path) -> list[TopicInfo]:
     path = Path(path)
     try:
         with _reader(path) as r:
-            return _topics(r)
+            return _topics(r, path)
     except HydrologError:
         raise
     except Exception as err:  # noqa: BLE001 - any library failure on a bad file is a read error

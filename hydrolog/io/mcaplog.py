@@ -19,7 +19,8 @@ from hydrolog.io.channelmap import resolve_map
 from hydrolog.io.log import Log
 from hydrolog.io.rosmsg import TopicInfo, log_from_messages, messages_from_log, meta_for_file
 
-META_RECORD = "hydrolog"   # MCAP metadata record name; key "meta" holds the LogMeta JSON
+META_RECORD = "hydrolog"
+SCAN_LIMIT = 64 * 2**20   # bytes: below this, listing scans the messages for per-topic times   # MCAP metadata record name; key "meta" holds the LogMeta JSON
 
 
 def _open_reader(f, path: Path):
@@ -64,12 +65,12 @@ def mcap_topics(path) -> list[TopicInfo]:
             channels = dict(summary.channels) if summary is not None else {}
             schemas = dict(summary.schemas) if summary is not None else {}
             stats = summary.statistics if summary is not None else None
-            if stats is not None and summary.chunk_indexes:
+            if stats is not None and summary.chunk_indexes and path.stat().st_size > SCAN_LIMIT:
                 counts = dict(stats.channel_message_counts)
                 for cid in channels:   # the statistics give one time range for the whole file
                     if counts.get(cid):
                         first[cid], last[cid] = stats.message_start_time, stats.message_end_time
-            else:
+            else:                      # small file: a scan gives each topic its own time range
                 for sch, ch, msg in reader.iter_messages(log_time_order=False):
                     channels[ch.id] = ch
                     if sch is not None:
