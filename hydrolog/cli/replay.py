@@ -12,12 +12,12 @@ def render_replay(source, result, output=None) -> str:
              f"({s['samples_per_s']:.0f} samples/s, {s['log_s_per_s']:.1f} log s per s)"]
     tab = result.to_frame()
     for _, r in tab.iterrows():
-        parts = [f"  j{int(r.joint)}"]
+        parts = []
         if "max_error_deg" in tab:
             parts.append(f"max |e| {r.max_error_deg:.3f} deg, RMSE {r.rmse_deg:.3f} deg, IAE {r.iae_deg_s:.3f} deg s")
         if "ucmd_max_diff_v" in tab:
             parts.append(f"ucmd - u: max {r.ucmd_max_diff_v:.3g} V, RMS {r.ucmd_rms_diff_v:.3g} V")
-        lines.append(";  ".join(parts))
+        lines.append(f"  j{int(r.joint)}: " + ";  ".join(parts))
     if result.tracking is None:
         lines.append("  no qref channels: no tracking figures")
     else:
