@@ -58,7 +58,7 @@ def live(use_can, interface, channel, bitrate, dbc, channel_map, controller, rig
     from hydrolog.io import write_log
     from hydrolog.live.config import load_live_config, validate_config
     from hydrolog.live.loop import format_status
-    from hydrolog.live.session import make_codec, open_bus, run_emulated, run_live
+    from hydrolog.live.session import make_codec, open_bus, run_emulated, run_live, stop_on_sigterm
 
     if not use_can:
         raise click.UsageError("live mode needs --can (the rig's CAN bus is the one transport)")
@@ -75,30 +75,31 @@ def live(use_can, interface, channel, bitrate, dbc, channel_map, controller, rig
         def status(st):
             click.echo("\r" + format_status(st), nl=False, err=True)
 
-    if scenario is not None:
-        from hydrolog.sim import load_scenario
+    with stop_on_sigterm():  # kill / systemd stop ends like Ctrl-C: valves to 0 V, record written
+        if scenario is not None:
+            from hydrolog.sim import load_scenario
 
-        run = run_emulated(rig, load_scenario(scenario), ctrl, config, codec, duration=duration,
-                           load_mass=load_mass, load_schedule=load_schedule, rig_seed=rig_seed, seed=seed,
-                           observe_only=observe_only, on_status=status,
-                           plant_rig=rig_option_value(plant_rig) if plant_rig else rig)
-        result = run.live
-        extra = {"emulated": {"scenario": scenario, **dict(run.emulator.stats)} if run.emulator else None}
-        bus_name = f"virtual:{run.channel}"
-        make_log = run.to_log
-        estimation = run.estimation() if result.stats["samples"] else None
-    else:
-        kw = {"bitrate": bitrate} if bitrate else {}
-        bus = open_bus(interface, channel, **kw)
-        try:
-            result = run_live(bus, codec, rig, ctrl, config, observe_only=observe_only, lockstep=lockstep,
-                              duration=duration, on_status=status)
-        finally:
-            bus.shutdown()
-        extra = {}
-        bus_name = f"{interface}:{channel}"
-        make_log = result.to_log
-        estimation = None
+            run = run_emulated(rig, load_scenario(scenario), ctrl, config, codec, duration=duration,
+                               load_mass=load_mass, load_schedule=load_schedule, rig_seed=rig_seed, seed=seed,
+                               observe_only=observe_only, on_status=status,
+                               plant_rig=rig_option_value(plant_rig) if plant_rig else rig)
+            result = run.live
+            extra = {"emulated": {"scenario": scenario, **dict(run.emulator.stats)} if run.emulator else None}
+            bus_name = f"virtual:{run.channel}"
+            make_log = run.to_log
+            estimation = run.estimation() if result.stats["samples"] else None
+        else:
+            kw = {"bitrate": bitrate} if bitrate else {}
+            bus = open_bus(interface, channel, **kw)
+            try:
+                result = run_live(bus, codec, rig, ctrl, config, observe_only=observe_only, lockstep=lockstep,
+                                  duration=duration, on_status=status)
+            finally:
+                bus.shutdown()
+            extra = {}
+            bus_name = f"{interface}:{channel}"
+            make_log = result.to_log
+            estimation = None
     if status is not None:
         click.echo("", err=True)
     st = result.stats

@@ -38,6 +38,10 @@ from hydrolog.live.safety import Safety
 from hydrolog.live.watchdog import Watchdog
 
 
+class StopRequested(KeyboardInterrupt):
+    """Raised (from a signal handler) to stop the loop as Ctrl-C does; the text is the reason."""
+
+
 # ====================================================================== one sample, plain
 
 
@@ -349,8 +353,8 @@ class LiveLoop:
                 if on_status is not None and now - last_status >= self.config.status_every:
                     last_status = now
                     on_status(self._status(rec, compute, now - wall0))
-        except KeyboardInterrupt:
-            stop_for("interrupted (Ctrl-C)", is_fault=False)
+        except KeyboardInterrupt as exc:  # Ctrl-C, or StopRequested from a SIGTERM handler
+            stop_for(str(exc) if isinstance(exc, StopRequested) else "interrupted (Ctrl-C)", is_fault=False)
         wall = self.clock() - wall0
         table = rec.table()
         log_s = float(table[-1, 0] + self.period) if len(table) else 0.0

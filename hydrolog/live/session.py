@@ -7,6 +7,7 @@ thread), in lock-step, so a scenario runs faster than real time.
 
 from __future__ import annotations
 
+import contextlib
 import threading
 import uuid
 from dataclasses import dataclass
@@ -16,6 +17,28 @@ from hydrolog.errors import LiveError
 from hydrolog.live.adapter import CanCodec
 from hydrolog.live.config import LiveConfig, dbc_path
 from hydrolog.live.loop import LiveLoop, LiveResult
+
+
+@contextlib.contextmanager
+def stop_on_sigterm():
+    """While inside, SIGTERM raises StopRequested (a KeyboardInterrupt) so the loop stops as on
+    Ctrl-C; outside the main thread (where signals cannot be set) it does nothing."""
+    import signal
+
+    from hydrolog.live.loop import StopRequested
+
+    def handler(signum, frame):
+        raise StopRequested("stopped by SIGTERM")
+
+    try:
+        old = signal.signal(signal.SIGTERM, handler)
+    except ValueError:
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
 
 
 def open_bus(interface: str, channel, **kwargs):

@@ -230,9 +230,15 @@ def test_sim_rig_bad_fault_is_one_error_line(channel):
     assert res.output.strip().startswith("Error: --fault: unknown kind 'meltdown'")
 
 
-def test_ctrl_c_stops_cleanly_with_zero_volt_and_a_complete_record(rig, codec, channel, tmp_path, monkeypatch):
-    """Ctrl-C (KeyboardInterrupt) at the 21st sample: valves to 0 V, the record of the 20 samples
-    before it written and readable, exit 0."""
+@pytest.mark.parametrize("how, said", [("ctrl-c", "stopped: interrupted (Ctrl-C)"),
+                                       ("sigterm", "stopped: stopped by SIGTERM")])
+def test_ctrl_c_stops_cleanly_with_zero_volt_and_a_complete_record(rig, codec, channel, tmp_path, monkeypatch,
+                                                                   how, said):
+    """Ctrl-C (KeyboardInterrupt), or SIGTERM, at the 21st sample: valves to 0 V, the record of the
+    20 samples before it written and readable, exit 0."""
+    import os
+    import signal
+
     from hydrolog.control import base
     from hydrolog.io import read_log
 
@@ -251,7 +257,10 @@ def test_ctrl_c_stops_cleanly_with_zero_volt_and_a_complete_record(rig, codec, c
             def step(self, sample):
                 self.k += 1
                 if self.k == 21:
-                    raise KeyboardInterrupt
+                    if how == "sigterm":
+                        os.kill(os.getpid(), signal.SIGTERM)  # the handler raises at the next bytecode
+                    else:
+                        raise KeyboardInterrupt
                 return inner.step(sample)
 
             def diagnostics(self):
@@ -264,11 +273,13 @@ def test_ctrl_c_stops_cleanly_with_zero_volt_and_a_complete_record(rig, codec, c
     monkeypatch.setitem(sys.modules, mod.__name__, mod)
     monkeypatch.setitem(base.CONTROLLERS, "ctrl-c", f"{mod.__name__}:make")
     finish = Emulator.start(rig, codec, channel)
+    term_before = signal.getsignal(signal.SIGTERM)
     out = tmp_path / "interrupted.mcap"
     res = _invoke(["live", "--can", "--channel", channel, "--controller", "ctrl-c", "--lockstep", "-o", str(out)])
     emu = finish()
     assert res.exit_code == 0, res.output
-    assert "stopped: interrupted (Ctrl-C)" in res.output and "samples: 20" in res.output
+    assert said in res.output and "samples: 20" in res.output, res.output
+    assert signal.getsignal(signal.SIGTERM) is term_before  # the CLI put the previous handler back
     log = read_log(out)
     assert len(log) == 20 and log.frame[[f"u{i}" for i in range(1, 5)]].notna().all().all()
     np.testing.assert_array_equal(emu.u[-1], np.zeros(4))
