@@ -5,8 +5,9 @@ from a block that hydrolog's CAN writer encodes with recipes/dbc/lab4dof.dbc (11
 25 ms sample), repeated with shifted timestamps; then reads it with ``hydrolog.io.read_log`` in
 a fresh child process and prints the file size, frames, rows, wall time, MB/s, frames/s, the
 child's peak RSS and the size of the decoded table it returns.  The reader streams the file
-(``can.LogReader`` is an iterator) into chunked float64 arrays, so the peak should be a small
-multiple of the decoded table and independent of the file's size otherwise.
+(``can.LogReader`` is an iterator), decodes each frame with cantools into a fixed-size float64
+chunk per DBC message that is spilled to a temporary file when full, and fills the table one
+message's samples at a time: the peak should be the table plus one message's samples.
 
     nice python benchmarks/bench_candump.py              # 1 GB (takes minutes)
     python benchmarks/bench_candump.py --size-mb 50      # a quick look

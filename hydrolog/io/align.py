@@ -21,6 +21,7 @@ default) and returns the canonical table plus the list of issues.  The policy, s
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable, Sequence
 
 import numpy as np
 import pandas as pd
@@ -116,7 +117,8 @@ def onto_clock(ts: np.ndarray, vs: np.ndarray, tr: np.ndarray, max_gap) -> tuple
 
 
 def assemble(streams: dict[str, Stream], reference: str, max_gap: float, *, ns: bool,
-             issues: list[str], source: str = "log", rebase: bool = True
+             issues: list[str], source: str = "log", rebase: bool = True,
+             lazy: Sequence[tuple[Sequence[str], Callable[[], dict[str, Stream]]]] = ()
              ) -> tuple[pd.DataFrame, float]:
     """Canonical table from per-channel streams.
 
@@ -127,16 +129,27 @@ def assemble(streams: dict[str, Stream], reference: str, max_gap: float, *, ns: 
     rebase : t counts from the first row (else float stamps are kept as they are, for
         formats whose time row is already relative, so that t comes through bit-exact)
     issues : list the findings are appended to
+    lazy : groups of (channel names, loader) whose streams are loaded one group at a time and
+        released once placed, so that only one group's raw samples and the table are in memory
 
     Returns (frame with ``t`` (s) and one column per stream in canonical order, the first
     reference stamp in s).
     """
-    if reference not in streams:
-        raise LogReadError(f"{source}: reference channel {reference} not found")
-    clean = {c: clean_stream(s, issues) for c, s in streams.items()}
-    ref = clean[reference].t
+    groups = [(list(names), load) for names, load in lazy]
+    eager = dict(streams)
+    if reference not in eager:
+        for k, (names, load) in enumerate(groups):
+            if reference in names:
+                eager.update(load())
+                del groups[k]
+                break
+        else:
+            raise LogReadError(f"{source}: reference channel {reference} not found")
+    names_all = list(eager) + [c for names, _ in groups for c in names]
+    r = clean_stream(eager.pop(reference), issues)
+    ref = r.t
     if len(ref) == 0:
-        raise LogReadError(f"{source}: channel {reference} ({clean[reference].where}) holds no samples")
+        raise LogReadError(f"{source}: channel {reference} ({r.where}) holds no samples")
     gap = int(round(max_gap * 1e9)) if ns else float(max_gap)
     if len(ref) > 2:
         d = np.diff(ref).astype(float) / (1e9 if ns else 1.0)
@@ -148,7 +161,7 @@ def assemble(streams: dict[str, Stream], reference: str, max_gap: float, *, ns: 
             issues.append(f"clock {reference}: {int(big.sum())} gap(s) wider than 1.5 x the "
                           f"{period:.4g} s period, longest {d[k]:.4g} s at t = {t_at:.4g} s; "
                           "rows are not filled in")
-    order = canonical_order(["t", *clean])
+    order = canonical_order(["t", *names_all])
     out = np.empty((len(ref), len(order)))        # one block: the DataFrame wraps it, no copy
     col = {c: k for k, c in enumerate(order)}
     if ns:
@@ -157,16 +170,25 @@ def assemble(streams: dict[str, Stream], reference: str, max_gap: float, *, ns: 
     else:
         out[:, 0] = ref.astype(float) - float(ref[0]) if rebase else ref.astype(float)
         t0 = float(ref[0])
-    for c in list(clean):
-        s = clean.pop(c)                           # release each raw stream once it is placed
-        if c == reference:
-            out[:, col[c]] = s.v
-            continue
-        vals, n_bad = onto_clock(s.t, s.v, ref, gap)
-        if n_bad:
-            issues.append(f"{c}: {n_bad} row(s) further than {max_gap:g} s from any sample "
-                          f"of {s.where or c}: NaN")
-        out[:, col[c]] = vals
-        del s, vals
+    out[:, col[reference]] = r.v
+    del r
+
+    def place(batch: dict[str, Stream]) -> None:
+        for c in list(batch):
+            s = clean_stream(batch.pop(c), issues)   # release each raw stream once placed
+            vals, n_bad = onto_clock(s.t, s.v, ref, gap)
+            if n_bad:
+                issues.append(f"{c}: {n_bad} row(s) further than {max_gap:g} s from any sample "
+                              f"of {s.where or c}: NaN")
+            out[:, col[c]] = vals
+            del s, vals
+
+    place(eager)
+    for names, load in groups:
+        batch = load()
+        missing = [c for c in names if c not in batch]
+        if missing:
+            raise LogReadError(f"{source}: channels {', '.join(missing)} promised but not loaded")
+        place(batch)
     frame = pd.DataFrame(out, columns=order, copy=False)
     return frame, t0

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import os
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -28,34 +29,49 @@ CHUNK_ROWS = 65536
 
 
 class _Chunked:
-    """Append-only float64 table (rows of ``width``) in fixed-size numpy chunks."""
+    """Append-only float64 table (rows of ``width``): one fixed-size numpy chunk in memory;
+    full chunks are appended to a spill file (``spill``, a binary file object) when given,
+    else kept in a list.  :meth:`array` returns all rows, shape (n, width)."""
 
-    def __init__(self, width: int):
+    def __init__(self, width: int, spill=None):
         self.width = width
+        self.spill = spill
         self.chunks: list[np.ndarray] = []
+        self.spilled = 0                       # rows in the spill file
         self.cur = np.empty((CHUNK_ROWS, width))
         self.n = 0
 
+    def __len__(self) -> int:
+        return self.spilled + len(self.chunks) * CHUNK_ROWS + self.n
+
     def append(self, row) -> None:
         if self.n == CHUNK_ROWS:
-            self.chunks.append(self.cur)
-            self.cur = np.empty((CHUNK_ROWS, self.width))
+            if self.spill is not None:
+                self.cur.tofile(self.spill)
+                self.spilled += CHUNK_ROWS
+            else:
+                self.chunks.append(self.cur)
+                self.cur = np.empty((CHUNK_ROWS, self.width))
             self.n = 0
         self.cur[self.n] = row
         self.n += 1
 
     def array(self) -> np.ndarray:
-        """All rows, shape (n, width); the chunks are released while they are copied, so the
-        peak is the output plus one chunk."""
-        total = len(self.chunks) * CHUNK_ROWS + self.n
-        out = np.empty((total, self.width))
-        k = 0
+        """All rows, shape (n, width); held chunks are released while they are copied."""
+        out = np.empty((len(self), self.width))
+        k = self.spilled
+        if self.spill is not None and k:
+            self.spill.flush()
+            self.spill.seek(0)
+            buf = memoryview(out).cast("B")
+            got = self.spill.readinto(buf[: k * self.width * 8])
+            if got != k * self.width * 8:
+                raise OSError(f"spill file gave {got} of {k * self.width * 8} bytes")
         while self.chunks:
-            c = self.chunks.pop(0)
-            out[k:k + CHUNK_ROWS] = c
+            out[k:k + CHUNK_ROWS] = self.chunks.pop(0)
             k += CHUNK_ROWS
         out[k:] = self.cur[: self.n]
-        self.cur, self.n = np.empty((0, self.width)), 0
+        self.cur, self.n, self.spilled = np.empty((0, self.width)), 0, 0
         return out
 
 
@@ -158,7 +174,23 @@ def read_can_log(path, channel_map=None) -> Log:
     cmap = resolve_map(channel_map, "can_default")
     db, dbc_path = load_dbc(cmap)
     plan, missing_specs = _plan(db, cmap, dbc_path)
-    acc = {fid: _Chunked(1 + len(specs)) for fid, (_, specs) in plan.items()}
+    try:
+        with tempfile.TemporaryDirectory(prefix="hydrolog_can_") as spill_dir:
+            spills = {fid: open(Path(spill_dir) / f"{fid:x}.f64", "w+b") for fid in plan}
+            try:
+                return _read_can(path, cmap, plan, missing_specs, spills)
+            finally:
+                for f in spills.values():
+                    f.close()
+    except OSError as err:   # the spill files (temporary folder full, ...)
+        raise LogReadError(f"{path}: while buffering decoded frames: {err}") from err
+
+
+def _read_can(path: Path, cmap: ChannelMap, plan, missing_specs, spills) -> Log:
+    """The streaming pass and the assembly of :func:`read_can_log`; decoded samples go to one
+    spill file per DBC message and are loaded back one message at a time while the table is
+    filled, so memory holds the table plus one message's samples."""
+    acc = {fid: _Chunked(1 + len(specs), spills[fid]) for fid, (_, specs) in plan.items()}
     decoders = {fid: (m.decode, [s.signal for s in specs]) for fid, (m, specs) in plan.items()}
     counts: dict[int, int] = {}
     bad_decode = 0
@@ -194,24 +226,35 @@ def read_can_log(path, channel_map=None) -> Log:
     if n_frames == 0:
         raise LogReadError(f"{path}: no CAN frames in the file")
     issues: list[str] = []
-    streams: dict[str, Stream] = {}
+    present = {}
     for fid, (m, specs) in plan.items():
-        a = acc.pop(fid).array()
-        if len(a) == 0:
+        if len(acc[fid]) == 0:
             missing_specs.extend(specs)
-            continue
-        for k, spec in enumerate(specs, 1):
-            lo, hi = spec.range
-            streams[spec.channel] = Stream(spec.channel, a[:, 0], spec.to_si(a[:, k]), lo, hi,
+        else:
+            present[fid] = (m, specs)
+
+    def loader(fid):
+        m, specs = present[fid]
+
+        def load() -> dict[str, Stream]:
+            a = acc.pop(fid).array()
+            out = {}
+            for k, spec in enumerate(specs, 1):
+                lo, hi = spec.range
+                out[spec.channel] = Stream(spec.channel, a[:, 0], spec.to_si(a[:, k]), lo, hi,
                                            where=spec.where() if spec.message else
                                            f"CAN {m.name}.{spec.signal}")
+            return out
+        return load
+
+    have = {s.channel for _, specs in present.values() for s in specs}
     frames_seen = ", ".join(f"0x{i:X} ({n})" for i, n in sorted(counts.items())[:12])
     req = [s for s in missing_specs if s.required]
-    if req or cmap.time.reference not in streams:
-        raise MissingChannelsError(f"{path}: cannot use this log with map '{cmap.name}': no frames carrying "
-                           f"{compact(s.channel for s in req) or cmap.time.reference} "
-                           f"({', '.join(s.signal for s in req)}); the file has {n_frames} frames"
-                           + (f", ids not in the DBC: {frames_seen}" if counts else ""))
+    if req or cmap.time.reference not in have:
+        raise MissingChannelsError(f"{path}: cannot use this log with map '{cmap.name}': no frames "
+                                   f"carrying {compact(s.channel for s in req) or cmap.time.reference} "
+                                   f"({', '.join(s.signal for s in req)}); the file has {n_frames} frames"
+                                   + (f", ids not in the DBC: {frames_seen}" if counts else ""))
     if missing_specs:
         issues.append(f"map '{cmap.name}': {compact(s.channel for s in missing_specs)} not in the "
                       "DBC or the log; channels absent")
@@ -219,8 +262,9 @@ def read_can_log(path, channel_map=None) -> Log:
         issues.append(f"{sum(counts.values())} frame(s) with ids not mapped: {frames_seen}; ignored")
     if bad_decode:
         issues.append(f"{bad_decode} frame(s) that the DBC could not decode (wrong length); dropped")
-    frame, t0 = assemble(streams, cmap.time.reference, cmap.time.max_gap, ns=False, issues=issues,
-                         source=str(path))
+    lazy = [([s.channel for s in specs], loader(fid)) for fid, (_, specs) in present.items()]
+    frame, t0 = assemble({}, cmap.time.reference, cmap.time.max_gap, ns=False, issues=issues,
+                         source=str(path), lazy=lazy)
     from hydrolog.io.csvlog import meta_path
 
     meta = LogMeta(start_time=t0, source=str(path), format="can", channel_map=map_label(cmap))

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import tempfile
+
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hydrolog.io import read_log, write_log
@@ -14,14 +16,17 @@ from hydrolog.io.channelmap import load_channel_map
 from .conftest import can_tolerance, make_log
 
 
-@given(st.integers(0, 3 * CHUNK_ROWS // 2), st.integers(1, 5))
-def test_chunked_accumulator_equals_a_plain_array(n, width):
+@settings(max_examples=20, deadline=None)
+@given(st.integers(0, 5 * CHUNK_ROWS // 2), st.integers(1, 5), st.booleans())
+def test_chunked_accumulator_equals_a_plain_array(n, width, spill):
     rng = np.random.default_rng(n)
     rows = rng.normal(size=(n, width))
-    acc = _Chunked(width)
-    for r in rows:
-        acc.append(r)
-    np.testing.assert_array_equal(acc.array(), rows)
+    with tempfile.TemporaryFile() as f:
+        acc = _Chunked(width, f if spill else None)
+        for r in rows:
+            acc.append(r)
+        assert len(acc) == n
+        np.testing.assert_array_equal(acc.array(), rows)
 
 
 def test_dbc_states_the_scalings_the_tolerances_use():
