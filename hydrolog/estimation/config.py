@@ -74,8 +74,8 @@ class EstimatorConfig:
     detect_threshold_kg: float = 1.2
     detect_threshold_rel: float = 0.2
     detect_tau: float = 0.3
-    detect_hold: float = 0.3
-    detect_refractory: float = 3.0
+    detect_hold: float = 0.4
+    detect_refractory: float = 1.5
     ci_block: float = 2.0
     ci_floor_kg: float = 0.03
     ci_floor_rel: float = 0.015

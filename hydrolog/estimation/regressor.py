@@ -29,6 +29,9 @@ import numpy as np
 from hydrolog.model.kinematics import elevations
 
 
+_MAXJK = np.maximum.outer(np.arange(3), np.arange(3))  # [k, j] -> max(j, k)
+
+
 class BodyTerms:
     """Closed-form unit-mass momenta, energy gradients and gravity columns of every body.
 
@@ -86,15 +89,12 @@ class BodyTerms:
         p[..., 1:] = vr[..., None] * dr + vz[..., None] * dz + (self.Ip * phid)[..., None] * self.mask
         k = np.zeros((N, 5, 4))
         # d dr_j / dq_{k+1} = -dz_{max(j,k)},  d dz_j / dq_{k+1} = dr_{max(j,k)}
-        for kk in range(3):
-            dvr = np.zeros((N, 5))
-            dvz = np.zeros((N, 5))
-            for j in range(3):
-                m = max(j, kk)
-                dvr -= dz[..., m] * qp[..., j]
-                dvz += dr[..., m] * qp[..., j]
-            k[..., kk + 1] = (r * dr[..., kk] * w1**2 + vr * dvr + vz * dvz
-                              + dI * w1**2 * sa * ca * self.mask[:, kk])
+        qpe = qp[:, :, None, :]  # (N, 1, 1, 3) over j
+        dvr = -(dz[..., _MAXJK] * qpe).sum(-1)  # (N, 5, 3) over k
+        dvz = (dr[..., _MAXJK] * qpe).sum(-1)
+        w2 = (w1**2)[..., None]
+        k[..., 1:] = (r[..., None] * dr * w2 + vr[..., None] * dvr + vz[..., None] * dvz
+                      + (dI * sa * ca)[..., None] * w2 * self.mask)
         G = np.zeros((N, 5, 4))
         G[..., 1:] = self.g * dz  # dV/dq with V = g z
         return p, k, G

@@ -77,3 +77,13 @@ def test_help_and_a_bad_estimate_choice():
     assert r.exit_code == 0 and "--json" in r.output
     r = CliRunner().invoke(cli, ["estimate", "x.csv", "--estimate", "nonsense"])
     assert r.exit_code == 2
+
+
+def test_trace_as_mcap_keeps_the_estimator_columns(p2p_log, tmp_path):
+    out = tmp_path / "trace.mcap"
+    r = CliRunner().invoke(cli, ["estimate", str(p2p_log), "-o", str(out), "--json"])
+    assert r.exit_code == 0, r.output
+    tr = read_log(out)
+    d = json.loads(r.output)
+    assert {"m_hat", "m_lo", "m_hi", "theta_Fc_2"} <= set(tr.frame.columns)
+    assert tr.frame["m_hat"].to_numpy()[-1] == pytest.approx(d["mass_kg"], rel=1e-6)
