@@ -25,12 +25,13 @@ def convert(log, output, channel_map, fmt, as_json):
     from hydrolog.io.convert import convert_log
 
     res = convert_log(log, output, channel_map=channel_map, format=fmt)
+    s = res.stats
     if as_json:
-        echo_json(res)
+        echo_json(res.to_dict())
     else:
-        click.echo(f"wrote {res['output']} ({res['format']}): {res['rows']} rows, "
-                   f"{len(res['columns'])} columns, {res['duration_s']:.3f} s")
-        if res["dropped"]:
-            click.echo(f"  not carried by {res['format']}: {', '.join(res['dropped'])}")
-        for i in res["issues"]:
+        click.echo(f"wrote {s['output']} ({s['format']}): {s['rows']} rows, "
+                   f"{len(res.columns)} columns, {s['duration_s']:.3f} s")
+        if res.dropped:
+            click.echo(f"  not carried by {s['format']}: {', '.join(res.dropped)}")
+        for i in res.issues:
             click.echo(f"  read issue: {i}")

@@ -2,13 +2,40 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Mapping
+
+import pandas as pd
 
 from hydrolog.io.registry import read_log, write_format, write_log
 
 #: formats that carry only the columns their map or DBC places
 _CAN = ("candump", "asc", "blf", "trc")
+
+
+@dataclass(frozen=True)
+class ConvertResult:
+    """What :func:`convert_log` wrote.
+
+    columns : columns the output carries; dropped : columns the format cannot carry
+    issues : what the reader found in the input
+    stats : input, output, format, rows, duration_s
+    """
+
+    columns: tuple[str, ...]
+    dropped: tuple[str, ...]
+    issues: tuple[str, ...]
+    stats: Mapping[str, Any] = field(default_factory=dict)
+
+    def to_frame(self) -> pd.DataFrame:
+        """One row per input column: carried or not."""
+        return pd.DataFrame({"column": list(self.columns) + list(self.dropped),
+                             "carried": [True] * len(self.columns) + [False] * len(self.dropped)})
+
+    def to_dict(self) -> dict[str, Any]:
+        return {**dict(self.stats), "columns": list(self.columns), "dropped": list(self.dropped),
+                "issues": list(self.issues)}
 
 
 def carried_columns(columns, fmt: str) -> list[str]:
@@ -25,13 +52,15 @@ def carried_columns(columns, fmt: str) -> list[str]:
     return [c for c in columns if c == "t" or c in placed]
 
 
-def convert_log(src, dst, channel_map=None, format: str | None = None) -> dict[str, Any]:
-    """Read ``src`` (with ``channel_map``) and write it to ``dst``; returns what was written."""
+def convert_log(src, dst, channel_map=None, format: str | None = None) -> ConvertResult:
+    """Read ``src`` (with ``channel_map``) and write it to ``dst`` (format from the suffix or
+    ``format``)."""
     fmt = write_format(dst, format)
     log = read_log(src, channel_map)
     write_log(log, dst, format=fmt)
     kept = carried_columns(log.frame.columns, fmt)
-    return {"input": str(src), "output": str(Path(dst)), "format": fmt, "rows": len(log),
-            "duration_s": log.duration, "columns": kept,
-            "dropped": [c for c in log.frame.columns if c not in kept],
-            "issues": list(log.meta.issues)}
+    return ConvertResult(columns=tuple(kept),
+                         dropped=tuple(c for c in log.frame.columns if c not in kept),
+                         issues=tuple(log.meta.issues),
+                         stats={"input": str(src), "output": str(Path(dst)), "format": fmt,
+                                "rows": len(log), "duration_s": log.duration})

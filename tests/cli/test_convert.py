@@ -71,9 +71,23 @@ def test_convert_json_and_errors(tmp_path):
     assert out.exit_code == 0
     d = json.loads(out.output)
     assert d["format"] == "candump" and d["rows"] == 20 and "m_hat" in d["dropped"]
+    assert "m_true" in d["columns"] and "m_true" not in d["dropped"]
     bad = _run(src, "-o", tmp_path / "b.xyz")
     assert bad.exit_code == 1 and bad.output.startswith("Error: ") and ".xyz" in bad.output
     nodir = _run(src, "-o", tmp_path / "no" / "b.mcap")
     assert nodir.exit_code == 1 and "does not exist" in nodir.output
     usage = _run(src)
     assert usage.exit_code == 2
+
+
+def test_convert_result_to_frame(tmp_path):
+    from hydrolog.io.convert import convert_log
+
+    src = tmp_path / "a.csv"
+    log = make_log(n=10)
+    write_log(log, src)
+    res = convert_log(src, tmp_path / "b.trc")
+    tab = res.to_frame()
+    assert list(tab.column) == list(res.columns) + list(res.dropped)
+    assert set(tab.column) == set(log.frame.columns)
+    assert set(tab[~tab.carried].column) == {"m_hat", "theta_m_t"}
