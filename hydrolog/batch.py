@@ -223,6 +223,15 @@ def process_one(index: int, path: str, options: RunOptions) -> BatchItem:
 Worker = Callable[[int, str, RunOptions], BatchItem]
 
 
+def _warm_imports() -> None:
+    """Import the per-log pipeline once here, so that forked workers inherit it instead of
+    each importing scipy, the estimator and the controllers again."""
+    import hydrolog.estimation  # noqa: F401
+    import hydrolog.replay  # noqa: F401
+    import hydrolog.report.summary  # noqa: F401
+    import hydrolog.report.tracking  # noqa: F401
+
+
 def iter_local(paths: Sequence[str], options: RunOptions, jobs: int = 1,
                worker: Worker = process_one) -> Iterator[BatchItem]:
     """Items in completion order, from ``jobs`` processes (or this process when jobs == 1)."""
@@ -230,6 +239,7 @@ def iter_local(paths: Sequence[str], options: RunOptions, jobs: int = 1,
         for i, p in enumerate(paths):
             yield worker(i, p, options)
         return
+    _warm_imports()
     with ProcessPoolExecutor(max_workers=min(jobs, len(paths))) as pool:
         futures = {pool.submit(worker, i, p, options): i for i, p in enumerate(paths)}
         try:
