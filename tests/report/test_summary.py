@@ -148,3 +148,14 @@ def test_without_truth_convergence_is_on_every_segment_and_no_truth_means_no_err
         del s["true_mass_kg"], s["error_pct"]
     row = S.make_summary("r", estimate=est).row()
     assert row["convergence_s"] == 6.5 and row["error_pct"] is None and row["true_mass_kg"] is None
+
+
+@settings(max_examples=80, deadline=None)
+@given(key=st.sampled_from(S.known_keys()), op=st.sampled_from([">", ">=", "<", "<="]),
+       value=st.floats(0, 1e6, allow_nan=False), sign=st.sampled_from(["", "+", "-"]),
+       pct=st.booleans(), space=st.sampled_from(["", " "]))
+def test_parse_fail_if_reads_back_what_was_written(key, op, value, sign, pct, space):
+    text = f"{key}{space}{op}{space}{sign}{value!r}{'%' if pct and sign else ''}"
+    e = S.parse_fail_if(text, S.known_keys())
+    assert (e.key, e.op, e.delta, e.relative) == (key, op, bool(sign), bool(pct and sign))
+    assert e.value == (-value if sign == "-" else value)
