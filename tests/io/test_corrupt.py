@@ -207,3 +207,20 @@ def test_random_truncations_and_flips_never_escape(tmp_path, good_files_once, na
     p = tmp_path / name
     p.write_bytes(bytes(data))
     _read_only_logreaderror(p)
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(storage=st.sampled_from(["ros2_sqlite3", "ros2_mcap"]), frac=st.floats(0, 1),
+       flip=st.integers(0, 255), cut=st.booleans(), yaml=st.booleans())
+def test_random_damage_to_ros2_bag_folders_never_escapes(tmp_path_factory, good_files_once, storage,
+                                                          frac, flip, cut, yaml):
+    d = tmp_path_factory.mktemp("bag") / storage
+    shutil.copytree(_GOOD[storage], d)
+    target = d / "metadata.yaml" if yaml else next(p for p in d.iterdir() if p.suffix in (".db3", ".mcap"))
+    data = bytearray(target.read_bytes())
+    k = int(frac * (len(data) - 1))
+    data[k] ^= flip or 1
+    if cut:
+        data = data[:k]
+    target.write_bytes(bytes(data))
+    _read_only_logreaderror(d)
