@@ -77,8 +77,8 @@ class EstimatorConfig:
     detect_hold: float = 0.4
     detect_refractory: float = 1.5
     ci_block: float = 2.0
-    ci_floor_kg: float = 0.03
-    ci_floor_rel: float = 0.015
+    ci_floor_kg: float = 0.02
+    ci_floor_rel: float = 0.005
     vectorised: bool = True
     name: str = "default"
 

@@ -254,7 +254,10 @@ def table3_rows(results, label: str, payloads):
             conv.append(seg["convergence_s"])
             covered += st["covered"]
             n_settled += len(x)
-        row = {"mass_kg": m, "runs": len(runs), "never_settled": never}
+        finals = [r["by_rig"][label]["final_kg"] for r in runs]
+        row = {"mass_kg": m, "runs": len(runs), "never_settled": never,
+               "final_mean_kg": float(np.mean(finals)) if finals else None,
+               "final_worst_kg": max(finals, key=lambda f: abs(f - m)) if finals else None}
         if pooled:
             x = np.concatenate(pooled)
             avg, mx, mn = float(np.mean(avgs)), float(x.max()), float(x.min())
@@ -313,7 +316,8 @@ def run_table3(recipe: dict, out: Path, jobs: int = 2) -> dict:
           f"controller {c['controller']}; calibration run seed {c['calibration_seed']} -> "
           f"`{Path(cal['path']).name}`.", ""]
     headers = ["Mass kg", "Avg. kg", "Max. kg", "Min. kg", "RMSE kg", "SD kg", "Error % (Avg./Max./Min.)",
-               "Conv. s (mean/max)", "Worst run kg (err %)", "95 % coverage", "Never settled"]
+               "Conv. s (mean/max)", "Worst run kg (err %)", "95 % coverage", "Never settled",
+               "Final kg (mean/worst)"]
     for label in rigs:
         rows = table3_rows(results, label, payloads)
         acc = table3_acceptance(rows)
@@ -321,8 +325,9 @@ def run_table3(recipe: dict, out: Path, jobs: int = 2) -> dict:
         md += [f"## {label} rig file", ""]
         trs = []
         for r in rows:
+            fin = f"{_f(r['final_mean_kg'])}/{_f(r['final_worst_kg'])}"
             if "avg_kg" not in r:
-                trs.append([_f(r["mass_kg"], ".1f")] + ["-"] * 9 + [r["never_settled"]])
+                trs.append([_f(r["mass_kg"], ".1f")] + ["-"] * 9 + [r["never_settled"], fin])
                 continue
             err = "/".join(_f(r[k], ".2f") if r[k] is not None else "-" for k in
                            ("error_avg_pct", "error_max_pct", "error_min_pct"))
@@ -330,7 +335,7 @@ def run_table3(recipe: dict, out: Path, jobs: int = 2) -> dict:
                         _f(r["rmse_kg"]), _f(r["sd_kg"]), err,
                         f"{_f(r['convergence_mean_s'], '.2f')}/{_f(r['convergence_max_s'], '.2f')}",
                         f"{_f(r['worst_run_avg_kg'])} ({_f(r['worst_run_error_pct'], '.2f')})",
-                        f"{r['coverage'] * 100:.1f} %", r["never_settled"]])
+                        f"{r['coverage'] * 100:.1f} %", r["never_settled"], fin])
         md += [md_table(headers, trs), ""]
         md += [f"- error of the average <= 2 %: {acc['avg_error_le_2pct']} (worst {_f(acc['worst_avg_error_pct'], '.2f')} %)",
                f"- no run's settled average off by > 5 %: {acc['no_run_off_by_gt_5pct']} (worst {_f(acc['worst_run_error_pct'], '.2f')} %)",
