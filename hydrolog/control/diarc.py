@@ -452,6 +452,14 @@ def _build(rig, payload: bool, options: dict) -> DiarcController:
     if gain_set is not None:
         config = config.with_gain_set(gain_set)
     estimator = opts.pop("estimator", None)
+    model_rig = opts.pop("model_rig", None)
+    if model_rig is not None:
+        # a calibrated rig file (hydrolog calibrate) for the model and the estimator: the
+        # loop keeps the sample time of the rig it runs on
+        from hydrolog.rig import Rig, load_rig
+
+        mr = model_rig if isinstance(model_rig, Rig) else load_rig(model_rig)
+        rig = mr.replace(sample_time=rig.sample_time)
     gain_over = {k: tuple(float(x) for x in np.broadcast_to(np.asarray(opts.pop(k), float), (N,)))
                  for k in _VEC if k in opts}
     if gain_over:
@@ -460,7 +468,7 @@ def _build(rig, payload: bool, options: dict) -> DiarcController:
     bad = sorted(set(opts) - fields)
     if bad:
         raise ControlError(f"unknown DIARC option(s) {', '.join(bad)}; "
-                           f"known: config, gains, estimator, {', '.join(_VEC + tuple(sorted(fields)))}")
+                           f"known: config, gains, estimator, model_rig, {', '.join(_VEC + tuple(sorted(fields)))}")
     for k in _COMMON_VEC:
         if k in opts:
             opts[k] = tuple(float(x) for x in np.broadcast_to(np.asarray(opts[k], float), (N,)))
@@ -472,7 +480,13 @@ def _build(rig, payload: bool, options: dict) -> DiarcController:
 
 
 def make_diarc(rig, **options) -> DiarcController:
-    """C2: DIARC with payload compensation (options: config, gains, estimator, DiarcConfig fields)."""
+    """C2: DIARC with payload compensation.
+
+    Options: ``config`` (DiarcConfig or TOML path), ``gains`` (gain set name), ``estimator``
+    (an object with the PayloadEstimator attributes), ``model_rig`` (a rig file, e.g. the
+    calibrated one from ``hydrolog calibrate``, for the model and the estimator), the gains
+    ``k1 .. gamma2`` and any DiarcConfig field.
+    """
     return _build(rig, True, options)
 
 

@@ -112,7 +112,38 @@ def _run_all(fn, jobs_list, jobs):
         return list(ex.map(fn, jobs_list))
 
 
-# ---------------------------------------------------------------- one run
+# ---------------------------------------------------------------- calibration, one run
+
+
+def calibrate_rig(recipe: dict, out: Path) -> dict | None:
+    """As a user does on a real machine: an empty-arm P2P run with C1, ``hydrolog calibrate``
+    (hydrolog.estimation.batch.calibrate) and ``calibrated_rig.toml`` in ``out``; the DIARC
+    runs then take it as their model (``model_rig``).  None when ``calibrate = false``."""
+    flag = recipe.get("calibrate", True)
+    if not isinstance(flag, bool):
+        raise ConfigError(f"{recipe.get('_source', 'study recipe')}: 'calibrate' must be true or false")
+    if not flag:
+        return None
+    from hydrolog.estimation import load_estimator_config
+    from hydrolog.estimation.batch import calibrate
+    from hydrolog.rig import load_rig, rig_to_toml
+    from hydrolog.sim import simulate
+
+    rig = load_rig(_get(recipe, "rig", "lab4dof", str))
+    scen = _get(recipe, "calibration_scenario", "paper_p2p", str)
+    seed = _get(recipe, "calibration_seed", 100, int)
+    rig_seed = _get(recipe, "rig_seed", None, int)
+    log = simulate(scen, rig=rig, controller="pid", load_mass=0.0, rig_seed=rig_seed, seed=seed,
+                   duration=_get(recipe, "calibration_duration", None, float))
+    rig_out, rep = calibrate(log, rig, load_estimator_config())
+    path = out / "calibrated_rig.toml"
+    header = (f"Calibrated by the controllers study from a simulated empty-arm run: scenario {scen}, "
+              f"rig seed {rig_seed if rig_seed is not None else 'lab default'}, noise seed {seed}, C1.")
+    fd, tmp = tempfile.mkstemp(prefix=".calibrated_rig.", dir=out)
+    with os.fdopen(fd, "w") as fh:
+        fh.write(rig_to_toml(rig_out, header))
+    os.replace(tmp, path)
+    return {"path": str(path), "scenario": scen, "seed": seed}
 
 
 def run_job(job: dict) -> dict:
@@ -210,7 +241,8 @@ def _aggregate(runs):
 def run_controllers(recipe: dict, out: Path, jobs: int = 2) -> dict:
     """Section 4 on the simulated rig: Table 2's form for C1, C2, C3; controllers.md/.json."""
     _known(recipe, {"kind", "description", "scenario", "rig", "rig_seed", "seeds", "duration", "load_mass",
-                    "eval_from_s", "controllers", "table1_sample_times", "table1_duration"})
+                    "eval_from_s", "controllers", "table1_sample_times", "table1_duration", "calibrate",
+                    "calibration_seed", "calibration_scenario", "calibration_duration"})
     scenario = _get(recipe, "scenario", "paper_sim", str)
     rig = _get(recipe, "rig", "lab4dof", str)
     seeds = _get(recipe, "seeds", [0], "int_list")
@@ -225,16 +257,21 @@ def run_controllers(recipe: dict, out: Path, jobs: int = 2) -> dict:
     sched = None if load_mass is None else f"0:{load_mass}"
     base = {"scenario": scenario, "rig": rig, "rig_seed": _get(recipe, "rig_seed", None, int),
             "duration": duration, "schedule": sched, "eval_from": eval_from}
-    jl = [dict(base, controller=c, seed=s) for c in ctrls for s in seeds]
+    cal = calibrate_rig(recipe, out)
+    model = {"model_rig": cal["path"]} if cal else {}
+    jl = [dict(base, controller=c, seed=s, options=model if c != "pid" else None) for c in ctrls for s in seeds]
     jl += [dict(base, controller="diarc", seed=seeds[0], duration=t1_dur, sample_time=ts,
-                options={"gains": "table1"}, label="table1", estimate=False) for ts in t1_rates]
+                options={"gains": "table1", **model}, label="table1", estimate=False) for ts in t1_rates]
     results = _run_all(run_job, jl, jobs)
     main = [r for r in results if r.get("label") != "table1"]
     table = {LABELS[c]: _aggregate([r for r in main if r["controller"] == c]) for c in ctrls}
     acc = controllers_acceptance(table)
 
     md = [f"# Section 4 on the simulated rig: {scenario}, C1 / C2 / C3", "",
-          f"Non-ideal plant (the lab's rig, noise seeds {seeds}), sample time from the rig file, "
+          f"Non-ideal plant (the lab's rig, noise seeds {seeds}), sample time from the rig file; C2 and C3 "
+          + ("use the rig file calibrated on an empty-arm run (calibrated_rig.toml), " if cal else
+             "use the nominal rig file, ")
+          + 
           f"figures over t >= {eval_from:g} s (max over seeds, RMSE and IAE averaged). "
           "Table 2's form; RMSE in deg here (the paper's column says 1e-6 deg).", ""]
     rows = []
@@ -281,6 +318,7 @@ def run_controllers(recipe: dict, out: Path, jobs: int = 2) -> dict:
                         [[_f(1000 * r["sample_time"], ".1f"), ", ".join(_f(x) for x in r["whole"]["max_error_deg"]),
                           _f(100 * r["u_sat_fraction"], ".1f"), "yes" if r["diverged"] else "no"] for r in t1])]
     data = {"kind": "controllers", "recipe": recipe.get("_source"), "scenario": scenario, "seeds": seeds,
+            "calibration": cal,
             "eval_from_s": eval_from, "table2": table, "acceptance": acc, "runs": results,
             "rigs": {"nominal": {"acceptance": acc}}}
     _write(out, "controllers", "\n".join(md) + "\n", data)
@@ -311,7 +349,8 @@ def handling_acceptance(rows) -> dict:
 def run_handling_tracking(recipe: dict, out: Path, jobs: int = 2) -> dict:
     """Set 2 with C2 (or the recipe's controller): joint and load-point tracking per payload."""
     _known(recipe, {"kind", "description", "scenario", "rig", "rig_seed", "seeds", "duration", "payloads",
-                    "pick_time", "controller", "probe_time"})
+                    "pick_time", "controller", "probe_time", "calibrate", "calibration_seed",
+                    "calibration_scenario", "calibration_duration"})
     scenario = _get(recipe, "scenario", "handling", str)
     payloads = _get(recipe, "payloads", [2.5, 5.0], "num_list")
     seeds = _get(recipe, "seeds", [0], "int_list")
@@ -321,6 +360,9 @@ def run_handling_tracking(recipe: dict, out: Path, jobs: int = 2) -> dict:
     base = {"scenario": scenario, "rig": _get(recipe, "rig", "lab4dof", str),
             "rig_seed": _get(recipe, "rig_seed", None, int), "duration": _get(recipe, "duration", None, float),
             "controller": ctrl, "eval_from": 0.0, "probe_times": [tp]}
+    cal = calibrate_rig(recipe, out) if ctrl != "pid" else None
+    if cal:
+        base["options"] = {"model_rig": cal["path"]}
     jl = [dict(base, seed=s, mass=m, schedule=f"0:0,{pick}:{m}") for m in payloads for s in seeds]
     results = _run_all(run_job, jl, jobs)
     rows = []
@@ -338,7 +380,9 @@ def run_handling_tracking(recipe: dict, out: Path, jobs: int = 2) -> dict:
         rows.append(row)
     acc = handling_acceptance(rows)
     md = [f"# Set 2 (handling) with {LABELS.get(ctrl, ctrl)} on the simulated rig: {scenario}", "",
-          f"Payload picked at {pick:g} s; figures over the whole run; the load point's error is "
+          f"Payload picked at {pick:g} s; " + ("the controller's model and estimator use the rig file "
+          "calibrated on an empty-arm run; " if cal else "the nominal rig file; ")
+          + "figures over the whole run; the load point's error is "
           "|p(q) - p(qref)| (per-axis maxima beside it).", "",
           md_table(["Mass kg", "Seed", "Joint max abs(e) j1..j4 (deg)", "95 % of abs(e) j1..j4 (deg)",
                     "Load point max (cm)", "95 % (cm)", "Max x/y/z (cm)", f"m_hat at {tp:g} s", "Error %"],
@@ -352,7 +396,7 @@ def run_handling_tracking(recipe: dict, out: Path, jobs: int = 2) -> dict:
           + f"; heaviest vs lightest max error change: joints {_f(acc['heavy_vs_light_joint_change_pct'], '.1f')} %, "
           f"load point {_f(acc['heavy_vs_light_cart_change_pct'], '.1f')} % (<= 20 %: "
           + ("yes" if acc["heavy_within_20pct_of_light"] else "NO") + ")"]
-    data = {"kind": "handling_tracking", "recipe": recipe.get("_source"), "scenario": scenario,
+    data = {"kind": "handling_tracking", "recipe": recipe.get("_source"), "scenario": scenario, "calibration": cal,
             "controller": ctrl, "rows": rows, "acceptance": acc, "rigs": {"nominal": {"acceptance": acc}}}
     _write(out, "handling_tracking", "\n".join(md) + "\n", data)
     return data

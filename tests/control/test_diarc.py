@@ -296,3 +296,18 @@ def test_unknown_controller_and_option(rig):
         make_controller("diark", rig)
     with pytest.raises(ControlError, match="unknown DIARC option.*bogus"):
         make_controller("diarc", rig, bogus=1)
+
+
+def test_model_rig_option_takes_a_calibrated_rig_file(rig, tmp_path):
+    import dataclasses
+
+    from hydrolog.rig import rig_to_toml
+
+    joints = list(rig.joints)
+    joints[1] = dataclasses.replace(joints[1], link=dataclasses.replace(joints[1].link, mass=6.5))
+    p = tmp_path / "calibrated.toml"
+    p.write_text(rig_to_toml(rig.replace(joints=tuple(joints), sample_time=0.01)))
+    c = make_controller("diarc", rig, model_rig=str(p), use_estimator=False)
+    assert c.arm.masses[1] == 6.5
+    assert c.rig.sample_time == rig.sample_time  # the loop's rate is the running rig's
+    assert c.theta_control()[2] == 6.5

@@ -41,7 +41,7 @@ def test_handling_acceptance():
 def test_short_controllers_study(tmp_path):
     rec = tmp_path / "c.toml"
     rec.write_text('kind = "controllers"\nscenario = "paper_sim"\nseeds = [0]\nduration = 2.0\n'
-                   'table1_sample_times = [0.025]\ntable1_duration = 1.0\n')
+                   'table1_sample_times = [0.025]\ntable1_duration = 1.0\ncalibrate = false\n')
     data = run_study(rec, tmp_path / "out", jobs=1)
     md = (tmp_path / "out" / "controllers.md").read_text()
     assert "| C2 | Joint-1 |" in md and "vs C3" in md and "Table 1 gains" in md
@@ -55,6 +55,9 @@ def test_recipe_errors(tmp_path):
     rec = tmp_path / "c.toml"
     rec.write_text('kind = "controllers"\nseeds = [0]\nduraton = 2.0\n')
     with pytest.raises(ConfigError, match="unknown key 'duraton'"):
+        run_study(rec, tmp_path / "out")
+    rec.write_text('kind = "controllers"\ncalibrate = 1\n')
+    with pytest.raises(ConfigError, match="'calibrate' must be true or false"):
         run_study(rec, tmp_path / "out")
     rec.write_text('kind = "controllers"\ncontrollers = ["pid", "diarc"]\n')
     with pytest.raises(ConfigError, match="'controllers' must be pid, diarc and diarc-noload"):
