@@ -186,7 +186,17 @@ class RigEmulator:
         while True:
             now = self.clock()
             left = deadline - now
-            if left <= 0 or (stop is not None and stop.is_set()):
+            if stop is not None and stop.is_set():
+                # asked to stop: still apply what is already queued (the live side's last frame,
+                # 0 V after a fault, was sent before it returned)
+                while (msg := self.bus.recv(timeout=0.0)) is not None:
+                    if not msg.is_error_frame and self.codec.is_command(msg.arbitration_id):
+                        u = self.codec.decode_command(bytes(msg.data))
+                        self.commands += 1
+                        if self.lockstep:
+                            break
+                return u
+            if left <= 0:
                 return u
             if resend and now >= next_resend:
                 for f in resend:

@@ -355,6 +355,13 @@ class LiveLoop:
                     on_status(self._status(rec, compute, now - wall0))
         except KeyboardInterrupt as exc:  # Ctrl-C, or StopRequested from a SIGTERM handler
             stop_for(str(exc) if isinstance(exc, StopRequested) else "interrupted (Ctrl-C)", is_fault=False)
+        # the estimator learns from its partly filled block at the end, as replay and
+        # estimate_log do at a log's end, so the record's last estimate is theirs
+        if self.estimator is not None and hasattr(self.estimator, "finish") and len(rec):
+            self.estimator.finish()
+            m, (lo, hi), _ = self._estimate()
+            last = rec.last_row()
+            last[ix["m_hat"]], last[ix["m_lo"]], last[ix["m_hi"]] = m, lo, hi
         wall = self.clock() - wall0
         table = rec.table()
         log_s = float(table[-1, 0] + self.period) if len(table) else 0.0
