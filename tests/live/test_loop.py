@@ -118,7 +118,7 @@ def test_fault_in_a_frame_stops_with_zero_volt_in_the_same_period(rig, codec, li
                                                                    listener_factory, kind, reason):
     run, cmds = _fault_run(rig, codec, live_config, channel, listener_factory, Fault(kind, 0.5))
     st = run.live.stats
-    assert st["fault"] and reason in st["stop_reason"] and st["valves_zeroed"] is True
+    assert st["fault"] and reason in st["stop_reason"] and st["valves_zeroed"] is True, st
     # periods 0..19 were answered, period 20 (t = 0.5 s) brought the fault: its answer is 0 V
     assert len(cmds) == 21 and st["samples"] <= 21
     np.testing.assert_array_equal(cmds[-1], np.zeros(4))
@@ -129,7 +129,7 @@ def test_fault_in_a_frame_stops_with_zero_volt_in_the_same_period(rig, codec, li
 def test_silent_rig_trips_the_watchdog_and_zeroes_the_valves(rig, codec, live_config, channel, listener_factory):
     run, cmds = _fault_run(rig, codec, live_config, channel, listener_factory, Fault("silence", 0.5))
     st = run.live.stats
-    assert st["fault"] and st["stop_reason"].startswith("watchdog: no complete sensor sample")
+    assert st["fault"] and st["stop_reason"].startswith("watchdog: no complete sensor sample"), st
     assert st["samples"] == 20 and len(cmds) == 21
     np.testing.assert_array_equal(cmds[-1], np.zeros(4))
     np.testing.assert_array_equal(run.emulator.u[-1], np.zeros(4))
