@@ -154,7 +154,8 @@ class RigEmulator:
 
     # ------------------------------------------------------------------ frames
     def _frames(self, values: dict[str, float], t: float):
-        """(frames, silent, error): the sensor frames of this period, with the faults applied."""
+        """(frames, silent): this period's sensor frames with the active faults applied, and
+        whether the rig has fallen silent."""
         import can
 
         active = {f.kind for f in self.faults if t >= f.t - 1e-9}
@@ -231,11 +232,10 @@ class RigEmulator:
                 break
             t = k * T
             if not self.lockstep:
-                tick = wall0 + k * T
-                wait = tick - self.clock()
-                if wait > 0:
-                    time.sleep(wait)
-                elif wait < -0.5 * T:
+                ahead = wall0 + k * T - self.clock()
+                if ahead > 0:
+                    time.sleep(ahead)
+                elif ahead < -0.5 * T:
                     late += 1
             self.plant.set_load(float(self.load.mass_at(t)))
             meas = self.plant.measure(rng)
@@ -246,23 +246,27 @@ class RigEmulator:
                 sent += 1
             wait = self.startup_timeout if self.commands == 0 else self.command_timeout
             deadline = self.clock() + (wait if self.lockstep else max(0.0, wall0 + (k + 1) * T - self.clock()))
+            def keep():  # the period's record: the command held over [t, t + T)
+                ts.append(t), us.append(u.copy()), ms.append(self.plant.load_mass)
+                qs.append(self.plant.state.q.copy())
+
             if silent:
                 # a silent rig stops talking; it still applies what it hears, then ends
                 got = self._wait_command(self.clock() + self.command_timeout, stop)
                 if got is not None:
                     u = got
                 reason = "silent (fault injected)"
-                ts.append(t), us.append(u.copy()), ms.append(self.plant.load_mass), qs.append(self.plant.state.q.copy())
+                keep()
                 break
             got = self._wait_command(deadline, stop,
                                      resend=frames if self.lockstep and self.commands == 0 else None)
             if got is None and self.lockstep:
-                ts.append(t), us.append(u.copy()), ms.append(self.plant.load_mass), qs.append(self.plant.state.q.copy())
-                reason = f"no valve command within {wait:g} s"
+                reason = "stopped" if stop is not None and stop.is_set() else f"no valve command within {wait:g} s"
+                keep()
                 break
             if got is not None:
                 u = got
-            ts.append(t), us.append(u.copy()), ms.append(self.plant.load_mass), qs.append(self.plant.state.q.copy())
+            keep()
             self.plant.step(u, T)
         wall = self.clock() - wall0
         n = self.n
