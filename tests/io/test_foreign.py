@@ -233,3 +233,24 @@ def test_can_log_from_python_can_with_async_frames(tmp_path):
     np.testing.assert_allclose(log.block("pa")[1:], expect, atol=1.0)
     assert any("0x7FF" in i for i in log.meta.issues)
     assert log.meta.start_time == pytest.approx(100.0)
+
+
+def test_python_can_csv_is_told_apart_from_hydrolog_csv(tmp_path):
+    """python-can's own CSV format (header timestamp,arbitration_id,...) goes to the CAN reader."""
+    import can
+
+    from hydrolog.io import write_log
+    from hydrolog.io.registry import detect_format
+
+    from .conftest import make_log, same_table
+
+    log = make_log(n=40, extra=False, start_time=0.0)
+    src = tmp_path / "bus.log"
+    write_log(log, src)
+    dst = tmp_path / "bus.csv"
+    w = can.Logger(str(dst))
+    for m in can.LogReader(str(src)):
+        w.on_message_received(m)
+    w.stop()
+    assert detect_format(dst) == "can"
+    same_table(log, read_log(dst), exact=False)
