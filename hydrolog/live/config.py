@@ -21,6 +21,7 @@ class SafetyConfig:
     """Safety limits of the live loop (all stop it with every valve at 0 V).
 
     watchdog_periods : int, periods without a complete sample before the watchdog trips
+    startup_timeout : float, s to wait for the first complete sample (nothing is sent before it)
     lockstep_timeout : float, s of wall time the watchdog waits in lock-step mode
     overrun_factor : float, decode + step + encode longer than this many periods trips it
     rate_limit : float, V/s, slew limit of the valve command
@@ -29,6 +30,7 @@ class SafetyConfig:
     """
 
     watchdog_periods: int = 4
+    startup_timeout: float = 5.0
     lockstep_timeout: float = 1.0
     overrun_factor: float = 1.0
     rate_limit: float = 400.0
@@ -63,7 +65,7 @@ def validate_config(cfg: LiveConfig, path: str) -> LiveConfig:
     s = cfg.safety
     if s.watchdog_periods < 1:
         raise ConfigError(f"{path}: 'safety.watchdog_periods' must be >= 1, got {s.watchdog_periods}")
-    for name in ("lockstep_timeout", "overrun_factor", "rate_limit"):
+    for name in ("startup_timeout", "lockstep_timeout", "overrun_factor", "rate_limit"):
         if getattr(s, name) <= 0:
             raise ConfigError(f"{path}: 'safety.{name}' must be positive, got {getattr(s, name)}")
     if s.angle_margin < 0:

@@ -197,7 +197,7 @@ class LiveLoop:
         s = config.safety
         self.safety = Safety(rig, s)
         self.watchdog = Watchdog(self.period, s.watchdog_periods, s.overrun_factor,
-                                 timeout=s.lockstep_timeout if lockstep else None)
+                                 timeout=s.lockstep_timeout if lockstep else None, startup=s.startup_timeout)
         self.assembler = SampleAssembler(codec, self.period, clock="count" if lockstep else "timestamp",
                                          require_reference=not observe_only)
         self.estimator, self._est_inside = estimator_for(self.controller, rig, observe_only)

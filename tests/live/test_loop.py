@@ -233,10 +233,13 @@ def test_nothing_is_sent_before_the_first_complete_sample(rig, codec, live_confi
            if codec.message_name(f).startswith("JointAngles")]
     for f, d in ang:
         rig_bus.send(can.Message(arbitration_id=f, data=d, is_extended_id=False))
-    res = LiveLoop(live_bus, codec, rig, make_controller("pid", rig), live_config).run()
+    import dataclasses
+
+    cfg = dataclasses.replace(live_config, safety=dataclasses.replace(live_config.safety, startup_timeout=0.3))
+    res = LiveLoop(live_bus, codec, rig, make_controller("pid", rig), cfg).run()
     live_bus.shutdown(), rig_bus.shutdown()
     frames = lst.close()
-    assert res.stats["fault"] and res.stats["stop_reason"].startswith("watchdog")
+    assert res.stats["fault"] and res.stats["stop_reason"] == "watchdog: no complete sensor sample within 0.3 s of the start"
     assert res.stats["frames_sent"] == 0 and res.stats["samples"] == 0 and res.stats["valves_zeroed"] is None
     assert len(frames) == len(ang)  # the listener heard the rig's frames and nothing else
 

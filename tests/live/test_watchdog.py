@@ -38,5 +38,16 @@ def test_receive_never_blocks_past_the_deadline_nor_half_a_period():
 def test_lockstep_timeout_is_in_seconds():
     wd = Watchdog(period=0.025, periods=4, timeout=1.5)
     wd.start(0.0)
+    wd.feed(0.0)
     assert not wd.expired(1.4) and wd.expired(1.6)
     assert "1.5 s (lock-step)" in wd.reason()
+
+
+def test_startup_wait_applies_until_the_first_sample_only():
+    wd = Watchdog(period=0.025, periods=4, startup=5.0)
+    wd.start(0.0)
+    assert not wd.expired(4.9) and wd.expired(5.1)
+    assert wd.reason() == "watchdog: no complete sensor sample within 5 s of the start"
+    wd.feed(5.0)
+    assert not wd.expired(5.09) and wd.expired(5.11)  # from now on: 4 periods
+    assert Watchdog(period=0.025, periods=4, timeout=1.0, startup=0.1).startup == 1.0  # never below timeout
