@@ -7,7 +7,7 @@ per frame survives), so memory grows with the decoded table, not with the file. 
 signal's choice value ``NaN`` (the most negative raw value in lab4dof.dbc) is a dropout.
 Frames put on the joint-angle frame's clock by :mod:`hydrolog.io.align`.  Writing uses
 cantools to encode and ``can.Logger`` to write (the suffix picks the format); the LogMeta goes
-in ``<name>.meta.json`` as for hydrolog's CSV.
+in ``<name>.<suffix>.meta.json`` beside it.
 """
 
 from __future__ import annotations
@@ -124,6 +124,13 @@ def _reader(path: Path):
     import can
 
     return can.LogReader(str(path))
+
+
+def meta_path(path: Path) -> Path:
+    """``bus.log`` -> ``bus.log.meta.json``: the full name, so that a CAN log and a CSV of the
+    same stem in one folder keep their own metadata."""
+    path = Path(path)
+    return path.with_name(path.name + ".meta.json")
 
 
 def _check_complete(reader, path: Path) -> None:
@@ -265,8 +272,6 @@ def _read_can(path: Path, cmap: ChannelMap, plan, missing_specs, spills) -> Log:
     lazy = [([s.channel for s in specs], loader(fid)) for fid, (_, specs) in present.items()]
     frame, t0 = assemble({}, cmap.time.reference, cmap.time.max_gap, ns=False, issues=issues,
                          source=str(path), lazy=lazy)
-    from hydrolog.io.csvlog import meta_path
-
     meta = LogMeta(start_time=t0, source=str(path), format="can", channel_map=map_label(cmap))
     mp = meta_path(path)
     if mp.is_file():
@@ -309,8 +314,6 @@ def write_can_log(log: Log, path, channel_map=None) -> None:
     start = log.meta.start_time or 0.0
     t = log.t
     tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
-    from hydrolog.io.csvlog import meta_path
-
     tmp_meta = path.with_name(f".{meta_path(path).name}.tmp")
     try:
         writer = can.Logger(str(tmp))
