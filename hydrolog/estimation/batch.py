@@ -147,8 +147,11 @@ def calibrate(log, rig, config=None, offsets: bool = False):
         raise EstimationError(f"{log.meta.source or 'log'}: only {int(learnable.sum())} usable "
                               f"samples; calibration needs a longer empty-arm run")
     cols = list(range(1, 17))
-    w = est.w
-    A = (Phi[learnable][:, :, cols] * w[None, :, None]).reshape(-1, len(cols))
+    w = np.broadcast_to(est.w, (int(learnable.sum()), 4))
+    if est.cfg.v_min > 0:  # the same rows as the estimator: slow joints' rows left out
+        d = np.arange(4)
+        w = np.where(np.abs(Phi[learnable][:, d, 9 + d]) >= est.cfg.v_min, w, w * est.cfg.rest_weight)
+    A = (Phi[learnable][:, :, cols] * w[:, :, None]).reshape(-1, len(cols))
     b = (y[learnable] * w).reshape(-1)
     nominal = rig.arm.theta(0.0)[1:]
     # link masses within [0.5, 2] x the rig file (a link the log barely excites, such as the
@@ -164,7 +167,7 @@ def calibrate(log, rig, config=None, offsets: bool = False):
     res = lsq_linear(A / sc, b if offsets else b + A[:, 12:] @ nominal[12:],
                      bounds=(lo * sc, hi * sc), method="bvls")
     theta = res.x / sc
-    r = (b - A @ theta).reshape(-1, 4) / w
+    r = (b - A @ theta).reshape(-1, 4) / np.where(w > 0, w, np.inf)
     names = rig.arm.param_names[1:]
     joints = []
     for i, j in enumerate(rig.joints):

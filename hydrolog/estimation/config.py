@@ -32,7 +32,9 @@ class EstimatorConfig:
     sigma_v : s, time constant of the derivative filter that gives joint velocities
     coulomb_eps : rad/s, width of the smooth sign tanh(qd / eps) of the Coulomb column
     coulomb_hold : rad/s, below this speed the Coulomb column keeps its last value (0 = off)
-    v_min : rad/s, a joint's row is left out while its filtered speed is below (stiction band)
+    v_min : rad/s, a joint's row weighs ``rest_weight`` while its filtered speed is below
+        (the stiction band; 0 = every row weighs 1); also used by ``hydrolog calibrate``
+    rest_weight : weight (0..1) of those rows
     forgetting_time : s, 1/alpha of eq. 34 (memory of RLS); 0 or inf = no forgetting
     rls_block : samples per RLS measurement update (1 = every sample; 8 = every 0.2 s at 40 Hz,
         exactly the 8 sequential updates without forgetting between them, ~6x faster)
@@ -57,7 +59,8 @@ class EstimatorConfig:
     sigma_v: float = 0.03
     coulomb_eps: float = 0.03
     coulomb_hold: float = 0.0
-    v_min: float = 0.0
+    v_min: float = 0.03
+    rest_weight: float = 0.3
     forgetting_time: float = 60.0
     rls_block: int = 8
     p0_mass: float = 100.0
@@ -92,7 +95,7 @@ class EstimatorConfig:
             v = getattr(self, k)
             if not (isinstance(v, (int, float)) and v > 0):
                 raise ConfigError(f"{where}: '{k}' must be a positive number, got {v!r}")
-        for k in ("forgetting_time", "coulomb_hold", "v_min", "warmup", "detect_threshold_kg", "detect_threshold_rel",
+        for k in ("forgetting_time", "coulomb_hold", "v_min", "rest_weight", "warmup", "detect_threshold_kg", "detect_threshold_rel",
                   "detect_hold", "detect_refractory", "ci_floor_kg", "ci_floor_rel"):
             v = getattr(self, k)
             if not (isinstance(v, (int, float)) and v >= 0):

@@ -324,17 +324,21 @@ class PayloadEstimator:
         rls = self.rls
         k = len(ts)
         w = self.w[None, :]
+        yF = w * (Y - Ph[:, :, self.X] @ self._fixed)  # (k, 4) weighted torques, every row
+        PhiF = Ph[:, :, self.E] * w[:, :, None]  # (k, 4, n)
+        EF = yF - PhiF @ rls.theta  # a priori residuals, (k, 4)
         if cfg.v_min > 0:
-            # joints inside the stiction band carry unknown static friction: drop their rows
-            w = np.where(np.abs(Ph[:, self._d, 9 + self._d]) >= cfg.v_min, w, 0.0)
-        yE = w * (Y - Ph[:, :, self.X] @ self._fixed)  # (k, 4)
-        PhiE = Ph[:, :, self.E] * w[:, :, None]  # (k, 4, n)
-        E = yE - PhiE @ rls.theta  # a priori residuals, (k, 4)
+            # rows of joints inside the stiction band weigh rest_weight: at rest a seal holds an
+            # unknown, history-dependent part of the load (static friction the model lacks)
+            f = np.where(np.abs(Ph[:, self._d, 9 + self._d]) >= cfg.v_min, 1.0, cfg.rest_weight)
+            yE, PhiE, E = yF * f, PhiF * f[:, :, None], EF * f
+        else:
+            yE, PhiE, E = yF, PhiF, EF
         phi0 = PhiE[:, :, 0]
         g = np.einsum("ki,ki->k", phi0, phi0)
         u = np.einsum("ki,ki->k", phi0, E)  # payload score per sample
         ee = np.einsum("ki,ki->k", E, E) / 4.0
-        dm = np.where(g > 1e-9, u / np.where(g > 1e-9, g, 1.0), 0.0)
+        dm = np.where(g > 1e-9, u / np.where(g > 1e-9, g, 1.0), 0.0)  # eq. 37's residual, in kg
         lams = np.exp(-dts / self._T) if self._T > 0 else np.ones(k)
         m_hat = float(rls.theta[0])
         event = None

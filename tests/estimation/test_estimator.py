@@ -90,7 +90,7 @@ def test_a_load_change_is_detected_and_reconverges(rig):
 def _rls_vs_batch(rig, p0, block):
     log = synth_log(rig, 5.0, duration=15, seed=6)
     cfg = EstimatorConfig(forgetting_time=0.0, detect=False, p0_mass=p0, p0_coulomb=p0, p0_viscous=p0,
-                          rls_block=block)
+                          rls_block=block, v_min=0.0)  # every row weighs its joint's weight
     est = PayloadEstimator(rig, cfg)
     est.rls.lo[:] = -np.inf  # lift the bounds, so that both solve the same problem
     est.rls.hi[:] = np.inf
