@@ -183,7 +183,9 @@ def run_job(job: dict) -> dict:
         # what DIARC's indirect part had (tests/test_replay.py)
         from hydrolog.estimation import estimate_log
 
-        est = estimate_log(log, rig)
+        mr = (job.get("options") or {}).get("model_rig")
+        est_rig = load_rig(mr).replace(sample_time=rig.sample_time) if mr else rig  # C2's own model
+        est = estimate_log(log, est_rig)
         out["estimate"] = {"final_kg": float(est.m_hat[-1]), "probes": {}}
         for tp in job.get("probe_times", []):
             k = int(np.searchsorted(t, tp))
