@@ -154,3 +154,16 @@ def test_reset_forgets_everything(rig):
     est.reset()
     again = [est.update(Sample(t[i], q[i], pa[i], pb[i], q[i])).m_hat for i in range(len(t))]
     assert first == again and est.skipped == 0
+
+
+def test_jittered_time_stamps_give_the_same_trace_on_both_paths(rig):
+    log = synth_log(rig, 2.5, duration=8, seed=13)
+    fr = log.frame.copy()
+    rng = np.random.default_rng(0)
+    fr["t"] = fr["t"] + np.r_[0.0, rng.uniform(-0.004, 0.004, len(fr) - 1)]  # stays increasing
+    jit = Log(fr, log.meta)
+    a = estimate_log(jit, rig, vectorised=True)
+    b = estimate_log(jit, rig, vectorised=False)
+    np.testing.assert_allclose(a.m_hat, b.m_hat, rtol=0, atol=1e-11)
+    np.testing.assert_allclose(a.theta, b.theta, rtol=1e-11, atol=1e-10)
+    assert a.stats["gaps"] == 0 and abs(a.stats["mass_kg"] - 2.5) < 0.2
