@@ -96,3 +96,32 @@ def test_can_writers_round_trip_within_dbc_scaling(tmp_path, log, suffix):
     t0 = log.t[0]
     shifted = Log(log.frame.assign(t=log.frame["t"] - t0), log.meta)
     same_table(shifted, back, exact=False, cols=cols)
+
+
+def test_mcap_is_readable_by_the_mcap_library_alone(tmp_path):
+    """Issue 2: joint states at the log's rate, the pressure topics, the payload truth, the meta."""
+    import json
+
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    log = make_log(n=81)
+    p = tmp_path / "a.mcap"
+    write_log(log, p)
+    stamps, masses, topics = [], [], set()
+    with open(p, "rb") as f:
+        r = make_reader(f, decoder_factories=[DecoderFactory()])
+        for _, ch, msg, dec in r.iter_decoded_messages():
+            topics.add(ch.topic)
+            if ch.topic == "/joint_states":
+                stamps.append(msg.log_time)
+                assert list(dec.name) == ["j1", "j2", "j3", "j4"]
+            if ch.topic == "/hydrolog/extra":
+                labels = dec.layout.dim[0].label.split(",")
+                masses.append(dec.data[labels.index("m_true")])
+        meta = {m.name: m.metadata for m in r.iter_metadata()}
+    rate = 1e9 / np.median(np.diff(stamps))
+    np.testing.assert_allclose(rate, 1 / 0.025, rtol=1e-9)
+    assert {f"/hydraulics/j{i}/pressure_{s}" for i in range(1, 5) for s in "ab"} <= topics
+    np.testing.assert_array_equal(masses, log.frame["m_true"].to_numpy())
+    assert json.loads(meta["hydrolog"]["meta"])["rig"] == "lab4dof"
