@@ -215,7 +215,8 @@ class RigEmulator:
     # ------------------------------------------------------------------ run
     def run(self, duration: float, stop=None) -> EmulatorResult:
         """Emulate ``duration`` s (or until ``stop`` is set / no command in lock-step)."""
-        rng = None if self.seed is None else np.random.default_rng(self.seed)
+        # the simulator's noise stream for this seed (hydrolog.sim.simulate draws from [seed, 1])
+        rng = None if self.seed is None else np.random.default_rng([int(self.seed), 1])
         T = self.period
         K = int(round(duration / T))
         ts, us, ms, qs = [], [], [], []

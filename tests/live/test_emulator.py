@@ -1,0 +1,46 @@
+"""The rig emulator is the simulator's plant on a bus: same physical rig, same noise stream,
+same zero-order hold; only the DBC's scaling separates a live run from `simulate`."""
+
+import numpy as np
+import pytest
+
+from hydrolog.control import make_controller
+from hydrolog.errors import ConfigError
+from hydrolog.live.emulator import Fault
+from hydrolog.live.session import run_emulated
+
+from .conftest import short_scenario
+
+
+def test_lockstep_live_run_follows_simulate_up_to_can_scaling(rig, codec, live_config):
+    from hydrolog.sim import simulate
+
+    sc = short_scenario(1.0)
+    log = simulate(sc, rig=rig, controller="pid", duration=1.0)
+    run = run_emulated(rig, sc, make_controller("pid", rig), live_config, codec)
+    live = run.live.to_frame()
+    cols = lambda k: [f"{k}{i}" for i in range(1, 5)]  # noqa: E731
+    sim = log.frame.iloc[: len(live)]
+    # first sample: the same reading, up to the DBC step (angles 1e-6 rad, pressures 1 Pa)
+    assert np.max(np.abs(sim[cols("q")].to_numpy()[0] - live[cols("q")].to_numpy()[0])) <= 0.5e-6 + 1e-12
+    assert np.max(np.abs(sim[cols("pa")].to_numpy()[0] - live[cols("pa")].to_numpy()[0])) <= 0.5 + 1e-9
+    np.testing.assert_allclose(live[cols("qref")].to_numpy(), sim[cols("qref")].to_numpy(), rtol=0, atol=0.5e-6)
+    assert np.max(np.abs(sim[cols("u")].to_numpy()[0] - live[cols("u")].to_numpy()[0])) <= 1e-3
+    # over the second the two runs drift apart by sensor-step flips only: angles within one
+    # angle-sensor step (2 pi / 2^14 = 0.38 mrad; a one-period delay in the hold moves them by
+    # 3.8 mrad here, measured), commands within 0.1 V (a flip through the PID's derivative)
+    lsb = 2 * np.pi / 2**rig.sensors.angle_bits
+    assert np.max(np.abs(sim[cols("q")].to_numpy() - live[cols("q")].to_numpy())) <= lsb + 1e-6
+    assert np.max(np.abs(sim[cols("u")].to_numpy() - live[cols("u")].to_numpy())) <= 0.1
+    np.testing.assert_array_equal(run.emulator.m_true, sim["m_true"].to_numpy())
+
+
+def test_fault_text_parses_and_bad_ones_are_named():
+    assert Fault.parse("silence@1.5") == Fault("silence", 1.5)
+    assert Fault.parse("error_frame") == Fault("error_frame", 0.0)
+    with pytest.raises(ConfigError, match="unknown kind 'fire'"):
+        Fault.parse("fire@1")
+    with pytest.raises(ConfigError, match="is not KIND@SECONDS"):
+        Fault.parse("silence@soon")
+    with pytest.raises(ConfigError, match="must be >= 0 s"):
+        Fault.parse("silence@-1")
