@@ -13,14 +13,15 @@ def render_summary(stats: dict, source: str) -> str:
     """The short human summary of an estimate."""
     lo, hi = stats["ci95_kg"]
     lines = [f"{source}: payload {stats['mass_kg']:.3f} kg (95 % {lo:.3f} .. {hi:.3f} kg), "
-             f"estimating {stats['estimate']} with rig {stats['rig']}"]
+             f"estimating {stats['estimate']} with rig {stats.get('rig_source') or stats['rig']}"]
     conv = stats["converged_at_s"]
     lines.append(f"  converged at {_fmt(conv, '.2f')} s" if conv is not None else "  never converged")
     for i, s in enumerate(stats["segments"], 1):
         row = (f"  segment {i}: {s['t_start']:.2f}-{s['t_end']:.2f} s  {s['mass_kg']:.3f} kg"
                f" [{s['ci95_kg'][0]:.3f}, {s['ci95_kg'][1]:.3f}]")
         if "true_mass_kg" in s:
-            row += f"  true {s['true_mass_kg']:.3f} kg, error {_fmt(s['error_pct'], '+.2f')} %"
+            err = "n/a" if s["error_pct"] is None else f"{s['error_pct']:+.2f} %"
+            row += f"  true {s['true_mass_kg']:.3f} kg, error {err}"
         row += (f"  converged after {s['convergence_s']:.2f} s" if s["settled"] else "  never settled")
         lines.append(row)
     ev = stats["events"]
