@@ -320,23 +320,31 @@ class PayloadEstimator:
 
         ts, dts : (k,) s; Y : (k, 4) N m; Ph : (k, 4, 17).  Returns the event dict or None.
         """
+        return self._learn_rows(ts, dts, *self.rows(Y, Ph))
+
+    def rows(self, Y, Ph):
+        """The weighted rows RLS learns from: torques minus the fixed parameters' part.
+
+        Y : (k, 4) N m; Ph : (k, 4, 17).  Returns yE (k, 4), PhiE (k, 4, n) and the payload
+        column's squared norm g (k,).  Rows of joints inside the stiction band weigh
+        ``rest_weight``: at rest a seal holds an unknown, history-dependent part of the load
+        (static friction the model lacks).
+        """
+        cfg = self.cfg
+        w = self.w[None, :]
+        if cfg.v_min > 0:
+            w = w * np.where(np.abs(Ph[:, self._d, 9 + self._d]) >= cfg.v_min, 1.0, cfg.rest_weight)
+        yE = w * (Y - Ph[:, :, self.X] @ self._fixed)  # (k, 4)
+        PhiE = Ph[:, :, self.E] * w[:, :, None]  # (k, 4, n)
+        phi0 = PhiE[:, :, 0]
+        return yE, PhiE, np.einsum("ki,ki->k", phi0, phi0)
+
+    def _learn_rows(self, ts, dts, yE, PhiE, g):
         cfg = self.cfg
         rls = self.rls
         k = len(ts)
-        w = self.w[None, :]
-        yF = w * (Y - Ph[:, :, self.X] @ self._fixed)  # (k, 4) weighted torques, every row
-        PhiF = Ph[:, :, self.E] * w[:, :, None]  # (k, 4, n)
-        EF = yF - PhiF @ rls.theta  # a priori residuals, (k, 4)
-        if cfg.v_min > 0:
-            # rows of joints inside the stiction band weigh rest_weight: at rest a seal holds an
-            # unknown, history-dependent part of the load (static friction the model lacks)
-            f = np.where(np.abs(Ph[:, self._d, 9 + self._d]) >= cfg.v_min, 1.0, cfg.rest_weight)
-            yE, PhiE, E = yF * f, PhiF * f[:, :, None], EF * f
-        else:
-            yE, PhiE, E = yF, PhiF, EF
-        phi0 = PhiE[:, :, 0]
-        g = np.einsum("ki,ki->k", phi0, phi0)
-        u = np.einsum("ki,ki->k", phi0, E)  # payload score per sample
+        E = yE - PhiE @ rls.theta  # a priori residuals, (k, 4)
+        u = np.einsum("ki,ki->k", PhiE[:, :, 0], E)  # payload score per sample
         ee = np.einsum("ki,ki->k", E, E) / 4.0
         dm = np.where(g > 1e-9, u / np.where(g > 1e-9, g, 1.0), 0.0)  # eq. 37's residual, in kg
         lams = np.exp(-dts / self._T) if self._T > 0 else np.ones(k)
@@ -510,19 +518,17 @@ def _lowpass_run(x, sigma, dts):
 def _runs(est: PayloadEstimator, t, good):
     """(start, stop) index pairs of the runs of good, evenly spaced samples."""
     N = len(t)
-    runs = []
-    i = 0
+    if N == 0:
+        return []
     lim = est.cfg.gap_factor * est.ts
-    while i < N:
-        if not good[i]:
-            i += 1
-            continue
-        j = i + 1
-        while j < N and good[j] and 0 < t[j] - t[j - 1] <= lim:
-            j += 1
-        runs.append((i, j))
-        i = j
-    return runs
+    dt = np.diff(t)
+    # a run continues from k-1 to k when both are good and the step is a normal one
+    cont = np.zeros(N, bool)
+    cont[1:] = good[1:] & good[:-1] & (dt > 0) & (dt <= lim)
+    starts = np.nonzero(good & ~cont)[0]
+    breaks = np.append(np.nonzero(~cont)[0], N)
+    ends = breaks[np.searchsorted(breaks, starts, side="right")]  # first break after the start
+    return [(int(i), int(j)) for i, j in zip(starts, ends)]
 
 
 def log_regressors(est: PayloadEstimator, t, q, pa, pb):
@@ -536,8 +542,10 @@ def log_regressors(est: PayloadEstimator, t, q, pa, pb):
     N = len(t)
     good = (np.isfinite(t) & np.all(np.isfinite(q), 1) & np.all(np.isfinite(pa), 1)
             & np.all(np.isfinite(pb), 1))
-    y = np.full((N, 4), np.nan)
-    Phi = np.full((N, 4, 17), np.nan)
+    y = np.empty((N, 4))
+    Phi = np.empty((N, 4, 17))
+    y[~good] = np.nan
+    Phi[~good] = np.nan
     start = np.zeros(N, bool)
     learnable = np.zeros(N, bool)
     for i, j in _runs(est, t, good):
@@ -572,6 +580,11 @@ def run_vectorised(est: PayloadEstimator, t, q, pa, pb, keep_regressor=False):
         changed[i] = True
 
     k = est._k
+    yE = np.zeros((N, 4))
+    PhiE = np.zeros((N, 4, len(est.E)))
+    gE = np.zeros(N)
+    if learnable.any():
+        yE[learnable], PhiE[learnable], gE[learnable] = est.rows(y[learnable], Phi[learnable])
     prev_end = 0
     for i, j in _runs(est, t, good):
         bad = np.arange(prev_end, i)
@@ -592,7 +605,7 @@ def run_vectorised(est: PayloadEstimator, t, q, pa, pb, keep_regressor=False):
                 sl = slice(b0, b0 + k)
                 idx = lrn[sl]
                 if len(idx) == k:
-                    est._learn_block(t[idx], dts[sl], y[idx], Phi[idx])
+                    est._learn_rows(t[idx], dts[sl], yE[idx], PhiE[idx], gE[idx])
                     rec(int(idx[-1]))
                 else:  # a partial block waits for the next restart or the end, as per sample
                     est._buf = [(float(t[m]), float(dts[b0 + n]), y[m], Phi[m]) for n, m in enumerate(idx)]

@@ -29,9 +29,6 @@ import numpy as np
 from hydrolog.model.kinematics import elevations
 
 
-_MAXJK = np.maximum.outer(np.arange(3), np.arange(3))  # [k, j] -> max(j, k)
-
-
 class BodyTerms:
     """Closed-form unit-mass momenta, energy gradients and gravity columns of every body.
 
@@ -89,9 +86,18 @@ class BodyTerms:
         p[..., 1:] = vr[..., None] * dr + vz[..., None] * dz + (self.Ip * phid)[..., None] * self.mask
         k = np.zeros((N, 5, 4))
         # d dr_j / dq_{k+1} = -dz_{max(j,k)},  d dz_j / dq_{k+1} = dr_{max(j,k)}
-        qpe = qp[:, :, None, :]  # (N, 1, 1, 3) over j
-        dvr = -(dz[..., _MAXJK] * qpe).sum(-1)  # (N, 5, 3) over k
-        dvz = (dr[..., _MAXJK] * qpe).sum(-1)
+        # sum_j dz_{max(j,k)} qp_j = dz_k (qp_0 + .. + qp_k) + sum_{j>k} dz_j qp_j
+        Q = np.cumsum(qp, -1)  # (N, 1, 3)
+        tz = dz * qp  # (N, 5, 3)
+        tr = dr * qp
+        dvr = np.empty_like(dz)
+        dvz = np.empty_like(dz)
+        dvr[..., 2] = -dz[..., 2] * Q[..., 2]
+        dvr[..., 1] = -(dz[..., 1] * Q[..., 1] + tz[..., 2])
+        dvr[..., 0] = -(dz[..., 0] * Q[..., 0] + tz[..., 1] + tz[..., 2])
+        dvz[..., 2] = dr[..., 2] * Q[..., 2]
+        dvz[..., 1] = dr[..., 1] * Q[..., 1] + tr[..., 2]
+        dvz[..., 0] = dr[..., 0] * Q[..., 0] + tr[..., 1] + tr[..., 2]
         w2 = (w1**2)[..., None]
         k[..., 1:] = (r[..., None] * dr * w2 + vr[..., None] * dvr + vz[..., None] * dvz
                       + (dI * sa * ca)[..., None] * w2 * self.mask)
