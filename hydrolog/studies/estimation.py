@@ -279,7 +279,7 @@ def table3_rows(results, label: str, payloads):
 def table3_acceptance(rows) -> dict:
     """The issue's Table 3 targets, checked on the rows of one rig file."""
     ok = {r["mass_kg"]: r for r in rows}
-    empty = [r for r in rows if r["mass_kg"] == 0 and "avg_kg" in r]
+    empty = [r for r in rows if r["mass_kg"] == 0]
     loaded = [r for r in rows if r["mass_kg"] > 0 and "avg_kg" in r]
     never = sum(r["never_settled"] for r in rows)
     cov_n = sum(r.get("settled_samples", 0) for r in rows)
@@ -287,11 +287,13 @@ def table3_acceptance(rows) -> dict:
     return {
         "avg_error_le_2pct": bool(loaded) and all(r["error_avg_pct"] <= 2.0 for r in loaded),
         "worst_avg_error_pct": max((r["error_avg_pct"] for r in loaded), default=None),
-        "no_run_off_by_gt_5pct": bool(loaded) and all(r["worst_run_error_pct"] <= 5.0 for r in loaded),
+        "no_run_off_by_gt_5pct": bool(loaded) and all(r["worst_run_error_pct"] <= 5.0 for r in loaded)
+        and not any(r["never_settled"] for r in rows if r["mass_kg"] > 0),  # a run that never settles is off
         "worst_run_error_pct": max((r["worst_run_error_pct"] for r in loaded), default=None),
         "empty_within_0p1kg": bool(empty) and all(abs(r["avg_kg"]) <= 0.1 and r["worst_run_error_kg"] <= 0.1
-                                                   for r in empty),
-        "empty_avg_kg": empty[0]["avg_kg"] if empty else None,
+                                                   and r["never_settled"] == 0 for r in empty),
+        "empty_avg_kg": empty[0].get("avg_kg") if empty else None,
+        "empty_final_worst_kg": empty[0].get("final_worst_kg") if empty else None,
         "convergence_le_10s": never == 0 and all(r["convergence_max_s"] <= 10.0 for r in rows if "avg_kg" in r),
         "convergence_max_s": max((r["convergence_max_s"] for r in rows if "avg_kg" in r), default=None),
         "never_settled_runs": never,
@@ -339,7 +341,8 @@ def run_table3(recipe: dict, out: Path, jobs: int = 2) -> dict:
         md += [md_table(headers, trs), ""]
         md += [f"- error of the average <= 2 %: {acc['avg_error_le_2pct']} (worst {_f(acc['worst_avg_error_pct'], '.2f')} %)",
                f"- no run's settled average off by > 5 %: {acc['no_run_off_by_gt_5pct']} (worst {_f(acc['worst_run_error_pct'], '.2f')} %)",
-               f"- empty arm within 0.1 kg: {acc['empty_within_0p1kg']} (avg {_f(acc['empty_avg_kg'])} kg)",
+               f"- empty arm within 0.1 kg: {acc['empty_within_0p1kg']} (settled avg {_f(acc['empty_avg_kg'])} kg, "
+               f"worst final {_f(acc['empty_final_worst_kg'])} kg)",
                f"- convergence <= 10 s: {acc['convergence_le_10s']} (max {_f(acc['convergence_max_s'], '.2f')} s, "
                f"{acc['never_settled_runs']} runs never settled)",
                f"- 95 % interval coverage of settled samples: {_f(acc['coverage'] * 100 if acc['coverage'] is not None else None, '.1f')} %", ""]

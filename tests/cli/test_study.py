@@ -31,7 +31,8 @@ def test_tiny_table3_study_writes_markdown_and_json(tmp_path):
 
 def _run(mass, m_hat, covered):
     seg = {"convergence_s": 1.0, "settled": True}
-    return {"mass": mass, "by_rig": {"x": {"segments": [seg], "settled": [{"m_hat": m_hat, "covered": covered}]}}}
+    return {"mass": mass, "by_rig": {"x": {"segments": [seg], "settled": [{"m_hat": m_hat, "covered": covered}],
+                                           "final_kg": m_hat[-1]}}}
 
 
 def test_table3_aggregation_and_acceptance():
@@ -43,6 +44,10 @@ def test_table3_aggregation_and_acceptance():
     acc = table3_acceptance(rows)
     assert acc["avg_error_le_2pct"] and acc["no_run_off_by_gt_5pct"] and acc["empty_within_0p1kg"]
     assert acc["coverage"] == pytest.approx(5 / 6) and not acc["coverage_ge_90pct"]
+    never = _run(0.0, [0.3], 0)
+    never["by_rig"]["x"]["settled"] = [None]
+    acc = table3_acceptance(table3_rows(runs + [never], "x", [0.0, 5.0]))
+    assert not acc["empty_within_0p1kg"] and acc["never_settled_runs"] == 1 and not acc["convergence_le_10s"]
 
 
 def test_unknown_kind_is_an_error(tmp_path):
