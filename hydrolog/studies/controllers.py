@@ -175,9 +175,10 @@ def run_job(job: dict) -> dict:
     out["plant"] = {k: log.meta.extra["plant"][k] for k in ("saturation_fraction", "end_stop_time_s",
                                                              "pump_demand_ratio")}
     u = log.block("u")
-    out["diverged"] = bool(not np.all(np.isfinite(q[np.isfinite(q).any(1)])) or
-                           max(out["whole"]["max_error_deg"]) > 5.0)
     out["u_sat_fraction"] = float(np.mean(np.abs(u) >= 0.999 * rig.joints[0].valve.u_max))
+    # unusable: the loop rings (> 1 deg) or the valves sit at their limits (> 20 % of the time)
+    out["diverged"] = bool(not np.all(np.isfinite(q[np.isfinite(q).any(1)]))
+                           or max(out["whole"]["max_error_deg"]) > 1.0 or out["u_sat_fraction"] > 0.2)
     if job["controller"].startswith("diarc") and job.get("estimate", True):
         # the closed-loop estimate: replaying the log through the same estimator gives exactly
         # what DIARC's indirect part had (tests/test_replay.py)
@@ -316,7 +317,7 @@ def run_controllers(recipe: dict, out: Path, jobs: int = 2) -> dict:
                "position bandwidth must stay well below omega_h), so a faster sample time alone does not "
                "cure it.  The retuned k1 (10-16 1/s) is what runs here.", "",
                md_table(["Sample time (ms)", "Max error j1..j4 (deg)", "Time at +-u_max (%)",
-                         "Unusable (> 5 deg)"],
+                         "Unusable (> 1 deg or > 20 % at +-u_max)"],
                         [[_f(1000 * r["sample_time"], ".1f"), ", ".join(_f(x) for x in r["whole"]["max_error_deg"]),
                           _f(100 * r["u_sat_fraction"], ".1f"), "yes" if r["diverged"] else "no"] for r in t1])]
     data = {"kind": "controllers", "recipe": recipe.get("_source"), "scenario": scenario, "seeds": seeds,
