@@ -143,7 +143,9 @@ class RigEmulator:
         from hydrolog.sim import resolve_schedule
         from hydrolog.sim.perturb import LAB_RIG_SEED, nominal_rig, perturb_rig
         from hydrolog.sim.plant import Plant
+        from hydrolog.sim.scenario import validate_scenario
 
+        validate_scenario(scenario, rig)  # the reference must stay inside the joints and strokes
         load = resolve_schedule(scenario, load_mass, load_schedule)
         physical = nominal_rig(rig) if ideal else perturb_rig(rig, LAB_RIG_SEED if rig_seed is None else rig_seed)
         q0 = scenario.trajectory.evaluate(np.array([0.0]))[0][0]

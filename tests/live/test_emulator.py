@@ -44,3 +44,14 @@ def test_fault_text_parses_and_bad_ones_are_named():
         Fault.parse("silence@soon")
     with pytest.raises(ConfigError, match="must be >= 0 s"):
         Fault.parse("silence@-1")
+
+
+def test_scenario_leaving_the_joint_range_is_refused(rig, codec):
+    from hydrolog.live.emulator import RigEmulator
+    from hydrolog.sim.scenario import scenario_from_dict
+
+    sc = scenario_from_dict({"name": "bad", "description": "", "duration": 1.0, "load_schedule": [[0.0, 0.0]],
+                             "trajectory": {"waypoints_deg": [[0, 20, -60, 10], [120, 20, -60, 10]],
+                                            "move_time": 0.5, "dwell": 0.2}}, "bad.toml")
+    with pytest.raises(ConfigError, match="leaves joint j1's range"):
+        RigEmulator.from_scenario(None, codec, rig, sc)
