@@ -297,3 +297,17 @@ def test_observer_records_the_commands_another_controller_sends(rig, codec, live
     np.testing.assert_array_equal(heard[:-1], sent[:-1])  # the last command may come after the end
     np.testing.assert_array_equal(obs.to_frame()[["q1", "pa1"]].to_numpy(),
                                   box["drv"].to_frame()[["q1", "pa1"]].to_numpy())
+
+
+def test_rate_limit_holds_on_the_bus_and_the_record_keeps_both_commands(rig, codec, live_config):
+    import dataclasses
+
+    cfg = dataclasses.replace(live_config, safety=dataclasses.replace(live_config.safety, rate_limit=4.0))
+    run = run_emulated(rig, short_scenario(1.0), make_controller("pid", rig), cfg, codec)
+    f = run.live.to_frame()
+    sent = f[[f"usent{i}" for i in range(1, 5)]].to_numpy()
+    cmd = f[[f"u{i}" for i in range(1, 5)]].to_numpy()
+    steps = np.abs(np.diff(np.vstack([np.zeros(4), sent]), axis=0))
+    assert np.max(steps) <= 4.0 * rig.sample_time + 1e-3  # 0.1 V per period, plus the DBC's 1 mV
+    assert np.max(np.abs(cmd - sent)) > 0.5  # the controller asked for more than it got
+    np.testing.assert_array_equal(run.emulator.u, sent)
