@@ -8,17 +8,15 @@ nothing else reads the TOML file.  Units are SI throughout.
 from __future__ import annotations
 
 import dataclasses
-import tomllib
 import types
 import typing
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 from typing import Any
 
 from hydrolog.errors import ConfigError
-
-RECIPES = Path(__file__).resolve().parent.parent / "recipes"
+from hydrolog.recipes import RECIPES, read_toml  # noqa: F401 (RECIPES re-exported)
 
 
 @dataclass(frozen=True)
@@ -291,18 +289,7 @@ def load_rig(path: str | Path) -> Rig:
     ConfigError
         The file is missing, is not TOML, or lacks a key (the message names it).
     """
-    p = Path(path)
-    if not p.exists() and not p.suffix:
-        p = RECIPES / "rigs" / f"{path}.toml"
-    try:
-        with open(p, "rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: no such rig file") from None
-    except tomllib.TOMLDecodeError as err:
-        raise ConfigError(f"{p}: not valid TOML: {err}") from err
-    except OSError as err:
-        raise ConfigError(f"{p}: {err}") from err
+    data, p = read_toml(path, "rigs", "rig file")
     data = dict(data)
     data.setdefault("source", str(p))
     rig = _build(Rig, data, "", str(p))

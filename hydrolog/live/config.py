@@ -8,12 +8,12 @@ these with :func:`dataclasses.replace`.
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from hydrolog.errors import ConfigError
-from hydrolog.rig import RECIPES, _build
+from hydrolog.recipes import RECIPES, read_toml
+from hydrolog.rig import _build
 
 
 @dataclass(frozen=True)
@@ -92,18 +92,7 @@ def load_live_config(path: str | Path | None = None) -> LiveConfig:
     ConfigError
         Missing file, bad TOML, unknown key or bad value (the message names the key).
     """
-    p = Path(path) if path is not None else RECIPES / "live" / "default.toml"
-    if not p.exists() and not p.suffix:
-        p = RECIPES / "live" / f"{path}.toml"
-    try:
-        with open(p, "rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: no such live settings file") from None
-    except tomllib.TOMLDecodeError as err:
-        raise ConfigError(f"{p}: not valid TOML: {err}") from err
-    except OSError as err:
-        raise ConfigError(f"{p}: {err}") from err
+    data, p = read_toml("default" if path is None else path, "live", "live settings file")
     data = dict(data)
     data.setdefault("source", str(p))
     return validate_config(_build(LiveConfig, data, "", str(p)), str(p))

@@ -20,14 +20,13 @@ Angles are written in degrees for the reader (the key says so) and turned into r
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from hydrolog.errors import ConfigError
-from hydrolog.rig import RECIPES
+from hydrolog.recipes import read_toml
 from hydrolog.sim.trajectory import P2P, LoadSchedule, supply_demand
 
 #: the scenarios that ship in recipes/scenarios
@@ -173,18 +172,8 @@ def parse_schedule(value, what: str = "--load-schedule") -> LoadSchedule:
 
 def load_scenario(path_or_name) -> Scenario:
     """Read a scenario file, or one of recipes/scenarios by name (``paper_p2p``, ...)."""
-    p = Path(path_or_name)
-    if not p.exists() and not p.suffix:
-        p = RECIPES / "scenarios" / f"{path_or_name}.toml"
-    try:
-        with open(p, "rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError:
-        raise ConfigError(f"{path_or_name}: no such scenario (known: {', '.join(SCENARIO_NAMES)})") from None
-    except tomllib.TOMLDecodeError as err:
-        raise ConfigError(f"{p}: not valid TOML: {err}") from err
-    except OSError as err:
-        raise ConfigError(f"{p}: {err}") from err
+    data, p = read_toml(path_or_name, "scenarios", "scenario",
+                        f" (known: {', '.join(SCENARIO_NAMES)})")
     return scenario_from_dict(data, str(p))
 
 
