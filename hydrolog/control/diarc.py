@@ -42,7 +42,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -132,14 +131,9 @@ def load_diarc_config(path=None) -> DiarcConfig:
     ConfigError
         Missing file, bad TOML, a missing or malformed key (named in the message).
     """
-    p = Path(path) if path is not None else DEFAULT_CONFIG
-    try:
-        with open(p, "rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError:
-        raise ConfigError(f"{p}: no such controller config") from None
-    except (tomllib.TOMLDecodeError, OSError) as err:
-        raise ConfigError(f"{p}: {err}") from err
+    from hydrolog.recipes import read_toml
+
+    data, p = read_toml(path if path is not None else DEFAULT_CONFIG, "controllers", "controller config")
     name = data.get("gains", "retuned")
     sets = []
     for key, tab in data.items():

@@ -31,14 +31,12 @@ Gain sets (both per joint 1..4):
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass, fields, replace
-from pathlib import Path
 
 import numpy as np
 
 from hydrolog.errors import ConfigError
-from hydrolog.rig import RECIPES
+from hydrolog.recipes import RECIPES, read_toml
 
 
 @dataclass(frozen=True)
@@ -91,14 +89,7 @@ def gains_from_dict(d: dict, path: str = "pid gains") -> PIDGains:
 
 def load_pid_gains(path=None, table: str = "retuned") -> PIDGains:
     """Read gain set ``table`` (``retuned`` or ``paper``) from a pid TOML file."""
-    p = Path(path) if path else PID_TOML
-    try:
-        with open(p, "rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError:
-        raise ConfigError(f"{p}: no such PID gains file") from None
-    except tomllib.TOMLDecodeError as err:
-        raise ConfigError(f"{p}: not valid TOML: {err}") from err
+    data, p = read_toml(path if path else PID_TOML, "controllers", "PID gains file")
     if table not in data or not isinstance(data[table], dict):
         raise ConfigError(f"{p}: no table [{table}] (have: {', '.join(k for k in data if isinstance(data[k], dict))})")
     return gains_from_dict(data[table], f"{p} [{table}]")

@@ -6,13 +6,12 @@ CLI flags override fields with :func:`dataclasses.replace`.
 from __future__ import annotations
 
 import dataclasses
-import tomllib
 from dataclasses import dataclass
-from pathlib import Path
 
+from hydrolog import recipes
 from hydrolog.errors import ConfigError
 
-RECIPES = Path(__file__).resolve().parent.parent.parent / "recipes" / "estimators"
+RECIPES = recipes.RECIPES / "estimators"
 
 #: what can be estimated (the rest of the 17 columns of eq. 6 is taken from the rig file)
 ESTIMATE_SETS = {
@@ -116,21 +115,10 @@ def load_estimator_config(path_or_name=None) -> EstimatorConfig:
     Unknown keys and bad values raise :class:`ConfigError` naming the key and the file.
     """
     if path_or_name is None:
-        p = RECIPES / "default.toml"
-        if not p.exists():
+        path_or_name = RECIPES / "default.toml"
+        if not path_or_name.exists():
             return EstimatorConfig().validate()
-    else:
-        p = Path(path_or_name)
-        if not p.exists() and not p.suffix:
-            p = RECIPES / f"{path_or_name}.toml"
-    try:
-        data = tomllib.loads(p.read_text())
-    except FileNotFoundError:
-        raise ConfigError(f"{path_or_name}: no such estimator settings file") from None
-    except tomllib.TOMLDecodeError as err:
-        raise ConfigError(f"{p}: not valid TOML: {err}") from err
-    except OSError as err:
-        raise ConfigError(f"{p}: {err}") from err
+    data, p = recipes.read_toml(path_or_name, "estimators", "estimator settings file")
     return config_from_dict(data, str(p))
 
 

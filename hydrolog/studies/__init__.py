@@ -10,12 +10,12 @@ the DIARC engineer (one line each).
 from __future__ import annotations
 
 import importlib
-import tomllib
 from pathlib import Path
 
+from hydrolog import recipes
 from hydrolog.errors import ConfigError
 
-RECIPES = Path(__file__).resolve().parent.parent.parent / "recipes" / "studies"
+RECIPES = recipes.RECIPES / "studies"
 
 #: kind -> "module:function"
 KINDS: dict[str, str] = {
@@ -29,17 +29,7 @@ KINDS: dict[str, str] = {
 
 def load_recipe(path_or_name) -> dict:
     """Read a study recipe (a path, or a name in recipes/studies); it must have ``kind``."""
-    p = Path(path_or_name)
-    if not p.exists() and not p.suffix:
-        p = RECIPES / f"{path_or_name}.toml"
-    try:
-        data = tomllib.loads(p.read_text())
-    except FileNotFoundError:
-        raise ConfigError(f"{path_or_name}: no such study recipe") from None
-    except tomllib.TOMLDecodeError as err:
-        raise ConfigError(f"{p}: not valid TOML: {err}") from err
-    except OSError as err:
-        raise ConfigError(f"{p}: {err}") from err
+    data, p = recipes.read_toml(path_or_name, "studies", "study recipe")
     kind = data.get("kind")
     if kind not in KINDS:
         raise ConfigError(f"{p}: 'kind' must be one of {', '.join(sorted(KINDS))}, got {kind!r}")
