@@ -41,8 +41,23 @@ PARAM_GROUPS = (
 # ------------------------------------------------------------------ plot functions (one ax each)
 
 
-def plot_joint_error(ax, t, q, qref, joint: int):
+def _decorate(ax, title: str, ylabel: str, legend: str | None = "small", ncol: int = 1,
+              xlabel: str = "time [s]"):
+    """Title, axis labels, a legend (font size ``legend``; None: no legend) and a light grid."""
+    ax.set_title(title)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    if legend is not None:
+        ax.legend(loc="upper right", fontsize=legend, ncol=ncol)
+    ax.grid(True, lw=0.3)
+    return ax
+
+
+def plot_joint_error(ax, t, q, qref, joint: int, label: str | None = None, color: str = "C0"):
     """Tracking error e = q - qref of one joint in degrees (paper Fig. 6 and 10).
+
+    Called once per run on the same ``ax`` with a ``label`` each (and a ``color``), it
+    compares runs (e.g. C1 / C2 / C3) on one joint, with a legend.
 
     Parameters
     ----------
@@ -50,15 +65,43 @@ def plot_joint_error(ax, t, q, qref, joint: int):
     t : ndarray, shape (N,), s
     q, qref : ndarray, shape (N,), rad, measured and desired angle of the joint
     joint : int, 1-based joint number (for the title)
+    label : legend entry of this run, or None (no legend)
+    color : matplotlib colour of the line
     """
     e = (np.asarray(q, float) - np.asarray(qref, float)) * RAD2DEG  # eq. 10: Z1 = q - q_d
-    ax.plot(t, e, lw=0.8, color="C0")
+    ax.plot(t, e, lw=0.8, color=color, label=label)
     ax.axhline(0.0, color="0.6", lw=0.5)
-    ax.set_title(f"Joint {joint} tracking error")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("e = q - q_ref [deg]")
-    ax.grid(True, lw=0.3)
-    return ax
+    return _decorate(ax, f"Joint {joint} tracking error", "e = q - q_ref [deg]",
+                     legend="x-small" if label is not None else None)
+
+
+def plot_estimate_error(ax, m_true, m_est, label: str | None = None, marker: str = "o",
+                        color: str = "C0", rel: float = 0.05, floor: float = 0.1):
+    """Payload estimate minus the true mass per run, against the true mass (Table 3's runs).
+
+    The shaded band is the settling rule of the Table 3 figures, |m_hat - m| <= max(rel m,
+    floor) (DESIGN.md); call once per group of runs (e.g. per rig file) with a ``label`` each.
+
+    Parameters
+    ----------
+    ax : matplotlib Axes
+    m_true : ndarray, shape (R,), kg, true payload of each run
+    m_est : ndarray, shape (R,), kg, the run's estimate (e.g. the average of its settled part)
+    label, marker, color : legend entry, marker and colour of these runs
+    rel, floor : the band's relative half-width (-) and its floor, kg
+    """
+    m_true = np.asarray(m_true, float)
+    err = np.asarray(m_est, float) - m_true
+    ax.plot(m_true, err, ls="none", marker=marker, color=color, ms=5, alpha=0.8, label=label)
+    grid = np.unique(np.concatenate([m_true, [0.0]])) if m_true.size else np.array([0.0, 1.0])
+    grid = np.linspace(grid.min() - 0.25, grid.max() + 0.25, 50)
+    half = np.maximum(rel * np.abs(grid), floor)
+    band = [c for c in ax.collections if c.get_label() == "settled band"]
+    if not band:
+        ax.fill_between(grid, -half, half, color="0.88", lw=0, zorder=0, label="settled band")
+    ax.axhline(0.0, color="0.5", lw=0.6)
+    return _decorate(ax, "Payload estimate per run against the truth", "m_hat - m [kg]",
+                     xlabel="true payload m [kg]")
 
 
 def plot_load_point_error(ax, t, p, pref):
@@ -73,12 +116,7 @@ def plot_load_point_error(ax, t, p, pref):
     for k, axis in enumerate("xyz"):
         ax.plot(t, e[:, k], lw=0.8, label=f"e_{axis}")
     ax.axhline(0.0, color="0.6", lw=0.5)
-    ax.set_title("Load-point tracking error (Cartesian)")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("position error [cm]")
-    ax.legend(loc="upper right", fontsize="small")
-    ax.grid(True, lw=0.3)
-    return ax
+    return _decorate(ax, "Load-point tracking error (Cartesian)", "position error [cm]")
 
 
 def plot_payload(ax, t, m_hat, m_lo=None, m_hi=None, m_true=None,
@@ -117,12 +155,7 @@ def plot_payload(ax, t, m_hat, m_lo=None, m_hi=None, m_true=None,
         lo, hi = float(core.min()), float(core.max())
         pad = max(0.15 * (hi - lo), 0.5)
         ax.set_ylim(lo - pad, hi + pad)
-    ax.set_title("Payload mass estimate")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("payload [kg]")
-    ax.legend(loc="upper right", fontsize="small")
-    ax.grid(True, lw=0.3)
-    return ax
+    return _decorate(ax, "Payload mass estimate", "payload [kg]")
 
 
 def plot_parameters(ax, t, theta, names: Sequence[str], title: str, unit: str):
@@ -137,12 +170,7 @@ def plot_parameters(ax, t, theta, names: Sequence[str], title: str, unit: str):
     theta = np.asarray(theta, float).reshape(len(t), -1)
     for k, name in enumerate(names):
         ax.plot(t, theta[:, k], lw=0.9, label=name)
-    ax.set_title(f"Estimates: {title}")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel(f"estimate [{unit}]")
-    ax.legend(loc="upper right", fontsize="x-small", ncol=min(len(names), 3))
-    ax.grid(True, lw=0.3)
-    return ax
+    return _decorate(ax, f"Estimates: {title}", f"estimate [{unit}]", legend="x-small", ncol=min(len(names), 3))
 
 
 def plot_pressures(ax, t, pa, pb, joint: int, ps=None):
@@ -158,12 +186,7 @@ def plot_pressures(ax, t, pa, pb, joint: int, ps=None):
     ax.plot(t, np.asarray(pb, float) * PA2BAR, lw=0.8, label="p_b (rod side)")
     if ps is not None:
         ax.plot(t, np.asarray(ps, float) * PA2BAR, lw=0.6, color="0.5", ls="--", label="p_s (supply)")
-    ax.set_title(f"Joint {joint} chamber pressures")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("pressure [bar]")
-    ax.legend(loc="upper right", fontsize="x-small")
-    ax.grid(True, lw=0.3)
-    return ax
+    return _decorate(ax, f"Joint {joint} chamber pressures", "pressure [bar]", legend="x-small")
 
 
 def plot_valve_command(ax, t, u=None, ucmd=None, joint: int = 1):
@@ -178,12 +201,7 @@ def plot_valve_command(ax, t, u=None, ucmd=None, joint: int = 1):
         ax.plot(t, u, lw=0.8, label="u recorded")
     if ucmd is not None:
         ax.plot(t, ucmd, lw=0.8, ls="--", label="u_cmd replayed")
-    ax.set_title(f"Joint {joint} valve command")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("valve voltage [V]")
-    ax.legend(loc="upper right", fontsize="x-small")
-    ax.grid(True, lw=0.3)
-    return ax
+    return _decorate(ax, f"Joint {joint} valve command", "valve voltage [V]", legend="x-small")
 
 
 def plot_excitation(ax, t, excitation, threshold: float | None = None):
@@ -202,12 +220,7 @@ def plot_excitation(ax, t, excitation, threshold: float | None = None):
         if np.any(low):
             ax.fill_between(t, 0, 1, where=low, transform=ax.get_xaxis_transform(),
                             color="C3", alpha=0.12, lw=0)
-    ax.set_title("Excitation of the payload parameter")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("excitation [-]")
-    ax.legend(loc="upper right", fontsize="small")
-    ax.grid(True, lw=0.3)
-    return ax
+    return _decorate(ax, "Excitation of the payload parameter", "excitation [-]")
 
 
 # ------------------------------------------------------------------ figure builders (trace -> Figure)

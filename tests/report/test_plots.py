@@ -56,6 +56,32 @@ def test_joint_error_plots_q_minus_qref_in_degrees(trace):
     assert "[deg]" in ax.get_ylabel() and "[s]" in ax.get_xlabel()
 
 
+def test_joint_error_of_several_runs_on_one_ax_has_a_legend(trace):
+    f = trace.frame
+    ax = _ax()
+    for k, lab in enumerate(("C1", "C2")):
+        plots.plot_joint_error(ax, f["t"], f["q1"] + 0.01 * k, f["qref1"], 1, label=lab, color=f"C{k}")
+    runs = [ln for ln in ax.lines if ln.get_label() in ("C1", "C2")]
+    assert [ln.get_label() for ln in runs] == ["C1", "C2"] and runs[0].get_color() != runs[1].get_color()
+    np.testing.assert_allclose(runs[1].get_ydata() - runs[0].get_ydata(), np.rad2deg(0.01), rtol=1e-9)
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["C1", "C2"]
+
+
+def test_estimate_error_plot_is_estimate_minus_truth_with_the_settling_band():
+    m, est = np.array([0.0, 2.5, 5.0, 7.5]), np.array([0.05, 2.45, 5.2, 7.4])
+    ax = plots.plot_estimate_error(_ax(), m, est, label="calibrated")
+    ax = plots.plot_estimate_error(ax, m, est + 0.1, label="nominal", marker="s", color="C1")
+    pts = [ln for ln in ax.lines if ln.get_label() in ("calibrated", "nominal")]
+    np.testing.assert_allclose(pts[0].get_xdata(), m)
+    np.testing.assert_allclose(pts[0].get_ydata(), est - m, atol=1e-12)
+    np.testing.assert_allclose(pts[1].get_ydata(), est + 0.1 - m, atol=1e-12)
+    bands = [c for c in ax.collections if c.get_label() == "settled band"]
+    assert len(bands) == 1  # drawn once however many groups
+    ys = bands[0].get_paths()[0].vertices[:, 1]
+    np.testing.assert_allclose([ys.max(), ys.min()], [0.05 * 7.75, -0.05 * 7.75], rtol=1e-9)
+    assert "[kg]" in ax.get_ylabel() and "[kg]" in ax.get_xlabel()
+
+
 def test_load_point_error_is_the_cartesian_difference_in_cm(trace, rig):
     f = trace.frame
     q, qref = f[[f"q{i}" for i in range(1, 5)]].to_numpy(), f[[f"qref{i}" for i in range(1, 5)]].to_numpy()
