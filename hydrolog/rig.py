@@ -139,6 +139,8 @@ class Rig:
     sensors: Sensors
     plant: Plant
     source: str = ""
+    #: the log this rig file was calibrated on (``hydrolog calibrate``); "" for a nominal file
+    calibration: str = ""
 
     @property
     def n(self) -> int:
@@ -302,6 +304,8 @@ def rig_to_toml(rig: Rig, header: str = "") -> str:
     lines = [f"# {ln}" for ln in header.splitlines()] if header else []
     d = dataclasses.asdict(rig)
     d.pop("source", None)
+    if not d.get("calibration"):
+        d.pop("calibration", None)
     joints = d.pop("joints")
 
     def val(v):

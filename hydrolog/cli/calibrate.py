@@ -42,5 +42,6 @@ def calibrate(log_file, rig_file, map_file, config_file, output, offsets, as_jso
     else:
         click.echo(f"{output}: calibrated from {log_file} ({rep['samples']} samples)")
         for k, v in rep["identified"].items():
-            click.echo(f"  {k:6s} {v:10.3f}   (was {rep['nominal'][k]:.3f})")
+            flag = "   at its bound: this log does not tell it" if k in rep["at_bound"] else ""
+            click.echo(f"  {k:6s} {v:10.3f}   (was {rep['nominal'][k]:.3f}){flag}")
         click.echo(f"  residual RMS per joint: {rms} N m")

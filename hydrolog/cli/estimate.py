@@ -34,6 +34,9 @@ def render_summary(stats: dict, source: str) -> str:
         lines.append(f"  skipped {stats['skipped_samples']} samples with NaN and "
                      f"{stats['dropped_samples']} missing from the time axis ({stats['gaps']} gaps); "
                      f"the estimate was held through them")
+    if not stats.get("rig_calibrated", True):
+        lines.append("  rig file not calibrated: the interval covers measurement noise, not the rig file's own "
+                     "error (run `hydrolog calibrate` on an empty-arm log of this machine)")
     lines.append(f"  {stats['samples_per_s']:.0f} samples/s, {stats['log_seconds_per_s']:.0f} x real time")
     return "\n".join(lines)
 

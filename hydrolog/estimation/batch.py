@@ -162,10 +162,8 @@ def calibrate(log, rig, config=None, offsets: bool = False):
     sc = np.linalg.norm(A, axis=0)
     sc[sc == 0] = 1.0
     if not offsets:  # keep the rig file's offsets: identify masses and friction only
-        b = b - A[:, 12:] @ nominal[12:]
         lo[12:], hi[12:] = nominal[12:] - 1e-12, nominal[12:] + 1e-12
-    res = lsq_linear(A / sc, b if offsets else b + A[:, 12:] @ nominal[12:],
-                     bounds=(lo * sc, hi * sc), method="bvls")
+    res = lsq_linear(A / sc, b, bounds=(lo * sc, hi * sc), method="bvls")
     theta = res.x / sc
     r = (b - A @ theta).reshape(-1, 4) / np.where(w > 0, w, np.inf)
     names = rig.arm.param_names[1:]
@@ -175,8 +173,17 @@ def calibrate(log, rig, config=None, offsets: bool = False):
         fr = dataclasses.replace(j.friction, coulomb=float(theta[4 + i]), viscous=float(theta[8 + i]),
                                  offset=float(theta[12 + i]))
         joints.append(dataclasses.replace(j, link=link, friction=fr))
-    rig_out = dataclasses.replace(rig, joints=tuple(joints))
+    src = str(log.meta.source or "a log")
+    rig_out = dataclasses.replace(rig, joints=tuple(joints), calibration=src)
+    # a value on its bound was not told by this log (e.g. a light link's gravity under seal friction)
+    free = hi > lo + 1e-9
+
+    def near(bound):
+        return np.isfinite(bound) & (np.abs(theta - bound) <= 1e-9 * np.maximum(1.0, np.abs(bound)))
+
+    on_bound = free & (near(lo) | near(hi))
     report = {"identified": dict(zip(names, map(float, theta))),
+              "at_bound": [nm for nm, hit in zip(names, on_bound) if hit],
               "nominal": dict(zip(names, map(float, nominal))),
               "residual_rms_Nm": [float(v) for v in np.sqrt(np.mean(r**2, 0))],
               "samples": int(learnable.sum()), "log": str(log.meta.source or "")}

@@ -673,6 +673,7 @@ def estimate_log(log, rig, config: EstimatorConfig | None = None, vectorised: bo
         "config": est.cfg.name,
         "rig": rig.name,
         "rig_source": rig.source,
+        "rig_calibrated": bool(rig.calibration),
         "theta_final": {nm: float(v) for nm, v in zip(est.param_names, out["theta"][-1])},
     })
     if vec:

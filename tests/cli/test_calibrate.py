@@ -47,6 +47,28 @@ def test_calibration_recovers_link_masses_and_helps_the_estimate(tmp_path, rig):
         errs[label] = abs(json.loads(r.output)["mass_kg"] - 2.5)
     assert errs["cal"] < 0.05 < errs["nominal"] and errs["cal"] < errs["nominal"] / 3
     assert cal.joints[1].link.mass == pytest.approx(got[0])
+    assert cal.calibration.endswith("empty.csv") and load_rig("lab4dof").calibration == ""
+    # the parameters a log cannot tell are named; the clean synthetic log tells m_2..m_4
+    assert not {"m_2", "m_3", "m_4"} & set(rep["at_bound"])
+    # the human summary warns only when the rig file is nominal
+    for rf, warned in ((str(out), False), ("lab4dof", True)):
+        r = CliRunner().invoke(cli, ["estimate", str(loaded), "--rig", rf])
+        assert r.exit_code == 0 and ("rig file not calibrated" in r.output) is warned, r.output
+        r = CliRunner().invoke(cli, ["estimate", str(loaded), "--rig", rf, "--json"])
+        assert json.loads(r.output)["rig_calibrated"] is not warned
+
+
+def test_calibrate_names_parameters_on_their_bounds(tmp_path, rig):
+    """Without seal friction in the plant, a rig whose friction is zero puts Fc on its 0 bound."""
+    phys = _perturbed(rig)
+    phys = dataclasses.replace(phys, joints=tuple(
+        dataclasses.replace(j, friction=dataclasses.replace(j.friction, viscous=0.0)) for j in phys.joints))
+    empty = tmp_path / "empty.csv"
+    write_log(synth_log(phys, 0.0, duration=20, seed=21, noise=False), empty)
+    r = CliRunner().invoke(cli, ["calibrate", str(empty), "-o", str(tmp_path / "c.toml")])
+    assert r.exit_code == 0, r.output
+    flagged = [ln.split()[0] for ln in r.output.splitlines() if "at its bound" in ln]
+    assert flagged and set(flagged) <= {f"Fc_{i}" for i in range(1, 5)} | {f"Fv_{i}" for i in range(1, 5)}
 
 
 def test_calibrate_refuses_a_loaded_log(tmp_path, rig):
