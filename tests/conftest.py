@@ -25,3 +25,21 @@ def fixtures_dir():
     if not FIXTURES.is_dir():
         pytest.skip(f"real recorded fixtures not found at {FIXTURES}")
     return FIXTURES
+
+
+def _check_self_contained_html(path):
+    """A report page that opens offline: its images inline (data: URIs), no external reference."""
+    import re
+
+    page = Path(path).read_text()
+    assert page.startswith("<!DOCTYPE html>") and "</html>" in page
+    srcs = re.findall(r'(?:src|href)\s*=\s*"([^"]*)"', page)
+    assert srcs and all(s.startswith("data:image/png;base64,") for s in srcs), srcs[:3]
+    assert not re.search(r"https?://|<link\b|<script\b|url\(", page)
+    return page
+
+
+@pytest.fixture
+def self_contained_html():
+    """Check an HTML page is self-contained (inline images, no external link); returns its text."""
+    return _check_self_contained_html

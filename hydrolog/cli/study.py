@@ -8,7 +8,7 @@ import click
 @click.command()
 @click.argument("recipe", metavar="RECIPE")
 @click.option("-o", "--output", "out_dir", required=True, type=click.Path(file_okay=False),
-              help="Folder for the markdown and JSON results (created).")
+              help="Folder for the markdown, HTML and JSON results and the figures (created).")
 @click.option("-j", "--jobs", default=2, show_default=True, type=click.IntRange(1, 64),
               help="Parallel processes for the simulated runs.")
 @click.option("--json", "as_json", is_flag=True, help="Print the study's acceptance figures as JSON.")
@@ -26,4 +26,4 @@ def study(recipe, out_dir, jobs, as_json):
         return
     md = Path(out_dir) / f"{data['kind']}.md"
     click.echo(md.read_text())
-    click.echo(f"wrote {md} and {md.with_suffix('.json')}")
+    click.echo(f"wrote {md}, {md.with_suffix('.html')} and {md.with_suffix('.json')}")

@@ -13,14 +13,15 @@ handling_tracking : Set 2 with C2: per payload the joint and load-point tracking
     95th percentile of |e|) and the closed-loop estimate of C2's own estimator at
     ``probe_time``.
 
-Output: ``<kind>.md`` and ``<kind>.json`` in the output folder.  Runs go to parallel
+Output, through the report code (:mod:`hydrolog.studies.output`): ``<kind>.md``,
+``<kind>.html`` (self-contained), ``<kind>.json`` and the figures' PNGs (tracking error per
+joint of one run per controller or payload) in the output folder.  Runs go to parallel
 processes (``jobs``).
 """
 
 from __future__ import annotations
 
-import json
-import math
+import functools
 import os
 import tempfile
 from concurrent.futures import ProcessPoolExecutor
@@ -29,6 +30,8 @@ from pathlib import Path
 import numpy as np
 
 from hydrolog.errors import ConfigError
+from hydrolog.studies.output import (figure_joint_errors_compare, fmt, recipe_value, series, table as _table,
+                                     write_study)
 
 LABELS = {"pid": "C1", "diarc": "C2", "diarc-noload": "C3"}
 
@@ -36,73 +39,15 @@ LABELS = {"pid": "C1", "diarc": "C2", "diarc-noload": "C3"}
 # ---------------------------------------------------------------- small helpers
 
 
-def _get(recipe, key, default, kind):
-    v = recipe.get(key, default)
-    src = recipe.get("_source", "study recipe")
-    if v is None:
-        return None
-    if kind == "num_list":
-        if not isinstance(v, list) or not v or any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in v):
-            raise ConfigError(f"{src}: '{key}' must be a non-empty array of numbers")
-        return [float(x) for x in v]
-    if kind == "int_list":
-        if not isinstance(v, list) or not v or any(isinstance(x, bool) or not isinstance(x, int) for x in v):
-            raise ConfigError(f"{src}: '{key}' must be a non-empty array of integers")
-        return list(v)
-    if kind == "str_list":
-        if not isinstance(v, list) or not v or any(not isinstance(x, str) for x in v):
-            raise ConfigError(f"{src}: '{key}' must be a non-empty array of names")
-        return list(v)
-    if kind is float:
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or v < 0 or not math.isfinite(v):
-            raise ConfigError(f"{src}: '{key}' must be a number >= 0, got {v!r}")
-        return float(v)
-    if kind is int and (isinstance(v, bool) or not isinstance(v, int)):
-        raise ConfigError(f"{src}: '{key}' must be an integer, got {v!r}")
-    if kind is str and not isinstance(v, str):
-        raise ConfigError(f"{src}: '{key}' must be a string, got {v!r}")
-    return v
+#: recipe values: a float may be 0 here (eval_from_s = 0)
+_get = functools.partial(recipe_value, zero_ok=True)
+_f = functools.partial(fmt, missing="n/a")
 
 
 def _known(recipe, keys):
     bad = sorted(k for k in recipe if not k.startswith("_") and k not in keys)
     if bad:
         raise ConfigError(f"{recipe.get('_source', 'study recipe')}: unknown key '{bad[0]}'")
-
-
-def md_table(headers, rows) -> str:
-    lines = ["| " + " | ".join(headers) + " |", "|" + "|".join("---" for _ in headers) + "|"]
-    lines += ["| " + " | ".join(str(x) for x in r) + " |" for r in rows]
-    return "\n".join(lines)
-
-
-def _f(v, spec=".3f"):
-    return "n/a" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, spec)
-
-
-def _clean(o):
-    if isinstance(o, dict):
-        return {str(k): _clean(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_clean(v) for v in o]
-    if isinstance(o, np.ndarray):
-        return _clean(o.tolist())
-    if isinstance(o, (np.floating, float)):
-        return float(o) if math.isfinite(float(o)) else None
-    if isinstance(o, (np.integer,)):
-        return int(o)
-    if isinstance(o, np.bool_):
-        return bool(o)
-    return o
-
-
-def _write(out: Path, kind: str, md: str, data: dict) -> None:
-    for name, text in ((f"{kind}.md", md), (f"{kind}.json", json.dumps(_clean(data), indent=2, allow_nan=False))):
-        p = out / name
-        fd, tmp = tempfile.mkstemp(prefix=f".{name}.", dir=out)
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-        os.replace(tmp, p)
 
 
 def _run_all(fn, jobs_list, jobs):
@@ -172,6 +117,8 @@ def run_job(job: dict) -> dict:
                      "cartesian": tr.cartesian(),
                      "cart_max_axis_cm": [tr.stats[f"cart_max_error_cm_{a}"] for a in "xyz"],
                      "cart_p95_axis_cm": [tr.stats[f"cart_p95_cm_{a}"] for a in "xyz"]}
+    if job.get("keep_series"):
+        out["series"] = series(t, q=q, qref=qref)  # for the study's figure; not in the JSON
     out["plant"] = {k: log.meta.extra["plant"][k] for k in ("saturation_fraction", "end_stop_time_s",
                                                              "pump_demand_ratio")}
     u = log.block("u")
@@ -262,41 +209,50 @@ def run_controllers(recipe: dict, out: Path, jobs: int = 2) -> dict:
             "duration": duration, "schedule": sched, "eval_from": eval_from}
     cal = calibrate_rig(recipe, out)
     model = {"model_rig": cal["path"]} if cal else {}
-    jl = [dict(base, controller=c, seed=s, options=model if c != "pid" else None) for c in ctrls for s in seeds]
+    jl = [dict(base, controller=c, seed=s, options=model if c != "pid" else None, keep_series=s == seeds[0])
+          for c in ctrls for s in seeds]
     jl += [dict(base, controller="diarc", seed=seeds[0], duration=t1_dur, sample_time=ts,
                 options={"gains": "table1", **model}, label="table1", estimate=False) for ts in t1_rates]
     results = _run_all(run_job, jl, jobs)
+    kept = {LABELS[r["controller"]]: r.pop("series") for r in results if "series" in r}
     main = [r for r in results if r.get("label") != "table1"]
     table = {LABELS[c]: _aggregate([r for r in main if r["controller"] == c]) for c in ctrls}
     acc = controllers_acceptance(table)
 
-    md = [f"# Section 4 on the simulated rig: {scenario}, C1 / C2 / C3", "",
-          f"Non-ideal plant (the lab's rig, noise seeds {seeds}), sample time from the rig file; C2 and C3 "
-          + ("use the rig file calibrated on an empty-arm run (calibrated_rig.toml), " if cal else
-             "use the nominal rig file, ")
-          + 
-          f"figures over t >= {eval_from:g} s (max over seeds, RMSE and IAE averaged). "
-          "Table 2's form; RMSE in deg here (the paper's column says 1e-6 deg).", ""]
+    from hydrolog.report.render import Section
+
+    title = f"Section 4 on the simulated rig: {scenario}, C1 / C2 / C3"
+    intro = (f"Non-ideal plant (the lab's rig, noise seeds {seeds}), sample time from the rig file; C2 and C3 "
+             + ("use the rig file calibrated on an empty-arm run (calibrated_rig.toml), " if cal else
+                "use the nominal rig file, ")
+             + f"figures over t >= {eval_from:g} s (max over seeds, RMSE and IAE averaged). "
+             "Table 2's form; RMSE in deg here (the paper's column says 1e-6 deg).")
     rows = []
     for lab in ("C1", "C2", "C3"):
         d = table[lab]
         for j in range(4):
             rows.append([lab if j == 0 else "", f"Joint-{j + 1}", _f(d["max_error_deg"][j]), _f(d["rmse_deg"][j], ".4f"),
                          _f(d["iae_deg_s"][j]), _f(d["whole_max_error_deg"][j])])
-    md.append(md_table(["Controller", "Angle", "Max error (deg)", "RMSE (deg)", "IAE (deg s)",
-                        "Max error, whole run (deg)"], rows))
-    md += ["", "Reduction of C2's max error (%):", "",
-           md_table(["", "Joint-1", "Joint-2", "Joint-3", "Joint-4"],
-                    [["vs C3"] + [_f(x, ".1f") for x in acc["reduction_vs_c3_pct"]],
-                     ["vs C1"] + [_f(x, ".1f") for x in acc["reduction_vs_c1_pct"]]]),
-           "", f"Load point max error: " + ", ".join(f"{k} {_f(table[k]['cart_max_error_cm'])} cm" for k in table),
-           "", "Acceptance (issue 5): C2 < C3 < C1 per joint: "
-           + ", ".join(f"j{j + 1} {'yes' if o else 'NO'}" for j, o in enumerate(acc["order_c2_lt_c3_lt_c1"]))
-           + f"; C2 cuts C3's max by >= 25 % on joints 2-4: {'yes' if acc['reduction_vs_c3_ge_25pct_joints_2_4'] else 'NO'}"]
+    tables = [_table("Tracking per joint (Table 2's form)",
+                     ["Controller", "Angle", "Max error (deg)", "RMSE (deg)", "IAE (deg s)",
+                      "Max error, whole run (deg)"], rows),
+              _table("Reduction of C2's max error (%)", ["", "Joint-1", "Joint-2", "Joint-3", "Joint-4"],
+                     [["vs C3"] + [_f(x, ".1f") for x in acc["reduction_vs_c3_pct"]],
+                      ["vs C1"] + [_f(x, ".1f") for x in acc["reduction_vs_c1_pct"]]])]
+    notes = ["Load point max error: " + ", ".join(f"{k} {_f(table[k]['cart_max_error_cm'])} cm" for k in table),
+             "Acceptance (issue 5): C2 < C3 < C1 per joint: "
+             + ", ".join(f"j{j + 1} {'yes' if o else 'NO'}" for j, o in enumerate(acc["order_c2_lt_c3_lt_c1"]))
+             + f"; C2 cuts C3's max by >= 25 % on joints 2-4: {'yes' if acc['reduction_vs_c3_ge_25pct_joints_2_4'] else 'NO'}"]
     est = [r.get("estimate") for r in main if r["controller"] == "diarc"]
     if est and est[0]:
-        md += ["", "C2's closed-loop payload estimate at the end: "
-               + ", ".join(f"{_f(e['final_kg'])} kg" for e in est)]
+        notes.append("C2's closed-loop payload estimate at the end: "
+                     + ", ".join(f"{_f(e['final_kg'])} kg" for e in est))
+    figures = {"tracking_errors": figure_joint_errors_compare(
+        kept, f"Joint tracking error of C1 / C2 / C3 on {scenario}, noise seed {seeds[0]}")}
+    captions = {"tracking_errors": f"Tracking error e = q - q_ref per joint, deg, of each controller on "
+                                   f"{scenario} (noise seed {seeds[0]}, the whole run)"}
+    sections = [Section("Tracking per joint", text=intro, tables=tables),
+                Section("Acceptance", text="\n\n".join(notes), figures=["tracking_errors"])]
     t1 = [r for r in results if r.get("label") == "table1"]
     if t1:
         from hydrolog.control.diarc import load_diarc_config
@@ -308,23 +264,25 @@ def run_controllers(recipe: dict, out: Path, jobs: int = 2) -> dict:
         q0 = sc.trajectory.evaluate(np.array([0.0]))[0][0]
         wh = hydraulic_frequencies(rg, q0, load_mass if load_mass is not None else sc.load.mass_at(np.array([0.0]))[0])
         k1 = np.array(dict(load_diarc_config().sets)["table1"].k1)
-        md += ["", "## Table 1 gains (the paper's) at several sample times", "",
-               f"Table 1's k1 = {k1.tolist()} 1/s asks the position loop for more than the rig gives: "
-               f"k1 dt = {[round(float(x), 2) for x in k1 * rg.sample_time]} at {1000 * rg.sample_time:g} ms "
-               "(a sampled loop around a flow-controlled actuator needs k1 dt well below 1), and k1 is of "
-               f"the order of the joints' hydraulic natural frequencies {[round(float(x)) for x in wh]} rad/s "
-               f"(k1 / omega_h = {[round(float(x), 2) for x in k1 / wh]}, start pose with the payload; a "
-               "position bandwidth must stay well below omega_h), so a faster sample time alone does not "
-               "cure it.  The retuned k1 (10-16 1/s) is what runs here.", "",
-               md_table(["Sample time (ms)", "Max error j1..j4 (deg)", "Time at +-u_max (%)",
-                         "Unusable (> 1 deg or > 20 % at +-u_max)"],
-                        [[_f(1000 * r["sample_time"], ".1f"), ", ".join(_f(x) for x in r["whole"]["max_error_deg"]),
-                          _f(100 * r["u_sat_fraction"], ".1f"), "yes" if r["diverged"] else "no"] for r in t1])]
+        sections.append(Section(
+            "Table 1 gains (the paper's) at several sample times",
+            text=f"Table 1's k1 = {k1.tolist()} 1/s asks the position loop for more than the rig gives: "
+                 f"k1 dt = {[round(float(x), 2) for x in k1 * rg.sample_time]} at {1000 * rg.sample_time:g} ms "
+                 "(a sampled loop around a flow-controlled actuator needs k1 dt well below 1), and k1 is of "
+                 f"the order of the joints' hydraulic natural frequencies {[round(float(x)) for x in wh]} rad/s "
+                 f"(k1 / omega_h = {[round(float(x), 2) for x in k1 / wh]}, start pose with the payload; a "
+                 "position bandwidth must stay well below omega_h), so a faster sample time alone does not "
+                 "cure it.  The retuned k1 (10-16 1/s) is what runs here.",
+            tables=[_table("Table 1 gains per sample time",
+                           ["Sample time (ms)", "Max error j1..j4 (deg)", "Time at +-u_max (%)",
+                            "Unusable (> 1 deg or > 20 % at +-u_max)"],
+                           [[_f(1000 * r["sample_time"], ".1f"), ", ".join(_f(x) for x in r["whole"]["max_error_deg"]),
+                             _f(100 * r["u_sat_fraction"], ".1f"), "yes" if r["diverged"] else "no"] for r in t1])]))
     data = {"kind": "controllers", "recipe": recipe.get("_source"), "scenario": scenario, "seeds": seeds,
             "calibration": cal,
             "eval_from_s": eval_from, "table2": table, "acceptance": acc, "runs": results,
             "rigs": {"nominal": {"acceptance": acc}}}
-    _write(out, "controllers", "\n".join(md) + "\n", data)
+    write_study(out, "controllers", title, sections, data, figures, captions)
     return data
 
 
@@ -366,8 +324,10 @@ def run_handling_tracking(recipe: dict, out: Path, jobs: int = 2) -> dict:
     cal = calibrate_rig(recipe, out) if ctrl != "pid" else None
     if cal:
         base["options"] = {"model_rig": cal["path"]}
-    jl = [dict(base, seed=s, mass=m, schedule=f"0:0,{pick}:{m}") for m in payloads for s in seeds]
+    jl = [dict(base, seed=s, mass=m, schedule=f"0:0,{pick}:{m}", keep_series=s == seeds[0])
+          for m in payloads for s in seeds]
     results = _run_all(run_job, jl, jobs)
+    kept = {f"{r['mass']:g} kg": r.pop("series") for r in results if "series" in r}
     rows = []
     for r in results:
         w = r["whole"]
@@ -382,24 +342,34 @@ def run_handling_tracking(recipe: dict, out: Path, jobs: int = 2) -> dict:
             row["final_kg"] = e["final_kg"]
         rows.append(row)
     acc = handling_acceptance(rows)
-    md = [f"# Set 2 (handling) with {LABELS.get(ctrl, ctrl)} on the simulated rig: {scenario}", "",
-          f"Payload picked at {pick:g} s; " + ("the controller's model and estimator use the rig file "
-          "calibrated on an empty-arm run; " if cal else "the nominal rig file; ")
-          + "figures over the whole run; the load point's error is "
-          "|p(q) - p(qref)| (per-axis maxima beside it).", "",
-          md_table(["Mass kg", "Seed", "Joint max abs(e) j1..j4 (deg)", "95 % of abs(e) j1..j4 (deg)",
-                    "Load point max (cm)", "95 % (cm)", "Max x/y/z (cm)", f"m_hat at {tp:g} s", "Error %"],
-                   [[_f(r["mass_kg"], ".1f"), r["seed"], ", ".join(_f(x) for x in r["max_error_deg"]),
-                     ", ".join(_f(x) for x in r["p95_deg"]), _f(r["cart_max_cm"]), _f(r["cart_p95_cm"]),
-                     "/".join(_f(x, ".2f") for x in r["cart_max_axis_cm"]), _f(r.get("m_hat_at_probe")),
-                     _f(r.get("estimate_error_pct_at_probe"), ".1f")] for r in rows]),
-          "", "Acceptance (issue 5): joints <= 0.7 deg and 95 % <= 0.2 deg: "
-          + ("yes" if acc["joint_within_limits"] else "NO")
-          + "; load point <= 1 cm and 95 % <= 0.5 cm: " + ("yes" if acc["cartesian_within_limits"] else "NO")
-          + f"; heaviest vs lightest max error change: joints {_f(acc['heavy_vs_light_joint_change_pct'], '.1f')} %, "
-          f"load point {_f(acc['heavy_vs_light_cart_change_pct'], '.1f')} % (<= 20 %: "
-          + ("yes" if acc["heavy_within_20pct_of_light"] else "NO") + ")"]
+    from hydrolog.report.render import Section
+
+    who = LABELS.get(ctrl, ctrl)
+    title = f"Set 2 (handling) with {who} on the simulated rig: {scenario}"
+    intro = (f"Payload picked at {pick:g} s; " + ("the controller's model and estimator use the rig file "
+             "calibrated on an empty-arm run; " if cal else "the nominal rig file; ")
+             + "figures over the whole run; the load point's error is "
+             "|p(q) - p(qref)| (per-axis maxima beside it).")
+    tab = _table("Tracking and estimate per payload and seed",
+                 ["Mass kg", "Seed", "Joint max abs(e) j1..j4 (deg)", "95 % of abs(e) j1..j4 (deg)",
+                  "Load point max (cm)", "95 % (cm)", "Max x/y/z (cm)", f"m_hat at {tp:g} s", "Error %"],
+                 [[_f(r["mass_kg"], ".1f"), r["seed"], ", ".join(_f(x) for x in r["max_error_deg"]),
+                   ", ".join(_f(x) for x in r["p95_deg"]), _f(r["cart_max_cm"]), _f(r["cart_p95_cm"]),
+                   "/".join(_f(x, ".2f") for x in r["cart_max_axis_cm"]), _f(r.get("m_hat_at_probe")),
+                   _f(r.get("estimate_error_pct_at_probe"), ".1f")] for r in rows])
+    verdict = ("Acceptance (issue 5): joints <= 0.7 deg and 95 % <= 0.2 deg: "
+               + ("yes" if acc["joint_within_limits"] else "NO")
+               + "; load point <= 1 cm and 95 % <= 0.5 cm: " + ("yes" if acc["cartesian_within_limits"] else "NO")
+               + f"; heaviest vs lightest max error change: joints {_f(acc['heavy_vs_light_joint_change_pct'], '.1f')} %, "
+               f"load point {_f(acc['heavy_vs_light_cart_change_pct'], '.1f')} % (<= 20 %: "
+               + ("yes" if acc["heavy_within_20pct_of_light"] else "NO") + ")")
+    figures = {"tracking_errors": figure_joint_errors_compare(
+        kept, f"Joint tracking error of {who} per payload on {scenario}, noise seed {seeds[0]}")}
+    captions = {"tracking_errors": f"Tracking error e = q - q_ref per joint, deg, with each payload "
+                                   f"(picked at {pick:g} s; noise seed {seeds[0]})"}
+    sections = [Section("Tracking per payload", text=intro, tables=[tab]),
+                Section("Acceptance", text=verdict, figures=["tracking_errors"])]
     data = {"kind": "handling_tracking", "recipe": recipe.get("_source"), "scenario": scenario, "calibration": cal,
             "controller": ctrl, "rows": rows, "acceptance": acc, "rigs": {"nominal": {"acceptance": acc}}}
-    _write(out, "handling_tracking", "\n".join(md) + "\n", data)
+    write_study(out, "handling_tracking", title, sections, data, figures, captions)
     return data

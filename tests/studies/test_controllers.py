@@ -38,14 +38,19 @@ def test_handling_acceptance():
     assert not acc["heavy_within_20pct_of_light"]
 
 
-def test_short_controllers_study(tmp_path):
+def test_short_controllers_study(tmp_path, self_contained_html):
     rec = tmp_path / "c.toml"
     rec.write_text('kind = "controllers"\nscenario = "paper_sim"\nseeds = [0]\nduration = 2.0\n'
                    'table1_sample_times = [0.025]\ntable1_duration = 1.0\ncalibrate = false\n')
     data = run_study(rec, tmp_path / "out", jobs=1)
     md = (tmp_path / "out" / "controllers.md").read_text()
     assert "| C2 | Joint-1 |" in md and "vs C3" in md and "Table 1 gains" in md
+    assert "![" in md and "(tracking_errors.png)" in md
+    page = self_contained_html(tmp_path / "out" / "controllers.html")
+    assert "<td>C2</td><td>Joint-1</td>" in page and "Table 1 gains" in page
+    assert (tmp_path / "out" / "tracking_errors.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     back = json.loads((tmp_path / "out" / "controllers.json").read_text())
+    assert not any("series" in r for r in back["runs"])  # the figure's arrays stay out of the JSON
     assert set(back["table2"]) == {"C1", "C2", "C3"}
     assert len(data["acceptance"]["reduction_vs_c3_pct"]) == 4
     assert [r["sample_time"] for r in back["runs"] if r.get("label") == "table1"] == [0.025]
