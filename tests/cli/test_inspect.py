@@ -9,21 +9,8 @@ from click.testing import CliRunner
 
 from hydrolog.cli.main import cli
 from hydrolog.io import write_log
+import hydrolog_tests_io_helpers as _h  # tests/io/conftest.py, loaded by tests/cli/conftest.py
 
-
-def _io_helpers():
-    """tests/io/conftest.py's log factory, loaded by path (tests are not a package)."""
-    import importlib.util
-    from pathlib import Path
-
-    spec = importlib.util.spec_from_file_location(
-        "hydrolog_tests_io_helpers", Path(__file__).resolve().parent.parent / "io" / "conftest.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-_h = _io_helpers()
 make_log = _h.make_log
 
 
