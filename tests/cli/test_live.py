@@ -117,6 +117,15 @@ def test_live_fault_exits_1_with_one_line(rig, codec, channel, tmp_path, fault, 
     np.testing.assert_array_equal(emu.u[-1], np.zeros(4))  # the rig's valves ended at 0 V
 
 
+def _register_bus(monkeypatch, interface: str, cls) -> None:
+    """Register ``cls`` as python-can interface ``interface`` the way plugins are (can.interfaces.BACKENDS)."""
+    mod = types.ModuleType(f"hydrolog_test_{interface}_bus")
+    setattr(mod, cls.__name__, cls)
+    monkeypatch.setitem(sys.modules, mod.__name__, mod)
+    monkeypatch.setitem(can.interfaces.BACKENDS, interface, (mod.__name__, cls.__name__))
+    monkeypatch.setattr(can.util, "VALID_INTERFACES", can.util.VALID_INTERFACES | {interface})
+
+
 class _ExplodingBus(VirtualBus):
     def _recv_internal(self, timeout):
         self.n = getattr(self, "n", 0) + 1
@@ -127,11 +136,7 @@ class _ExplodingBus(VirtualBus):
 
 def test_live_bus_exception_through_a_python_can_plugin_exits_1(rig, codec, channel, monkeypatch):
     """A bus class registered the way python-can plugins are (can.interfaces.BACKENDS)."""
-    mod = types.ModuleType("hydrolog_test_exploding_bus")
-    mod.ExplodingBus = _ExplodingBus
-    monkeypatch.setitem(sys.modules, mod.__name__, mod)
-    monkeypatch.setitem(can.interfaces.BACKENDS, "exploding", (mod.__name__, "ExplodingBus"))
-    monkeypatch.setattr(can.util, "VALID_INTERFACES", can.util.VALID_INTERFACES | {"exploding"})
+    _register_bus(monkeypatch, "exploding", _ExplodingBus)
     finish = Emulator.start(rig, codec, channel)
     res = _invoke(["live", "--can", "--interface", "exploding", "--channel", channel, "--controller", "pid",
                    "--lockstep"])
@@ -147,11 +152,7 @@ class _DeafBus(VirtualBus):
 
 
 def test_live_that_cannot_send_says_so_not_that_valves_are_zero(rig, codec, channel, monkeypatch):
-    mod = types.ModuleType("hydrolog_test_deaf_bus")
-    mod.DeafBus = _DeafBus
-    monkeypatch.setitem(sys.modules, mod.__name__, mod)
-    monkeypatch.setitem(can.interfaces.BACKENDS, "deaf", (mod.__name__, "DeafBus"))
-    monkeypatch.setattr(can.util, "VALID_INTERFACES", can.util.VALID_INTERFACES | {"deaf"})
+    _register_bus(monkeypatch, "deaf", _DeafBus)
     finish = Emulator.start(rig, codec, channel)
     res = _invoke(["live", "--can", "--interface", "deaf", "--channel", channel, "--controller", "pid",
                    "--lockstep"])
