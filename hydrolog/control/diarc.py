@@ -94,6 +94,7 @@ class DiarcConfig:
     use_estimator: bool = True
     deadband_comp: float = 0.0
     deadband_width: float = 0.02
+    start_seed: bool = True
     source: str = ""
 
     def with_gain_set(self, name: str) -> "DiarcConfig":
@@ -257,6 +258,31 @@ def project_d(d_hat, rate, d_max, dt):
     return np.clip(new, -d_max, d_max)
 
 
+def static_payload(arm, acts, q, pa, pb, theta, weights, m_max):
+    """The payload that balances the measured torques at rest (eq. 2, 7 with qd = qdd = 0), kg.
+
+    Weighted least squares on the payload column alone, the other parameters from ``theta``:
+    m_s = sum_j w_j^2 y_j (tau_j - phi_j^T theta|m_t=0) / sum_j w_j^2 y_j^2 with y = the
+    payload's gravity column, clipped to [0, m_max].  (Coulomb friction drops out at rest:
+    s(0) = 0; static friction the model lacks is the error of this figure.)
+
+    Parameters
+    ----------
+    q : (4,) rad; pa, pb : (4,) Pa; theta : (17,) in arm.param_names order
+    weights : (4,) 1/(N m), row weights (the estimator's 1/torque_scale); m_max : kg
+    """
+    Y = arm.regressor(q, np.zeros(4), np.zeros(4))  # eq. 7 at rest: gravity and offsets
+    th = np.array(theta, float)
+    th[0] = 0.0
+    r = acts.torque(q, pa, pb) - Y @ th  # eq. 2: tau = mu F_L, minus what the links need
+    w2 = np.asarray(weights, float) ** 2
+    g = Y[:, 0]
+    den = float(np.sum(w2 * g * g))
+    if not den > 0:
+        return 0.0
+    return float(np.clip(np.sum(w2 * g * r) / den, 0.0, m_max))
+
+
 def valve_command(Q_Ld, pa, pb, ps, pt, kq, V_a, V_b, A_a, A_b, u_max, deadband=0.0, width=0.02):
     """U_v from Q_Ld through the inverse of eq. 5, saturated at +-u_max, shape (4,), V.
 
@@ -351,12 +377,30 @@ class DiarcController:
         self.t_last = None
         self._diag: dict = {}
         self.estimator.reset()
+        self._seed_sum = 0.0
+        self._seed_n = 0
+
+    def _start_seed(self, q, pa, pb) -> None:
+        """Smooth start: until the estimator has learnt from its first block (its filters'
+        warm-up, ~0.5 s), C2 takes the payload from the static torque balance of the samples
+        seen so far (their mean, :func:`static_payload`) instead of the estimator's initial 0,
+        so a payload already in the gripper does not make the arm sag at start-up."""
+        if not self.payload or not self.config.start_seed or getattr(self.estimator, "n_updates", 1) > 0:
+            return
+        w = getattr(self.estimator, "w", None)
+        w = np.ones(N) if w is None else w
+        m_max = float(getattr(self.estimator, "m_max", self.rig.payload_max))
+        self._seed_sum += static_payload(self.arm, self.acts, q, pa, pb, self.estimator.theta_hat, w, m_max)
+        self._seed_n += 1
 
     def theta_control(self) -> np.ndarray:
-        """The theta_hat the control law uses, shape (17,): C3 holds m_t at 0."""
+        """The theta_hat the control law uses, shape (17,): C3 holds m_t at 0; C2 takes the
+        start-up seed while the estimator has not learnt yet (see :meth:`_start_seed`)."""
         th = np.array(self.estimator.theta_hat, float)
         if not self.payload:
             th[0] = 0.0  # section 4: theta_1 = 0
+        elif self._seed_n and getattr(self.estimator, "n_updates", 1) == 0:
+            th[0] = self._seed_sum / self._seed_n
         return th
 
     def _force(self, q, qd, qref, qd_d, qdd_d, theta):
@@ -383,6 +427,7 @@ class DiarcController:
         if not dt > 0:
             raise ControlError(f"time does not increase at t = {t} s")
         self.t_last = t
+        self._start_seed(q, pa, pb)
         _, qd_hat, qdd_hat = self.tracker.update(q, dt)
         qd_d, qdd_d, qddd_d = self.refdiff.update(t, qref)
         theta = self.theta_control()
