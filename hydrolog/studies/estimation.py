@@ -120,6 +120,12 @@ def _simulate_cached(job: dict, nominal):
 
     key = {k: job.get(k) for k in ("scenario", "rig", "controller", "mass", "load_schedule", "duration",
                                    "rig_seed", "seed")}
+    options = None
+    if job.get("model_rig"):
+        # closed loop: the controller (DIARC) models the arm, and runs its estimator, on this rig
+        # file; the cache key holds the file's content, not only its name
+        options = {"model_rig": job["model_rig"]}
+        key["model_rig"] = hashlib.sha1(Path(job["model_rig"]).read_bytes()).hexdigest()
     path = None
     if job.get("log_cache"):
         h = hashlib.sha1(json.dumps(key, sort_keys=True, default=str).encode()).hexdigest()[:12]
@@ -128,11 +134,21 @@ def _simulate_cached(job: dict, nominal):
             return read_log(path)
     log = simulate(job["scenario"], rig=nominal, controller=job["controller"], load_mass=job.get("mass"),
                    load_schedule=job.get("load_schedule"), duration=job.get("duration"),
-                   rig_seed=job.get("rig_seed"), seed=job["seed"])
+                   rig_seed=job.get("rig_seed"), seed=job["seed"], controller_options=options)
     if path is not None:
         path.parent.mkdir(parents=True, exist_ok=True)
         write_log(log, path)
     return log
+
+
+def closed_loop(job: dict) -> bool:
+    """True when the study's controller carries the estimator in its loop (DIARC: ``diarc``).
+
+    Then every rig file of the study gets its own run with that file as the controller's model
+    (``model_rig``), so each column is the estimate the controller itself had; C1 and C3 do not
+    use it (C3 holds only the payload at 0, its friction estimates act); C1 runs once for all files.
+    """
+    return str(job.get("controller", "")).startswith("diarc")
 
 
 def run_job(job: dict) -> dict:
@@ -145,15 +161,22 @@ def run_job(job: dict) -> dict:
     from hydrolog.rig import load_rig
 
     nominal = load_rig(job["rig"])
-    log = _simulate_cached(job, nominal)
+    closed = closed_loop(job)
+    log = None if closed else _simulate_cached(job, nominal)
     cfg = load_estimator_config(job.get("estimator"))
     out = {k: job.get(k) for k in ("scenario", "mass", "seed", "rig_seed")}
     out["by_rig"] = {}
-    mt = log.frame["m_true"].to_numpy(float)
-    changes = [float(log.t[i]) for i in np.nonzero(np.abs(np.diff(mt)) > 1e-9)[0] + 1]
-    out["changes"] = changes
-    out["masses"] = [float(mt[0])] + [float(mt[np.searchsorted(log.t, c)]) for c in changes]
+    out["closed_loop"] = closed
     for label, path in job["rigs"].items():
+        if closed:
+            # the estimator inside the controller: one closed-loop run per rig file, the controller's
+            # model and estimator on that file; estimate_log on its log gives exactly the estimate
+            # the controller used (replay fidelity, tests/test_replay.py)
+            log = _simulate_cached({**job, "model_rig": path}, nominal)
+        mt = log.frame["m_true"].to_numpy(float)
+        changes = [float(log.t[i]) for i in np.nonzero(np.abs(np.diff(mt)) > 1e-9)[0] + 1]
+        out["changes"] = changes
+        out["masses"] = [float(mt[0])] + [float(mt[np.searchsorted(log.t, c)]) for c in changes]
         res = estimate_log(log, load_rig(path), cfg)
         segs = res.stats["segments"]
         settled = []
