@@ -14,14 +14,15 @@ load_changes : scenario-1 / scenario-2 (load_steps, load_switch): per load chang
     detection delay of the event and the re-convergence time of the new segment.
 handling : Set 2: the estimate's error at 40 s (and from 40 s on) per payload and seed.
 
-Output: ``<kind>.md`` and ``<kind>.json`` in the output folder (small writers here; the
-report package may take them over).
+Output, through the report code (:mod:`hydrolog.studies.output`): ``<kind>.md``,
+``<kind>.html`` (self-contained), ``<kind>.json`` and the figures' PNGs in the output folder
+(Table 3: each run's settled estimate against the truth; load changes and handling: the
+estimate with its band, the events and the transitions on one run per scenario or payload).
 """
 
 from __future__ import annotations
 
 import json
-import math
 import os
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -29,36 +30,14 @@ from pathlib import Path
 import numpy as np
 
 from hydrolog.errors import ConfigError
+from hydrolog.studies.output import (figure_estimate_errors, figure_payload_runs, recipe_value, series, table,
+                                     write_study)
+from hydrolog.studies.output import fmt as _f
 
 # ---------------------------------------------------------------- recipe helpers
 
 
-def _get(recipe, key, default=None, kind=None):
-    v = recipe.get(key, default)
-    src = recipe.get("_source", "study recipe")
-    if v is None:
-        return None
-    if kind == "num_list":
-        if not isinstance(v, list) or not v or any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in v):
-            raise ConfigError(f"{src}: '{key}' must be a non-empty array of numbers")
-        return [float(x) for x in v]
-    if kind == "int_list":
-        if not isinstance(v, list) or not v or any(isinstance(x, bool) or not isinstance(x, int) for x in v):
-            raise ConfigError(f"{src}: '{key}' must be a non-empty array of integers")
-        return list(v)
-    if kind == "str_list":
-        if not isinstance(v, list) or not v or any(not isinstance(x, str) for x in v):
-            raise ConfigError(f"{src}: '{key}' must be a non-empty array of names")
-        return list(v)
-    if kind is int and (isinstance(v, bool) or not isinstance(v, int)):
-        raise ConfigError(f"{src}: '{key}' must be an integer, got {v!r}")
-    if kind is float:
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:
-            raise ConfigError(f"{src}: '{key}' must be a positive number, got {v!r}")
-        return float(v)
-    if kind is str and not isinstance(v, str):
-        raise ConfigError(f"{src}: '{key}' must be a string, got {v!r}")
-    return v
+_get = recipe_value
 
 
 def _common(recipe):
@@ -202,6 +181,11 @@ def run_job(job: dict) -> dict:
             "samples_per_s": res.stats["samples_per_s"],
             "skipped": res.stats["skipped_samples"] + res.stats["dropped_samples"],
         }
+        if job.get("keep_series") == label:  # for the study's figure; not in the JSON
+            out["series"] = series(res.t, m_hat=res.m_hat, m_lo=res.m_lo, m_hi=res.m_hi,
+                                   m_true=log.frame["m_true"].to_numpy(float))
+            out["series"].update(label=label, segments=segs, events=[
+                float(e["t"]) for e in res.events if e.get("kind", "load_change") == "load_change" and "t" in e])
     return out
 
 
@@ -224,31 +208,11 @@ def _prepare(recipe, out: Path, jobs: int):
 # ---------------------------------------------------------------- writers
 
 
-def _f(v, spec=".3f"):
-    return "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else format(v, spec)
-
-
-def md_table(headers, rows) -> str:
-    lines = ["| " + " | ".join(headers) + " |", "|" + "|".join("---" for _ in headers) + "|"]
-    lines += ["| " + " | ".join(str(x) for x in r) + " |" for r in rows]
-    return "\n".join(lines)
-
-
-def _write(out: Path, kind: str, md: str, data: dict):
-    from hydrolog.cli.common import _clean
-
-    for name, text in ((f"{kind}.md", md), (f"{kind}.json", json.dumps(_clean(data), indent=2))):
-        p = out / name
-        tmp = out / f".{name}.tmp"
-        tmp.write_text(text)
-        os.replace(tmp, p)
-
-
 def _strip(results):
     """Per-run figures without the sample arrays (for the JSON)."""
     slim = []
     for r in results:
-        rr = {k: v for k, v in r.items() if k != "by_rig"}
+        rr = {k: v for k, v in r.items() if k not in ("by_rig", "series")}
         rr["by_rig"] = {lab: {k: v for k, v in d.items() if k != "settled"} for lab, d in r["by_rig"].items()}
         slim.append(rr)
     return slim
@@ -336,10 +300,12 @@ def run_table3(recipe: dict, out: Path, jobs: int = 2) -> dict:
     results = _run_all(jl, jobs)
     data = {"kind": "table3", "recipe": recipe.get("_source"), "scenario": scenario,
             "rig_seed": c["rig_seed"], "seeds": seeds, "calibration": cal, "rigs": {}}
-    md = [f"# Table 3 on the simulated rig: {scenario}, {len(seeds)} noise seeds per payload",
-          "", f"Rig seed: {c['rig_seed'] if c['rig_seed'] is not None else 'the lab default'}; "
-          f"controller {c['controller']}; calibration run seed {c['calibration_seed']} -> "
-          f"`{Path(cal['path']).name}`.", ""]
+    from hydrolog.report.render import Section
+
+    title = f"Table 3 on the simulated rig: {scenario}, {len(seeds)} noise seeds per payload"
+    sections = [Section("Setup", text=f"Rig seed: {c['rig_seed'] if c['rig_seed'] is not None else 'the lab default'}; "
+                        f"controller {c['controller']}; calibration run seed {c['calibration_seed']} -> "
+                        f"`{Path(cal['path']).name}`.")]
     headers = ["Mass kg", "Avg. kg", "Max. kg", "Min. kg", "RMSE kg", "SD kg", "Error % (Avg./Max./Min.)",
                "Conv. s (mean/max)", "Worst run kg (err %)", "95 % coverage", "Never settled",
                "Final kg (mean/worst)"]
@@ -347,7 +313,6 @@ def run_table3(recipe: dict, out: Path, jobs: int = 2) -> dict:
         rows = table3_rows(results, label, payloads)
         acc = table3_acceptance(rows)
         data["rigs"][label] = {"rows": rows, "acceptance": acc}
-        md += [f"## {label} rig file", ""]
         trs = []
         for r in rows:
             fin = f"{_f(r['final_mean_kg'])}/{_f(r['final_worst_kg'])}"
@@ -361,16 +326,32 @@ def run_table3(recipe: dict, out: Path, jobs: int = 2) -> dict:
                         f"{_f(r['convergence_mean_s'], '.2f')}/{_f(r['convergence_max_s'], '.2f')}",
                         f"{_f(r['worst_run_avg_kg'])} ({_f(r['worst_run_error_pct'], '.2f')})",
                         f"{r['coverage'] * 100:.1f} %", r["never_settled"], fin])
-        md += [md_table(headers, trs), ""]
-        md += [f"- error of the average <= 2 %: {acc['avg_error_le_2pct']} (worst {_f(acc['worst_avg_error_pct'], '.2f')} %)",
+        sections.append(Section(f"{label} rig file", tables=[table(f"Table 3's form, {label} rig file", headers, trs)]))
+        sections.append(Section(f"Acceptance, {label} rig file", level=3, text="\n".join([
+               f"- error of the average <= 2 %: {acc['avg_error_le_2pct']} (worst {_f(acc['worst_avg_error_pct'], '.2f')} %)",
                f"- no run's settled average off by > 5 %: {acc['no_run_off_by_gt_5pct']} (worst {_f(acc['worst_run_error_pct'], '.2f')} %)",
                f"- empty arm within 0.1 kg: {acc['empty_within_0p1kg']} (settled avg {_f(acc['empty_avg_kg'])} kg, "
                f"worst final {_f(acc['empty_final_worst_kg'])} kg)",
                f"- convergence <= 10 s: {acc['convergence_le_10s']} (max {_f(acc['convergence_max_s'], '.2f')} s, "
                f"{acc['never_settled_runs']} runs never settled)",
-               f"- 95 % interval coverage of settled samples: {_f(acc['coverage'] * 100 if acc['coverage'] is not None else None, '.1f')} %", ""]
+               f"- 95 % interval coverage of settled samples: {_f(acc['coverage'] * 100 if acc['coverage'] is not None else None, '.1f')} %"])))
+    groups = {}
+    for label in rigs:
+        settled = [(r["mass"], float(np.mean(r["by_rig"][label]["settled"][0]["m_hat"]))) for r in results
+                   if r["by_rig"][label]["settled"][0] is not None]
+        never = [(r["mass"], r["by_rig"][label]["final_kg"]) for r in results
+                 if r["by_rig"][label]["settled"][0] is None]
+        for name, pts in ((f"{label} rig file", settled), (f"{label}: never settled (final)", never)):
+            if pts:
+                groups[name] = tuple(np.array(v, float) for v in zip(*pts))
+    figures = {"estimate_vs_truth": figure_estimate_errors(
+        groups, f"Settled payload estimate per run against the truth ({scenario})")}
+    captions = {"estimate_vs_truth": "Average of each run's settled estimate minus the true payload, kg, per rig "
+                                     "file (runs that never settled: their final estimate); shaded: "
+                                     "max(5 % of m, 0.1 kg)"}
+    sections.append(Section("Settled estimate per run", figures=["estimate_vs_truth"]))
     data["runs"] = _strip(results)
-    _write(out, "table3", "\n".join(md), data)
+    write_study(out, "table3", title, sections, data, figures, captions)
     return data
 
 
@@ -403,11 +384,16 @@ def run_load_changes(recipe: dict, out: Path, jobs: int = 2) -> dict:
     c, cal, rigs = _prepare(recipe, out, jobs)
     scenarios = _get(recipe, "scenarios", ["load_steps", "load_switch"], "str_list")
     seeds = _get(recipe, "seeds", [1, 2, 3], "int_list")
-    jl = [{"scenario": sc, "mass": None, "seed": s, "rigs": rigs, **c} for sc in scenarios for s in seeds]
+    first = next(iter(rigs))
+    jl = [{"scenario": sc, "mass": None, "seed": s, "rigs": rigs, "keep_series": first if s == seeds[0] else None,
+           **c} for sc in scenarios for s in seeds]
     results = _run_all(jl, jobs)
     data = {"kind": "load_changes", "recipe": recipe.get("_source"), "rig_seed": c["rig_seed"],
             "calibration": cal, "rigs": {}}
-    md = [f"# Load changes on the simulated rig ({', '.join(scenarios)}; {len(seeds)} seeds)", ""]
+    from hydrolog.report.render import Section
+
+    title = f"Load changes on the simulated rig ({', '.join(scenarios)}; {len(seeds)} seeds)"
+    sections = []
     headers = ["Scenario", "Seed", "t change s", "kg", "Detected after s", "Re-converged after s", "False alarms"]
     for label in rigs:
         rows, trs = [], []
@@ -427,13 +413,19 @@ def run_load_changes(recipe: dict, out: Path, jobs: int = 2) -> dict:
                "not_reconverged": sum(1 for x in rows if not x["reconverged_within_10s"]),
                "changes": len(rows)}
         data["rigs"][label] = {"changes": rows, "acceptance": acc}
-        md += [f"## {label} rig file", "", md_table(headers, trs), "",
+        sections.append(Section(f"{label} rig file", tables=[table(f"Load changes, {label} rig file", headers, trs)]))
+        sections.append(Section(f"Acceptance, {label} rig file", level=3, text="\n".join([
                f"- every change detected within 1 s: {det} (max delay {_f(acc['max_delay_s'], '.3f')} s, "
                f"{acc['missed']} of {acc['changes']} missed or late)",
                f"- re-converged within 10 s: {rec} (max {_f(acc['max_reconvergence_s'], '.2f')} s, "
-               f"{acc['not_reconverged']} not)", ""]
+               f"{acc['not_reconverged']} not)"])))
+    kept = {f"{r['scenario']}, seed {r['seed']}, {first} rig file": r["series"] for r in results if "series" in r}
+    figures = {"payload_estimates": figure_payload_runs(kept, "Payload estimate through the load changes")}
+    captions = {"payload_estimates": "Payload estimate with its 95 % interval, the true mass, the detected load "
+                                     "changes (dotted) and the re-convergence stretches (shaded), kg"}
+    sections.append(Section("Estimate through the load changes", figures=["payload_estimates"]))
     data["runs"] = _strip(results)
-    _write(out, "load_changes", "\n".join(md), data)
+    write_study(out, "load_changes", title, sections, data, figures, captions)
     return data
 
 
@@ -448,12 +440,17 @@ def run_handling(recipe: dict, out: Path, jobs: int = 2) -> dict:
     seeds = _get(recipe, "seeds", [1, 2, 3], "int_list")
     tp = _get(recipe, "probe_time", 40.0, float)
     pick = _get(recipe, "pick_time", 2.0, float)
+    first = next(iter(rigs))
     jl = [{"scenario": scenario, "mass": m, "seed": s, "rigs": rigs, "probe_times": [tp],
-           "load_schedule": [(0.0, 0.0), (pick, m)], **c} for m in payloads for s in seeds]
+           "load_schedule": [(0.0, 0.0), (pick, m)], "keep_series": first if s == seeds[0] else None, **c}
+          for m in payloads for s in seeds]
     results = _run_all(jl, jobs)
     data = {"kind": "handling", "recipe": recipe.get("_source"), "rig_seed": c["rig_seed"],
             "calibration": cal, "probe_time_s": tp, "rigs": {}}
-    md = [f"# Handling (Set 2) on the simulated rig: {scenario}", ""]
+    from hydrolog.report.render import Section
+
+    title = f"Handling (Set 2) on the simulated rig: {scenario}"
+    sections = []
     headers = ["Mass kg", "Seed", f"m_hat at {tp:g} s", "Error %", f"Max error % after {tp:g} s", "Final kg"]
     for label in rigs:
         rows, trs = [], []
@@ -473,9 +470,16 @@ def run_handling(recipe: dict, out: Path, jobs: int = 2) -> dict:
                "worst_error_pct": max(x["error_pct"] for x in rows),
                "worst_error_after_pct": max(x["max_error_after_pct"] for x in rows)}
         data["rigs"][label] = {"rows": rows, "acceptance": acc}
-        md += [f"## {label} rig file", "", md_table(headers, trs), "",
+        sections.append(Section(f"{label} rig file", tables=[table(f"Handling, {label} rig file", headers, trs)]))
+        sections.append(Section(f"Acceptance, {label} rig file", level=3, text=
                f"- within 5 % at {tp:g} s: {acc['within_5pct_at_probe']} (worst {acc['worst_error_pct']:.2f} %); "
-               f"from then on: {acc['within_5pct_from_probe_on']} (worst {acc['worst_error_after_pct']:.2f} %)", ""]
+               f"from then on: {acc['within_5pct_from_probe_on']} (worst {acc['worst_error_after_pct']:.2f} %)"))
+    kept = {f"{r['mass']:g} kg, seed {r['seed']}, {first} rig file": r["series"] for r in results if "series" in r}
+    figures = {"payload_estimates": figure_payload_runs(kept, f"Payload estimate per payload ({scenario}, "
+                                                              f"picked at {pick:g} s)")}
+    captions = {"payload_estimates": f"Payload estimate with its 95 % interval and the true mass, kg, one run per "
+                                     f"payload (the figures above are read at {tp:g} s)"}
+    sections.append(Section("Estimate per payload", figures=["payload_estimates"]))
     data["runs"] = _strip(results)
-    _write(out, "handling", "\n".join(md), data)
+    write_study(out, "handling", title, sections, data, figures, captions)
     return data

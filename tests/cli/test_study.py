@@ -1,4 +1,5 @@
-"""`hydrolog study`: a tiny Table 3 and load-change study end to end; recipe errors."""
+"""`hydrolog study`: a tiny Table 3 and load-change study end to end (markdown, self-contained HTML,
+JSON, figures); recipe errors."""
 
 import json
 
@@ -9,7 +10,7 @@ from hydrolog.cli.main import cli
 from hydrolog.studies.estimation import table3_acceptance, table3_rows
 
 
-def test_tiny_table3_study_writes_markdown_and_json(tmp_path):
+def test_tiny_table3_study_writes_markdown_html_and_json(tmp_path, self_contained_html):
     recipe = tmp_path / "tiny.toml"
     recipe.write_text('kind = "table3"\nscenario = "paper_p2p"\npayloads = [0.0, 5.0]\nseeds = [1]\n'
                       'duration = 4.0\ncalibration_duration = 7.0\ncalibration_seed = 100\n')
@@ -23,10 +24,31 @@ def test_tiny_table3_study_writes_markdown_and_json(tmp_path):
     assert [row["mass_kg"] for row in rows] == [0.0, 5.0] and all(row["runs"] == 1 for row in rows)
     md = (out / "table3.md").read_text()
     assert "| Mass kg | Avg. kg |" in md and "## nominal rig file" in md
+    assert "(estimate_vs_truth.png)" in md and (out / "estimate_vs_truth.png").stat().st_size > 1000
+    page = self_contained_html(out / "table3.html")
+    assert "<th>Mass kg</th><th>Avg. kg</th>" in page and "nominal rig file" in page
     assert (out / "calibrated_rig.toml").read_text().startswith("# Calibrated by the study runner")
     loaded = [row for row in rows if row["mass_kg"] == 5.0][0]
     if "avg_kg" in loaded:
         assert abs(loaded["avg_kg"] - 5.0) < 1.0
+
+
+def test_tiny_load_change_study_plots_the_estimate_with_its_event(tmp_path, self_contained_html):
+    recipe = tmp_path / "lc.toml"
+    recipe.write_text('kind = "load_changes"\nscenarios = ["load_steps"]\nseeds = [1]\nduration = 64.0\n'
+                      'calibration_duration = 7.0\n')
+    out = tmp_path / "out"
+    r = CliRunner().invoke(cli, ["study", str(recipe), "-o", str(out), "-j", "2"])
+    assert r.exit_code == 0, r.output
+    assert f"wrote {out / 'load_changes.md'}, {out / 'load_changes.html'} and {out / 'load_changes.json'}" in r.output
+    data = json.loads((out / "load_changes.json").read_text())
+    changes = data["rigs"]["calibrated"]["changes"]
+    assert [c["t_change"] for c in changes] == [61.0] and changes[0]["to_kg"] == 2.5
+    assert all("series" not in run for run in data["runs"])  # the figure's arrays stay out of the JSON
+    md = (out / "load_changes.md").read_text()
+    assert "| load_steps | 1 | 61.00 | 0 -> 2.5 |" in md and "(payload_estimates.png)" in md
+    assert (out / "payload_estimates.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    self_contained_html(out / "load_changes.html")
 
 
 def _run(mass, m_hat, covered):
