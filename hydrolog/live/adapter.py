@@ -16,7 +16,6 @@ recorded live log replays to the same commands.
 
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Mapping
@@ -25,6 +24,7 @@ import numpy as np
 
 from hydrolog.control.base import Sample
 from hydrolog.errors import ConfigError, LiveError
+from hydrolog.io.channelmap import channel_kind
 
 #: DBC unit string -> factor to SI (value_SI = value * factor)
 UNIT_FACTORS: dict[str, float] = {
@@ -34,12 +34,6 @@ UNIT_FACTORS: dict[str, float] = {
 }
 
 SENSOR_KINDS = ("q", "pa", "pb", "ps", "qref")
-
-
-def channel_kind(channel: str) -> str:
-    """``'pa3'`` -> ``'pa'``, ``'ps'`` -> ``'ps'``."""
-    m = re.fullmatch(r"([a-z_]+?)(\d+)", channel)
-    return m.group(1) if m else channel
 
 
 @dataclass(frozen=True)
