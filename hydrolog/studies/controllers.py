@@ -22,8 +22,6 @@ processes (``jobs``).
 from __future__ import annotations
 
 import functools
-import os
-import tempfile
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
@@ -71,6 +69,7 @@ def calibrate_rig(recipe: dict, out: Path) -> dict | None:
         return None
     from hydrolog.estimation import load_estimator_config
     from hydrolog.estimation.batch import calibrate
+    from hydrolog.report.render import write_text_atomic
     from hydrolog.rig import load_rig, rig_to_toml
     from hydrolog.sim import simulate
 
@@ -84,10 +83,7 @@ def calibrate_rig(recipe: dict, out: Path) -> dict | None:
     path = out / "calibrated_rig.toml"
     header = (f"Calibrated by the controllers study from a simulated empty-arm run: scenario {scen}, "
               f"rig seed {rig_seed if rig_seed is not None else 'lab default'}, noise seed {seed}, C1.")
-    fd, tmp = tempfile.mkstemp(prefix=".calibrated_rig.", dir=out)
-    with os.fdopen(fd, "w") as fh:
-        fh.write(rig_to_toml(rig_out, header))
-    os.replace(tmp, path)
+    write_text_atomic(path, rig_to_toml(rig_out, header))
     return {"path": str(path), "scenario": scen, "seed": seed}
 
 

@@ -23,7 +23,6 @@ estimate with its band, the events and the transitions on one run per scenario o
 from __future__ import annotations
 
 import json
-import os
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
@@ -67,6 +66,7 @@ def calibrate_job(c: dict, out_dir: str) -> dict:
     """Simulate the empty-arm run, calibrate, write ``calibrated_rig.toml``; returns a report."""
     from hydrolog.estimation import load_estimator_config
     from hydrolog.estimation.batch import calibrate
+    from hydrolog.report.render import write_text_atomic
     from hydrolog.rig import load_rig, rig_to_toml
 
     rig = load_rig(c["rig"])
@@ -78,9 +78,7 @@ def calibrate_job(c: dict, out_dir: str) -> dict:
     header = (f"Calibrated by the study runner (hydrolog calibrate) from a simulated empty-arm run:\n"
               f"scenario {c['calibration_scenario']}, rig seed {c['rig_seed'] if c['rig_seed'] is not None else 'lab default'}, "
               f"noise seed {c['calibration_seed']}, {rep['samples']} samples.")
-    tmp = path.with_name(".calibrated_rig.toml.tmp")
-    tmp.write_text(rig_to_toml(rig_out, header))
-    os.replace(tmp, path)
+    write_text_atomic(path, rig_to_toml(rig_out, header))
     return {"path": str(path), **rep}
 
 
