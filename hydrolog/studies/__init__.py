@@ -2,7 +2,9 @@
 
 ``run_study(recipe, out_dir)`` reads ``recipes/studies/*.toml`` (or any path), looks its
 ``kind`` up in :data:`KINDS` ("module:function") and calls ``function(recipe_dict, out_dir,
-jobs)``, which writes its markdown and JSON into ``out_dir`` and returns the summary dict.
+jobs)``, which writes ``<kind>.md``, a self-contained ``<kind>.html``, ``<kind>.json`` and its
+figures into ``out_dir`` through the report code (:mod:`hydrolog.studies.output`) and returns
+the summary dict.
 Estimation kinds live in :mod:`hydrolog.studies.estimation`; controller kinds are added by
 the DIARC engineer (one line each).
 """
