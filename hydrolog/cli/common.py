@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import math
 import os
 import tempfile
 from pathlib import Path
@@ -41,23 +40,11 @@ def write_text_atomic(path, text: str) -> None:
 
 
 def _clean(obj):
-    """JSON-safe copy: NaN and inf become null, numpy scalars become Python numbers."""
-    import numpy as np
+    """JSON-safe copy: NaN and inf become null, numpy scalars become Python numbers (the report
+    code's :func:`hydrolog.report.render.jsonable`, one implementation for every JSON we write)."""
+    from hydrolog.report.render import jsonable
 
-    if isinstance(obj, dict):
-        return {str(k): _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _clean(obj.tolist())
-    if isinstance(obj, (np.floating, float)):
-        v = float(obj)
-        return v if math.isfinite(v) else None
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, np.bool_):
-        return bool(obj)
-    return obj
+    return jsonable(obj)
 
 
 def dumps(obj) -> str:
