@@ -325,7 +325,7 @@ def run_table3(recipe: dict, out: Path, jobs: int = 2) -> dict:
                         f"{_f(r['worst_run_avg_kg'])} ({_f(r['worst_run_error_pct'], '.2f')})",
                         f"{r['coverage'] * 100:.1f} %", r["never_settled"], fin])
         sections.append(Section(f"{label} rig file", tables=[table(f"Table 3's form, {label} rig file", headers, trs)]))
-        sections.append(Section(f"Acceptance, {label} rig file", level=3, text="\n".join([
+        sections.append(Section(f"Acceptance, {label} rig file", level=3, text="\n\n".join([  # one paragraph per point (html too)
                f"- error of the average <= 2 %: {acc['avg_error_le_2pct']} (worst {_f(acc['worst_avg_error_pct'], '.2f')} %)",
                f"- no run's settled average off by > 5 %: {acc['no_run_off_by_gt_5pct']} (worst {_f(acc['worst_run_error_pct'], '.2f')} %)",
                f"- empty arm within 0.1 kg: {acc['empty_within_0p1kg']} (settled avg {_f(acc['empty_avg_kg'])} kg, "
@@ -412,7 +412,7 @@ def run_load_changes(recipe: dict, out: Path, jobs: int = 2) -> dict:
                "changes": len(rows)}
         data["rigs"][label] = {"changes": rows, "acceptance": acc}
         sections.append(Section(f"{label} rig file", tables=[table(f"Load changes, {label} rig file", headers, trs)]))
-        sections.append(Section(f"Acceptance, {label} rig file", level=3, text="\n".join([
+        sections.append(Section(f"Acceptance, {label} rig file", level=3, text="\n\n".join([
                f"- every change detected within 1 s: {det} (max delay {_f(acc['max_delay_s'], '.3f')} s, "
                f"{acc['missed']} of {acc['changes']} missed or late)",
                f"- re-converged within 10 s: {rec} (max {_f(acc['max_reconvergence_s'], '.2f')} s, "
