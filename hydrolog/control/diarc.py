@@ -23,6 +23,11 @@ Step II (eq. 18-22)
     d_i_hat' = Proj(gamma_i Z_{i+1}) integrated over the sample time           (eq. 25)
     U_v = inverse of eq. 5 (hydrolog.model.hydraulics.valve_voltage), saturated at +-u_max.
 
+Smooth start (not in the paper): until the estimator has learnt from its first block (its
+filters' warm-up, ~0.5 s) C2 takes m_t from the static torque balance of the samples so far
+(:func:`static_payload`, eq. 2 and 7 at rest) rather than the estimator's initial 0, so that a
+payload already in the gripper does not make the arm sag at start-up (``start_seed``).
+
 The indirect part: theta_hat (payload, link masses, friction, offsets: ``rig.arm.param_names``)
 is the attribute of one :class:`hydrolog.estimation.PayloadEstimator` fed the same samples
 (until that package is present, the rig file's theta with no payload, behind the same names).
@@ -168,9 +173,9 @@ def load_diarc_config(path=None) -> DiarcConfig:
             if isinstance(v, bool) or not isinstance(v, int) or v < 2:
                 raise ConfigError(f"{p}: 'common.reference_window' must be an integer >= 2")
             kw[k] = v
-        elif k == "use_estimator":
+        elif k in ("use_estimator", "start_seed"):
             if not isinstance(v, bool):
-                raise ConfigError(f"{p}: 'common.use_estimator' must be true or false")
+                raise ConfigError(f"{p}: 'common.{k}' must be true or false")
             kw[k] = v
     cfg = DiarcConfig(gain_set=sets[0][0], gains=sets[0][1], sets=tuple(sets), source=str(p), **kw)
     return cfg.with_gain_set(name) if isinstance(name, str) else cfg

@@ -91,3 +91,17 @@ def test_smooth_start_cuts_the_start_up_transient_with_a_payload_in_the_gripper(
         peaks[on] = e.max(0)
     # 10 kg held from t = 0: without the seed the pitch joints sag while the estimate is 0
     assert np.all(peaks[True][1:] < 0.7 * peaks[False][1:]), peaks
+
+
+def test_start_seed_is_read_from_the_config_file(tmp_path):
+    from hydrolog.errors import ConfigError
+
+    src = D.DEFAULT_CONFIG.read_text()
+    assert D.load_diarc_config().start_seed is True
+    off = tmp_path / "off.toml"
+    off.write_text(src.replace("start_seed = true", "start_seed = false"))
+    assert D.load_diarc_config(off).start_seed is False
+    bad = tmp_path / "bad.toml"
+    bad.write_text(src.replace("start_seed = true", "start_seed = 1"))
+    with pytest.raises(ConfigError, match="common.start_seed' must be true or false"):
+        D.load_diarc_config(bad)
