@@ -3,7 +3,9 @@
 Every study first runs one empty-arm calibration on the same physical rig (its own noise
 seed), identifies it with :func:`hydrolog.estimation.batch.calibrate` and writes
 ``calibrated_rig.toml``; every payload run is then estimated with that rig file and, as a
-second column, with the nominal rig file.
+second column, with the nominal rig file.  With C2 (``controller = "diarc"``, the *_diarc.toml
+recipes) the estimator runs inside the controller, so each rig file gets its own closed-loop run
+with that file as C2's model (:func:`closed_loop`); the column is then what C2 itself estimated.
 
 kinds
 -----
