@@ -27,6 +27,9 @@ Smooth start (not in the paper): until the estimator has learnt from its first b
 filters' warm-up, ~0.5 s) C2 takes m_t from the static torque balance of the samples so far
 (:func:`static_payload`, eq. 2 and 7 at rest) rather than the estimator's initial 0, so that a
 payload already in the gripper does not make the arm sag at start-up (``start_seed``).
+The control law takes theta_hat projected onto the box Omega_theta that eq. 29's theta_M assumes
+(:func:`project_theta`, ``project_theta``): friction read from a single move stays within
++-theta_max_scale of the model rig's, the payload within [0, payload_max].
 
 The indirect part: theta_hat (payload, link masses, friction, offsets: ``rig.arm.param_names``)
 is the attribute of one :class:`hydrolog.estimation.PayloadEstimator` fed the same samples
@@ -100,6 +103,7 @@ class DiarcConfig:
     deadband_comp: float = 0.0
     deadband_width: float = 0.02
     start_seed: bool = True
+    project_theta: bool = True
     source: str = ""
 
     def with_gain_set(self, name: str) -> "DiarcConfig":
@@ -173,7 +177,7 @@ def load_diarc_config(path=None) -> DiarcConfig:
             if isinstance(v, bool) or not isinstance(v, int) or v < 2:
                 raise ConfigError(f"{p}: 'common.reference_window' must be an integer >= 2")
             kw[k] = v
-        elif k in ("use_estimator", "start_seed"):
+        elif k in ("use_estimator", "start_seed", "project_theta"):
             if not isinstance(v, bool):
                 raise ConfigError(f"{p}: 'common.{k}' must be true or false")
             kw[k] = v
@@ -261,6 +265,16 @@ def project_d(d_hat, rate, d_max, dt):
     frozen = (np.abs(d_hat) >= d_max) & (d_hat * rate > 0)  # eq. 25, first case
     new = np.where(frozen, d_hat, d_hat + dt * rate)  # eq. 25, second case
     return np.clip(new, -d_max, d_max)
+
+
+def project_theta(theta, lo, hi):
+    """theta_hat onto the box Omega_theta = [lo, hi] the design assumes (shape (17,) each).
+
+    The robust terms of eq. 29 bound |phi^T theta~| with theta_M; an estimate outside the box
+    (friction read from a single move, say) would leave that bound, so the control law takes
+    the nearest point of the box.  The estimator itself is not changed.
+    """
+    return np.minimum(np.maximum(np.asarray(theta, float), lo), hi)
 
 
 def static_payload(arm, acts, q, pa, pb, theta, weights, m_max):
@@ -365,6 +379,12 @@ class DiarcController:
         theta_m = config.theta_max_scale * theta_nom
         theta_m[0] = rig.payload_max
         self.theta_m_norm = float(np.linalg.norm(theta_m))  # ||theta_M|| of eq. 29
+        # Omega_theta, the known parameter set the design assumes theta_hat stays in (eq. 29's theta_M):
+        # the model rig's theta +- theta_max_scale |theta|, the payload in [0, payload_max]
+        th_rig = self.arm.theta(0.0)
+        self.theta_lo = th_rig - config.theta_max_scale * np.abs(th_rig)
+        self.theta_hi = th_rig + config.theta_max_scale * np.abs(th_rig)
+        self.theta_lo[0], self.theta_hi[0] = 0.0, rig.payload_max
         self.kq = np.array([j.valve.kq for j in rig.joints])
         self.u_max = np.array([j.valve.u_max for j in rig.joints])
         self.leak_max = (1.0 + config.theta_max_scale) * self.acts.leakage
@@ -402,6 +422,8 @@ class DiarcController:
         """The theta_hat the control law uses, shape (17,): C3 holds m_t at 0; C2 takes the
         start-up seed while the estimator has not learnt yet (see :meth:`_start_seed`)."""
         th = np.array(self.estimator.theta_hat, float)
+        if self.config.project_theta:
+            th = project_theta(th, self.theta_lo, self.theta_hi)  # onto Omega_theta (eq. 29's bound)
         if not self.payload:
             th[0] = 0.0  # section 4: theta_1 = 0
         elif self._seed_n and getattr(self.estimator, "n_updates", 1) == 0:

@@ -105,3 +105,48 @@ def test_start_seed_is_read_from_the_config_file(tmp_path):
     bad.write_text(src.replace("start_seed = true", "start_seed = 1"))
     with pytest.raises(ConfigError, match="common.start_seed' must be true or false"):
         D.load_diarc_config(bad)
+
+
+@settings(max_examples=100)
+@given(z=st.lists(st.floats(-50.0, 50.0), min_size=17, max_size=17))
+def test_projection_of_theta_stays_in_the_box_and_keeps_what_is_inside(rig, z):
+    ctrl = make_controller("diarc", rig)
+    lo, hi = ctrl.theta_lo, ctrl.theta_hi
+    th = rig.arm.theta(0.0) + np.asarray(z)
+    p = D.project_theta(th, lo, hi)
+    assert np.all(p >= lo) and np.all(p <= hi)
+    inside = (th >= lo) & (th <= hi)
+    np.testing.assert_array_equal(p[inside], th[inside])
+    np.testing.assert_array_equal(D.project_theta(p, lo, hi), p)
+
+
+class WildTheta:
+    """An estimator stand-in whose friction estimates left the design's bounds."""
+
+    def __init__(self, rig):
+        self.rig = rig
+        self.n_updates = 1
+        self.reset()
+
+    def reset(self):
+        th = self.rig.arm.theta(4.0)
+        th[9] *= 5.0  # Fv_1 read five times the rig file's
+        th[6] = -3.0  # Fc_2 below zero
+        self.theta_hat, self.m_hat, self.ci95, self.events = th, 4.0, (3.9, 4.1), []
+
+    def update(self, sample):
+        return None
+
+
+def test_control_law_takes_the_estimate_projected_onto_its_parameter_box(rig):
+    est = WildTheta(rig)
+    for name, m_t in (("diarc", 4.0), ("diarc-noload", 0.0)):
+        ctrl = make_controller(name, rig, estimator=est)
+        th = ctrl.theta_control()
+        want = D.project_theta(est.theta_hat, ctrl.theta_lo, ctrl.theta_hi)
+        want[0] = m_t
+        np.testing.assert_array_equal(th, want)
+        np.testing.assert_allclose(th[9], 1.3 * rig.arm.theta(0.0)[9])  # +30 % of the rig's Fv_1
+        assert th[6] == 0.7 * rig.arm.theta(0.0)[6]
+        off = make_controller(name, rig, estimator=est, project_theta=False).theta_control()
+        assert off[9] == est.theta_hat[9]
