@@ -65,7 +65,8 @@ def test_pid_runs_once_for_every_rig_file(tmp_path, heavier_rig):
     assert len(list((tmp_path / "logs").glob("*.csv"))) == 1
 
 
-@pytest.mark.parametrize("name", ["table3_diarc", "load_changes_diarc", "handling_diarc"])
+@pytest.mark.parametrize("name", ["table3_diarc", "load_changes_diarc", "handling_diarc",
+                                  "table3_rigseed_diarc"])
 def test_closed_loop_recipes_put_c2_in_the_loop(name):
     rec = load_recipe(name)
     assert rec["controller"] == "diarc"
