@@ -54,7 +54,7 @@ class EstimatorConfig:
     """
 
     estimate: str = "payload+friction"
-    sigma: float = 0.05
+    sigma: float = 0.08
     sigma_v: float = 0.03
     coulomb_eps: float = 0.03
     coulomb_hold: float = 0.0
@@ -68,7 +68,7 @@ class EstimatorConfig:
     p0_viscous: float = 400.0
     p0_offset: float = 400.0
     bound_factor: float = 1.0
-    torque_scale: tuple[float, ...] = (5.0, 5.0, 5.0, 5.0)
+    torque_scale: tuple[float, ...] = (20.0, 5.0, 5.0, 5.0)
     payload_max: float | None = None
     warmup: float = 0.3
     gap_factor: float = 1.5
