@@ -108,7 +108,9 @@ def _rls_vs_batch(rig, p0, block):
 def test_forgetting_off_rls_ends_at_batch_ls_on_the_same_rows(rig, block):
     """The acceptance figure: RLS without forgetting ends within 1e-6 (relative) of batch LS on
     the same filtered, weighted rows (payload; every parameter when updating per sample)."""
-    r, _, th = _rls_vs_batch(rig, 1e9 if block == 1 else 1e8, block)
+    # a prior weak enough to vanish beside joint 1's rows (they weigh as a 20 N m residual scale),
+    # yet not so weak that the covariance update loses digits (1e11 and up does)
+    r, _, th = _rls_vs_batch(rig, 1e10 if block == 1 else 1e8, block)
     np.testing.assert_allclose(r[0], th[0], rtol=1e-6)
     np.testing.assert_allclose(r, th, rtol=1e-6 if block == 1 else 1e-4)
     r, th_prior, _ = _rls_vs_batch(rig, 1e6, 1)  # the same problem with RLS's prior: exact
