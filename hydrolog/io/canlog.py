@@ -13,7 +13,6 @@ in ``<name>.<suffix>.meta.json`` beside it.
 from __future__ import annotations
 
 import json
-import os
 import tempfile
 from pathlib import Path
 
@@ -24,6 +23,7 @@ from hydrolog.io.align import Stream, assemble
 from hydrolog.io.channelmap import ChannelMap, map_label, resolve_map
 from hydrolog.io.log import MissingChannelsError, Log, LogMeta
 from hydrolog.io.rosmsg import TRANSIENT_EXTRA, TopicInfo, compact
+from hydrolog.io.atomic import atomic_file
 
 CHUNK_ROWS = 65536
 
@@ -313,9 +313,7 @@ def write_can_log(log: Log, path, channel_map=None) -> None:
         frames.append((m, sig_names, vals))
     start = log.meta.start_time or 0.0
     t = log.t
-    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
-    tmp_meta = path.with_name(f".{meta_path(path).name}.tmp")
-    try:
+    with atomic_file(path, keep_suffix=True) as tmp, atomic_file(meta_path(path)) as tmp_meta:
         writer = can.Logger(str(tmp))
         try:
             for k in range(len(t)):
@@ -339,10 +337,3 @@ def write_can_log(log: Log, path, channel_map=None) -> None:
         d["extra"] = {k: v for k, v in d["extra"].items() if k not in TRANSIENT_EXTRA}
         d["start_time"] = start
         tmp_meta.write_text(json.dumps(d, indent=2, default=str))
-        os.replace(tmp, path)
-        os.replace(tmp_meta, meta_path(path))
-    except OSError as err:
-        raise LogWriteError(f"{path}: {err}") from err
-    finally:
-        tmp.unlink(missing_ok=True)
-        tmp_meta.unlink(missing_ok=True)

@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 
-from hydrolog.errors import LogReadError, LogWriteError
+from hydrolog.errors import LogReadError
 from hydrolog.io.log import Log, canonical_order
+from hydrolog.io.atomic import atomic_file
 
 
 def meta_path(path: Path) -> Path:
@@ -21,19 +20,11 @@ def meta_path(path: Path) -> Path:
 def write_csv_log(log: Log, path) -> None:
     path = Path(path)
     frame = log.frame[canonical_order(log.frame.columns)]
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp_meta = path.with_name(f".{meta_path(path).name}.tmp")
-    try:
+    d = log.meta.to_dict()
+    d["extra"] = {k: v for k, v in d["extra"].items() if k != "source_topics"}
+    with atomic_file(path) as tmp, atomic_file(meta_path(path)) as tmp_meta:
         frame.to_csv(tmp, index=False, float_format="%.17g")
-        d = log.meta.to_dict()
-        d["extra"] = {k: v for k, v in d["extra"].items() if k != "source_topics"}
         tmp_meta.write_text(json.dumps(d, indent=2, default=str))
-        os.replace(tmp, path)
-        os.replace(tmp_meta, meta_path(path))
-    except OSError as err:
-        tmp.unlink(missing_ok=True)
-        tmp_meta.unlink(missing_ok=True)
-        raise LogWriteError(f"{path}: {err}") from err
 
 
 def read_csv_log(path, channel_map=None) -> Log:

@@ -13,16 +13,16 @@ from __future__ import annotations
 
 import io
 import json
-import os
 from pathlib import Path
 
 import numpy as np
 
-from hydrolog.errors import HydrologError, LogReadError, LogWriteError
+from hydrolog.errors import HydrologError, LogReadError
 from hydrolog.io.align import Stream, assemble
 from hydrolog.io.channelmap import UNITS, ChannelMap, map_label, resolve_map
 from hydrolog.io.log import MissingChannelsError, Log, LogMeta, canonical_order
 from hydrolog.io.rosmsg import TRANSIENT_EXTRA, TopicInfo, compact
+from hydrolog.io.atomic import atomic_file
 
 COLUMNS_VAR = "hydrolog_columns"
 META_VAR = "hydrolog_meta"
@@ -191,16 +191,9 @@ def write_mat_log(log: Log, path, channel_map=None) -> None:
     rows = log.frame[cols].to_numpy(float).T
     d = log.meta.to_dict()
     d["extra"] = {k: v for k, v in d["extra"].items() if k not in TRANSIENT_EXTRA}
-    tmp = path.with_name(f".{path.name}.tmp")
-    try:
-        with open(tmp, "wb") as f:
-            scipy.io.savemat(f, {"data": rows, COLUMNS_VAR: ",".join(cols),
-                                 META_VAR: json.dumps(d, default=str)}, format="5",
-                             do_compression=True)
-        os.replace(tmp, path)
-    except OSError as err:
-        tmp.unlink(missing_ok=True)
-        raise LogWriteError(f"{path}: {err}") from err
+    with atomic_file(path) as tmp, open(tmp, "wb") as f:
+        scipy.io.savemat(f, {"data": rows, COLUMNS_VAR: ",".join(cols),
+                             META_VAR: json.dumps(d, default=str)}, format="5", do_compression=True)
 
 
 def read_quarc_csv(path, channel_map=None) -> Log:

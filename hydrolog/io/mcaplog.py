@@ -11,13 +11,13 @@ typestore and written with ``mcap``'s Writer (zstd chunks with CRCs), so that Fo
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
-from hydrolog.errors import HydrologError, LogReadError, LogWriteError
+from hydrolog.errors import HydrologError, LogReadError
 from hydrolog.io.channelmap import resolve_map
 from hydrolog.io.log import Log
 from hydrolog.io.rosmsg import TopicInfo, log_from_messages, messages_from_log, meta_for_file
+from hydrolog.io.atomic import atomic_file
 
 META_RECORD = "hydrolog"
 SCAN_LIMIT = 64 * 2**20   # bytes: below this, listing scans the messages for per-topic times   # MCAP metadata record name; key "meta" holds the LogMeta JSON
@@ -134,27 +134,18 @@ def write_mcap_log(log: Log, path, channel_map=None) -> None:
     path = Path(path)
     cmap = resolve_map(channel_map, "ros_default")
     ts = get_typestore(Stores.ROS2_HUMBLE)
-    tmp = path.with_name(f".{path.name}.tmp")
-    try:
-        with open(tmp, "wb") as f:
-            w = Writer(f, compression=CompressionType.ZSTD, enable_crcs=True)
-            w.start(profile="ros2", library="hydrolog")
-            schema_ids: dict[str, int] = {}
-            channel_ids: dict[str, int] = {}
-            for topic, typ, stamp, msg in messages_from_log(log, cmap, ts):
-                if topic not in channel_ids:
-                    if typ not in schema_ids:
-                        text, _ = ts.generate_msgdef(typ, ros_version=2)
-                        schema_ids[typ] = w.register_schema(typ, SchemaEncoding.ROS2, text.encode())
-                    channel_ids[topic] = w.register_channel(topic, MessageEncoding.CDR, schema_ids[typ])
-                w.add_message(channel_ids[topic], log_time=stamp, data=bytes(ts.serialize_cdr(msg, typ)),
-                              publish_time=stamp)
-            w.add_metadata(META_RECORD, {"meta": meta_for_file(log)})
-            w.finish()
-        os.replace(tmp, path)
-    except OSError as err:
-        tmp.unlink(missing_ok=True)
-        raise LogWriteError(f"{path}: {err}") from err
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
+    with atomic_file(path) as tmp, open(tmp, "wb") as f:
+        w = Writer(f, compression=CompressionType.ZSTD, enable_crcs=True)
+        w.start(profile="ros2", library="hydrolog")
+        schema_ids: dict[str, int] = {}
+        channel_ids: dict[str, int] = {}
+        for topic, typ, stamp, msg in messages_from_log(log, cmap, ts):
+            if topic not in channel_ids:
+                if typ not in schema_ids:
+                    text, _ = ts.generate_msgdef(typ, ros_version=2)
+                    schema_ids[typ] = w.register_schema(typ, SchemaEncoding.ROS2, text.encode())
+                channel_ids[topic] = w.register_channel(topic, MessageEncoding.CDR, schema_ids[typ])
+            w.add_message(channel_ids[topic], log_time=stamp, data=bytes(ts.serialize_cdr(msg, typ)),
+                          publish_time=stamp)
+        w.add_metadata(META_RECORD, {"meta": meta_for_file(log)})
+        w.finish()
