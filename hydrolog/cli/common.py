@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import click
@@ -19,24 +17,16 @@ def rig_option_value(value):
     return load_rig(value or "lab4dof")
 
 
-def atomic_path(path: str | os.PathLike) -> tuple[Path, Path]:
-    """(final, temporary) paths: write to the temporary one, then ``os.replace`` it."""
+def write_text_atomic(path, text: str) -> None:
+    """Write ``text`` under a temporary name, then rename it to ``path`` (an output the user
+    named: its folder must exist, we do not create it)."""
+    from hydrolog.io.atomic import atomic_file
+
     final = Path(path)
     if final.parent and not final.parent.exists():
         raise LogWriteError(f"{final}: folder {final.parent} does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{final.name}.", suffix=".tmp", dir=final.parent or ".")
-    os.close(fd)
-    return final, Path(tmp)
-
-
-def write_text_atomic(path, text: str) -> None:
-    final, tmp = atomic_path(path)
-    try:
+    with atomic_file(final) as tmp:
         tmp.write_text(text)
-        os.replace(tmp, final)
-    except OSError as err:
-        tmp.unlink(missing_ok=True)
-        raise LogWriteError(f"{final}: {err}") from err
 
 
 def _clean(obj):
