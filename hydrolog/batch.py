@@ -229,7 +229,7 @@ def _warm_imports() -> None:
     import hydrolog.estimation  # noqa: F401
     import hydrolog.replay  # noqa: F401
     import hydrolog.report.summary  # noqa: F401
-    import hydrolog.report.tracking  # noqa: F401
+    import hydrolog.metrics.tracking  # noqa: F401
 
 
 def iter_local(paths: Sequence[str], options: RunOptions, jobs: int = 1,

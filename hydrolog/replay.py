@@ -9,9 +9,9 @@ separate one fed the same samples.  Replaying a log that the simulator wrote wit
 ``--controller diarc`` gives back the recorded ``u`` to rounding: the controller's state
 depends only on logged quantities.
 
-Figures: the tracking of the recorded motion (hydrolog.report.tracking, needs qref), the
+Figures: the tracking of the recorded motion (hydrolog.metrics.tracking, needs qref), the
 commanded against the recorded valve voltage per joint (max and RMS of ucmd - u, where the
-log has u), and the estimate (hydrolog.report.segments.estimate_summary).
+log has u), and the estimate (hydrolog.metrics.segments.estimate_summary).
 """
 
 from __future__ import annotations
@@ -27,6 +27,8 @@ import pandas as pd
 from hydrolog.control.base import CONTROLLERS, Sample, make_controller
 from hydrolog.errors import ControlError
 from hydrolog.io.log import Log, joint_columns
+from hydrolog.metrics.segments import estimate_summary
+from hydrolog.metrics.tracking import tracking_figures
 
 #: channels each controller needs from a log (estimation needs pa, pb in any case for DIARC)
 NEEDS = {"pid": ("q", "qref"), "diarc": ("q", "pa", "pb", "qref"), "diarc-noload": ("q", "pa", "pb", "qref")}
@@ -38,7 +40,7 @@ class ReplayResult:
 
     trace : Log, the input columns plus ucmd1..n (V) and the estimator's columns
     ucmd : ndarray, shape (N, n), V
-    tracking : hydrolog.report.tracking.TrackingResult or None (no qref)
+    tracking : hydrolog.metrics.tracking.TrackingResult or None (no qref)
     stats : mapping: ``controller``, ``tracking`` (per joint and cartesian), ``command``
         (per joint ``max_diff_v``, ``rms_diff_v``, or None without u), ``estimate``
         (estimate_summary keys and ``events``) or None, ``samples_per_s``, ``log_s_per_s``
@@ -167,16 +169,12 @@ def replay_log(log: Log, rig, controller: str = "diarc", controller_options=None
 
     tracking = None
     if log.has(*joint_columns("qref", n)):
-        from hydrolog.report.tracking import tracking_figures
-
         tracking = tracking_figures(t, q, qref, rig.arm.geom)
     command = None
     if log.has(*joint_columns("u", n)):
         command = command_difference(ucmd, log.block("u"))
     estimate = None
     if est is not None:
-        from hydrolog.report.segments import estimate_summary
-
         m_true = fr["m_true"].to_numpy(float) if "m_true" in fr.columns else None
         estimate = estimate_summary(t, m_hat, m_lo, m_hi, m_true, events)
         estimate["events"] = events

@@ -28,16 +28,13 @@ ALLOWED: set[tuple[str, str]] = {
     ('module cycle', 'hydrolog.batch <-> hydrolog.report.render'),
     ('module cycle', 'hydrolog.control <-> hydrolog.control.base <-> hydrolog.control.diarc <-> hydrolog.estimation '
                      '<-> hydrolog.estimation.batch <-> hydrolog.estimation.estimator'),
-    ('package cycle', 'hydrolog.batch <-> hydrolog.control <-> hydrolog.estimation <-> hydrolog.replay <-> hydrolog.report'),
+    ('package cycle', 'hydrolog.batch <-> hydrolog.report'),
+    ('package cycle', 'hydrolog.control <-> hydrolog.estimation'),
     ('private name', 'hydrolog.estimation.batch -> hydrolog.estimation.estimator._log_arrays'),
     ('private name', 'hydrolog.io.convert -> hydrolog.io.canlog._plan'),
     ('private name', 'hydrolog.io.csvlog -> hydrolog.io.matlog._from_rows'),
     ('private name', 'hydrolog.live.config -> hydrolog.rig._build'),
     ('upward import', 'hydrolog.estimation.estimator -> hydrolog.control.base'),
-    ('upward import', 'hydrolog.estimation.estimator -> hydrolog.report.segments'),
-    ('upward import', 'hydrolog.live.session -> hydrolog.report.segments'),
-    ('upward import', 'hydrolog.replay -> hydrolog.report.segments'),
-    ('upward import', 'hydrolog.replay -> hydrolog.report.tracking'),
     ('upward import', 'hydrolog.report.render -> hydrolog.batch'),
 }
 
@@ -305,13 +302,13 @@ def test_layers_hold(kind):
 
 def test_checker_sees_local_relative_and_registry_imports(tmp_path):
     src = ("import importlib\nfrom . import rls\n"
-           "def f():\n    from ..report import segments\n    from hydrolog.io.log import _x\n"
+           "def f():\n    from ..metrics import segments\n    from hydrolog.io.log import _x\n"
            "    return importlib.import_module('hydrolog.sim')\n"
            "K = {'a': 'hydrolog.control.pid:make_pid'}\n")
     tree = ast.parse(src)
     node = [n for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)]
     assert _base("hydrolog.estimation.estimator", False, node[0]) == "hydrolog.estimation"
-    assert _base("hydrolog.estimation.estimator", False, node[1]) == "hydrolog.report"
+    assert _base("hydrolog.estimation.estimator", False, node[1]) == "hydrolog.metrics"
     assert _base("hydrolog.estimation", True, node[0]) == "hydrolog.estimation"
     assert _REGISTRY.match("hydrolog.control.pid:make_pid")
     assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]

@@ -47,7 +47,7 @@ def simulate(scenario, rig_name, controller, load_mass, load_schedule, duration,
     load_switch, paper_sim) in closed loop on the simulated rig and write the log to OUT."""
     from hydrolog.cli.common import echo_json
     from hydrolog.io import write_log
-    from hydrolog.report.tracking import log_tracking
+    from hydrolog.metrics.tracking import log_tracking
     from hydrolog.rig import load_rig
     from hydrolog.sim import simulate as run
 

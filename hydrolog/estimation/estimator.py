@@ -45,6 +45,7 @@ from hydrolog.estimation.detect import LoadChangeDetector
 from hydrolog.estimation.filters import FirstOrderFilter, foh_coeffs, lowpass_array
 from hydrolog.estimation.regressor import BodyTerms
 from hydrolog.estimation.rls import RLS
+from hydrolog.metrics.segments import estimate_summary
 
 #: indices of eq. 6's parameter groups among the 17 columns of Arm.regressor
 GROUPS = {"m_t": [0], "m": [1, 2, 3, 4], "Fc": [5, 6, 7, 8], "Fv": [9, 10, 11, 12],
@@ -649,7 +650,6 @@ def estimate_log(log, rig, config: EstimatorConfig | None = None, vectorised: bo
     LogReadError naming the missing channels; EstimationError for a log it cannot use.
     """
     from hydrolog.estimation.batch import excitation_report
-    from hydrolog.report.segments import estimate_summary
 
     t, q, pa, pb = _log_arrays(log)
     est = PayloadEstimator(rig, config)

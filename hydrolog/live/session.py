@@ -16,7 +16,8 @@ from typing import Any, Callable
 from hydrolog.errors import LiveError
 from hydrolog.live.adapter import CanCodec
 from hydrolog.live.config import LiveConfig, dbc_path
-from hydrolog.live.loop import LiveLoop, LiveResult
+from hydrolog.live.loop import LiveLoop, LiveResult, StopRequested
+from hydrolog.metrics.segments import estimate_summary
 
 
 @contextlib.contextmanager
@@ -24,8 +25,6 @@ def stop_on_sigterm():
     """While inside, SIGTERM raises StopRequested (a KeyboardInterrupt) so the loop stops as on
     Ctrl-C; outside the main thread (where signals cannot be set) it does nothing."""
     import signal
-
-    from hydrolog.live.loop import StopRequested
 
     def handler(signum, frame):
         raise StopRequested("stopped by SIGTERM")
@@ -107,8 +106,6 @@ class EmulatedRun:
 
     def estimation(self) -> dict:
         """DESIGN.md estimation figures per constant-load segment against the emulator's truth."""
-        from hydrolog.report.segments import estimate_summary
-
         f = self.live.to_frame()
         return estimate_summary(f["t"].to_numpy(), f["m_hat"].to_numpy(), f["m_lo"].to_numpy(),
                                 f["m_hi"].to_numpy(), self.m_true(), self.live.stats.get("events", ()))

@@ -362,7 +362,7 @@ def figure_png(fig: Figure, dpi: int = 90) -> bytes:
 
 def transitions_from_segments(segments: Sequence[Mapping]) -> list[tuple[float, float]]:
     """(t_start, t_start + convergence_s) of each segment after the first that settles.
-    ``segments`` are the ``estimate --json`` segment objects (hydrolog.report.segments)."""
+    ``segments`` are the ``estimate --json`` segment objects (hydrolog.metrics.segments)."""
     out = []
     for k, s in enumerate(segments):
         conv = s.get("convergence_s")

@@ -16,7 +16,7 @@ error_pct              %     worst |error %| of a segment's final estimate again
 error_avg_pct          %     worst error % of a segment's settled average (Table 3 "Avg.")
 convergence_s          s     worst segment convergence time (None: a segment never settled);
                              against truth where the log has it, else against the segment's
-                             final estimate (hydrolog.report.segments)
+                             final estimate (hydrolog.metrics.segments)
 n_segments, unsettled_segments, n_events
 excitation             -     the estimator's excitation figure
 max_error_deg          deg   worst joint's max |q - qref|; also ``max_error_deg_j<i>``
@@ -48,6 +48,8 @@ import numpy as np
 import pandas as pd
 
 from hydrolog.errors import ConfigError
+from hydrolog.metrics.segments import estimate_summary
+from hydrolog.metrics.tracking import log_tracking
 
 #: keys every summary row has (per-joint keys are added for each joint found)
 BASE_KEYS = ("mass_kg", "ci95_lo_kg", "ci95_hi_kg", "converged_at_s", "true_mass_kg", "error_pct",
@@ -422,7 +424,7 @@ def _with_replay(trace, log, rig, controller: str):
 
 def trace_estimate(trace) -> dict[str, Any]:
     """The ``estimate --json`` mapping of a trace: as stored in its metadata, else recomputed
-    from its columns with :func:`hydrolog.report.segments.estimate_summary`."""
+    from its columns with :func:`hydrolog.metrics.segments.estimate_summary`."""
     extra = trace.meta.extra or {}
     events = list(extra.get("events") or [])
     stored = extra.get("estimation")
@@ -431,8 +433,6 @@ def trace_estimate(trace) -> dict[str, Any]:
     f = trace.frame
     if "m_hat" not in f.columns:
         return {}
-    from hydrolog.report.segments import estimate_summary
-
     col = lambda c: f[c].to_numpy(float) if c in f.columns else None  # noqa: E731
     est = dict(estimate_summary(col("t"), col("m_hat"), col("m_lo"), col("m_hi"), col("m_true"), events))
     est["events"] = events
@@ -443,12 +443,10 @@ def trace_estimate(trace) -> dict[str, Any]:
 
 def tracking_tables(trace, rig) -> tuple[pd.DataFrame, dict[str, float]]:
     """Per-joint (joint, max_error_deg, rmse_deg, iae_deg_s) and Cartesian {max_error_cm,
-    rmse_cm} figures from :mod:`hydrolog.report.tracking` (DESIGN.md definitions)."""
+    rmse_cm} figures from :mod:`hydrolog.metrics.tracking` (DESIGN.md definitions)."""
     n = trace.n_joints
     if n == 0 or not trace.has(*[f"qref{i}" for i in range(1, n + 1)]):
         return pd.DataFrame(), {}
-    from hydrolog.report.tracking import log_tracking
-
     res = log_tracking(trace, rig)
     return res.per_joint(), res.cartesian()
 

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from hydrolog.errors import ConfigError
+from hydrolog.metrics.tracking import tracking_figures
 from hydrolog.studies.output import (figure_joint_errors_compare, fmt, recipe_value, series, table as _table,
                                      write_study)
 
@@ -89,7 +90,6 @@ def calibrate_rig(recipe: dict, out: Path) -> dict | None:
 
 def run_job(job: dict) -> dict:
     """Simulate one closed-loop run and take its tracking (and, for DIARC, estimate) figures."""
-    from hydrolog.report.tracking import tracking_figures
     from hydrolog.rig import load_rig
     from hydrolog.sim import simulate
 

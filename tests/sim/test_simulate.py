@@ -36,7 +36,7 @@ def test_log_has_the_canonical_columns_and_meta(p2p_5kg):
 
 
 def test_pid_follows_paper_p2p_without_stops_saturation_or_pump_overdemand(rig, p2p_5kg):
-    from hydrolog.report.tracking import log_tracking
+    from hydrolog.metrics.tracking import log_tracking
 
     d = p2p_5kg.meta.extra["plant"]
     assert max(d["end_stop_time_s"]) == 0.0 and min(d["min_stop_margin_m"]) > 0.01

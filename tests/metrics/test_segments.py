@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hydrolog.report.segments import (convergence_index, estimate_summary, segment_bounds,
+from hydrolog.metrics.segments import (convergence_index, estimate_summary, segment_bounds,
                                       segment_figures, settled_stats, tolerance)
 
 

@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from hydrolog.model.kinematics import load_point
-from hydrolog.report.tracking import error_figures, tracking_figures
+from hydrolog.metrics.tracking import error_figures, tracking_figures
 
 
 def test_sine_error_gives_textbook_figures(rig):
