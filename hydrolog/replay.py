@@ -24,11 +24,13 @@ from typing import Any, Mapping
 import numpy as np
 import pandas as pd
 
-from hydrolog.control.base import CONTROLLERS, Sample, make_controller
+from hydrolog.control.base import CONTROLLERS, make_controller
 from hydrolog.errors import ControlError
+from hydrolog.estimation import PayloadEstimator
 from hydrolog.io.log import Log, joint_columns
 from hydrolog.metrics.segments import estimate_summary
 from hydrolog.metrics.tracking import tracking_figures
+from hydrolog.step import Estimator, Sample
 
 #: channels each controller needs from a log (estimation needs pa, pb in any case for DIARC)
 NEEDS = {"pid": ("q", "qref"), "diarc": ("q", "pa", "pb", "qref"), "diarc-noload": ("q", "pa", "pb", "qref")}
@@ -80,14 +82,11 @@ def command_difference(ucmd, u):
     return {"max_diff_v": out_max, "rms_diff_v": out_rms}
 
 
-def _estimator_of(ctrl, rig, estimator_config):
+def _estimator_of(ctrl, rig, estimator_config) -> tuple[Estimator, bool]:
+    """(estimator, separate): DIARC's own (already updated by ``ctrl.step``), else a new one."""
     est = getattr(ctrl, "estimator", None)
-    if est is not None and hasattr(est, "theta_hat"):
-        return est, False  # DIARC's own: already updated by ctrl.step
-    try:
-        from hydrolog.estimation import PayloadEstimator
-    except ImportError:  # pragma: no cover - the estimator package is part of hydrolog
-        return None, False
+    if isinstance(est, Estimator):
+        return est, False
     return PayloadEstimator(rig, estimator_config), True
 
 
@@ -147,18 +146,18 @@ def replay_log(log: Log, rig, controller: str = "diarc", controller_options=None
             m_hat[k] = est.m_hat
             m_lo[k], m_hi[k] = est.ci95
             theta[k] = est.theta_hat
-            excitation[k] = getattr(est, "excitation", np.nan)
-    if est is not None and N and hasattr(est, "finish"):
+            excitation[k] = est.excitation
+    if est is not None and N:
         est.finish()  # the estimator learns from a partly filled block at a log's end, as estimate_log does
         m_hat[-1] = est.m_hat
         m_lo[-1], m_hi[-1] = est.ci95
         theta[-1] = est.theta_hat
-        excitation[-1] = getattr(est, "excitation", np.nan)
+        excitation[-1] = est.excitation
     wall = time.perf_counter() - wall0
 
     cols = {f"ucmd{i + 1}": ucmd[:, i] for i in range(n)}
     names = rig.arm.param_names
-    events = list(getattr(est, "events", [])) if est is not None else []
+    events = list(est.events) if est is not None else []
     if est is not None:
         cols.update({"m_hat": m_hat, "m_lo": m_lo, "m_hi": m_hi})
         cols.update({f"theta_{nm}": theta[:, i] for i, nm in enumerate(names)})

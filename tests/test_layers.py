@@ -26,15 +26,12 @@ _REGISTRY = re.compile(r"^(hydrolog(?:\.\w+)+):\w+$")
 #: known violations still to be removed (kind, description); this list only shrinks
 ALLOWED: set[tuple[str, str]] = {
     ('module cycle', 'hydrolog.batch <-> hydrolog.report.render'),
-    ('module cycle', 'hydrolog.control <-> hydrolog.control.base <-> hydrolog.control.diarc <-> hydrolog.estimation '
-                     '<-> hydrolog.estimation.batch <-> hydrolog.estimation.estimator'),
+    ('module cycle', 'hydrolog.estimation.batch <-> hydrolog.estimation.estimator'),
     ('package cycle', 'hydrolog.batch <-> hydrolog.report'),
-    ('package cycle', 'hydrolog.control <-> hydrolog.estimation'),
     ('private name', 'hydrolog.estimation.batch -> hydrolog.estimation.estimator._log_arrays'),
     ('private name', 'hydrolog.io.convert -> hydrolog.io.canlog._plan'),
     ('private name', 'hydrolog.io.csvlog -> hydrolog.io.matlog._from_rows'),
     ('private name', 'hydrolog.live.config -> hydrolog.rig._build'),
-    ('upward import', 'hydrolog.estimation.estimator -> hydrolog.control.base'),
     ('upward import', 'hydrolog.report.render -> hydrolog.batch'),
 }
 

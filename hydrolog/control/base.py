@@ -1,54 +1,20 @@
-"""The one step interface shared by every controller, and the registry of controllers.
+"""The registry of controllers behind the one step interface (:mod:`hydrolog.step`).
 
 The simulator, open-loop replay and live mode all drive a controller the same way: one
-:class:`Sample` per sample period in, one valve-voltage vector out.  A controller sees only
-what a log records (angles, pressures, the desired angle); it differentiates the reference
-and estimates velocities itself, so that replaying a recorded log reproduces its commands.
+:class:`~hydrolog.step.Sample` per sample period in, one valve-voltage vector out
+(:class:`~hydrolog.step.Controller`).  A controller sees only what a log records (angles,
+pressures, the desired angle); it differentiates the reference and estimates velocities
+itself, so that replaying a recorded log reproduces its commands.
 """
 
 from __future__ import annotations
 
 import importlib
-from dataclasses import dataclass
-from typing import Protocol
-
-import numpy as np
 
 from hydrolog.errors import ControlError
+from hydrolog.step import Controller, Sample
 
-
-@dataclass(frozen=True)
-class Sample:
-    """One sample of what the rig measures.
-
-    t : float, s
-    q : ndarray, shape (n,), rad
-    pa, pb : ndarray, shape (n,), Pa (cap side, rod side)
-    qref : ndarray, shape (n,), rad (desired angle)
-    ps : float or None, Pa (supply pressure, when measured)
-    """
-
-    t: float
-    q: np.ndarray
-    pa: np.ndarray
-    pb: np.ndarray
-    qref: np.ndarray
-    ps: float | None = None
-
-
-class Controller(Protocol):
-    """What the simulator, replay and live mode call."""
-
-    name: str
-
-    def reset(self) -> None:
-        """Forget all state (filters, integrators, estimates)."""
-
-    def step(self, sample: Sample) -> np.ndarray:
-        """Valve voltages for this sample, shape (n,), V, saturated at the valves' limits."""
-
-    def diagnostics(self) -> dict[str, np.ndarray | float]:
-        """Internal signals of the last step (errors, estimates) for traces; may be empty."""
+__all__ = ["CONTROLLERS", "Controller", "Sample", "make_controller"]
 
 
 #: name -> "module:factory"; a factory takes (rig, **options) and returns a Controller

@@ -33,10 +33,11 @@ The control law takes theta_hat projected onto the box Omega_theta that eq. 29's
 
 The indirect part: theta_hat (payload, link masses, friction, offsets: ``rig.arm.param_names``)
 is the attribute of one :class:`hydrolog.estimation.PayloadEstimator` fed the same samples
-(until that package is present, the rig file's theta with no payload, behind the same names).
+(with ``use_estimator = false``, the rig file's theta with no payload, behind the same
+:class:`hydrolog.step.Estimator` interface).
 C3 (section 4) is the same controller with theta_1 = m_t held at 0 in the control law.
 
-The controller sees only :class:`hydrolog.control.base.Sample`: velocities come from a
+The controller sees only :class:`hydrolog.step.Sample`: velocities come from a
 deterministic alpha-beta-gamma tracker and the reference derivatives from a polynomial fit
 (hydrolog.control.filters), so replaying a log gives back its commands.
 
@@ -55,10 +56,13 @@ from pathlib import Path
 
 import numpy as np
 
-from hydrolog.control.base import Sample
 from hydrolog.control.filters import FadingMemoryFilter, ReferenceDifferentiator
 from hydrolog.errors import ConfigError, ControlError
+from hydrolog.estimation import PayloadEstimator
 from hydrolog.model import hydraulics as hyd
+from hydrolog.recipes import read_toml
+from hydrolog.rig import Rig, load_rig
+from hydrolog.step import Estimator, Sample
 
 RECIPES = Path(__file__).resolve().parents[2] / "recipes"
 DEFAULT_CONFIG = RECIPES / "controllers" / "diarc.toml"
@@ -141,8 +145,6 @@ def load_diarc_config(path=None) -> DiarcConfig:
     ConfigError
         Missing file, bad TOML, a missing or malformed key (named in the message).
     """
-    from hydrolog.recipes import read_toml
-
     data, p = read_toml(path if path is not None else DEFAULT_CONFIG, "controllers", "controller config")
     name = data.get("gains", "retuned")
     sets = []
@@ -320,7 +322,8 @@ def valve_command(Q_Ld, pa, pb, ps, pt, kq, V_a, V_b, A_a, A_b, u_max, deadband=
 
 def _fixed_theta_source(rig):
     class _Fixed:
-        """Stand-in for the payload estimator: the rig file's theta, no payload."""
+        """Stand-in for the payload estimator (a :class:`hydrolog.step.Estimator`): the rig
+        file's theta, no payload, no interval, no excitation figure, nothing learnt."""
 
         def __init__(self):
             self.reset()
@@ -329,22 +332,20 @@ def _fixed_theta_source(rig):
             self.theta_hat = rig.arm.theta(0.0)
             self.m_hat = 0.0
             self.ci95 = (float("nan"), float("nan"))
+            self.excitation = float("nan")
             self.events = []
 
         def update(self, sample):
             return None
 
+        def finish(self):
+            return None
+
     return _Fixed()
 
 
-def _make_estimator(rig, use_estimator: bool):
-    if not use_estimator:
-        return _fixed_theta_source(rig)
-    try:
-        from hydrolog.estimation import PayloadEstimator
-    except ImportError:
-        return _fixed_theta_source(rig)
-    return PayloadEstimator(rig)
+def _make_estimator(rig, use_estimator: bool) -> Estimator:
+    return PayloadEstimator(rig) if use_estimator else _fixed_theta_source(rig)
 
 
 class DiarcController:
@@ -355,7 +356,7 @@ class DiarcController:
     rig : hydrolog.rig.Rig (the model rig: what the controller believes)
     config : DiarcConfig
     payload : bool, False holds theta_1 = m_t at 0 in the control law (C3)
-    estimator : object with reset(), update(Sample) and theta_hat (17,), or None to build one
+    estimator : :class:`hydrolog.step.Estimator`, or None to build one
     """
 
     def __init__(self, rig, config: DiarcConfig, payload: bool = True, estimator=None):
@@ -522,8 +523,6 @@ def _build(rig, payload: bool, options: dict) -> DiarcController:
     if model_rig is not None:
         # a calibrated rig file (hydrolog calibrate) for the model and the estimator: the
         # loop keeps the sample time of the rig it runs on
-        from hydrolog.rig import Rig, load_rig
-
         mr = model_rig if isinstance(model_rig, Rig) else load_rig(model_rig)
         rig = mr.replace(sample_time=rig.sample_time)
     gain_over = {k: tuple(float(x) for x in np.broadcast_to(np.asarray(opts.pop(k), float), (N,)))

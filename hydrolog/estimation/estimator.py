@@ -46,6 +46,7 @@ from hydrolog.estimation.filters import FirstOrderFilter, foh_coeffs, lowpass_ar
 from hydrolog.estimation.regressor import BodyTerms
 from hydrolog.estimation.rls import RLS
 from hydrolog.metrics.segments import estimate_summary
+from hydrolog.step import Sample
 
 #: indices of eq. 6's parameter groups among the 17 columns of Arm.regressor
 GROUPS = {"m_t": [0], "m": [1, 2, 3, 4], "Fc": [5, 6, 7, 8], "Fv": [9, 10, 11, 12],
@@ -469,8 +470,6 @@ def _log_arrays(log):
 
 def run_per_sample(est: PayloadEstimator, t, q, pa, pb):
     """Feed every sample to ``est.update``; returns trace arrays (reference path)."""
-    from hydrolog.control.base import Sample
-
     N = len(t)
     out = _alloc(N)
     for i in range(N):

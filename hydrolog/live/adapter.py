@@ -22,9 +22,9 @@ from typing import Iterable, Mapping
 
 import numpy as np
 
-from hydrolog.control.base import Sample
 from hydrolog.errors import ConfigError, LiveError
 from hydrolog.io.channelmap import channel_kind
+from hydrolog.step import Sample
 
 #: DBC unit string -> factor to SI (value_SI = value * factor)
 UNIT_FACTORS: dict[str, float] = {

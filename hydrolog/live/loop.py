@@ -31,11 +31,12 @@ from typing import Any, Callable, Mapping
 import numpy as np
 import pandas as pd
 
-from hydrolog.control.base import Sample
 from hydrolog.errors import LiveError
+from hydrolog.estimation import PayloadEstimator
 from hydrolog.live.adapter import CanCodec, SampleAssembler
 from hydrolog.live.safety import Safety
 from hydrolog.live.watchdog import Watchdog
+from hydrolog.step import Estimator, Sample
 
 
 class StopRequested(KeyboardInterrupt):
@@ -53,7 +54,7 @@ def live_step(sample: Sample, controller, estimator, safety: Safety, *, observe_
     ----------
     sample : Sample (decoded, SI)
     controller : Controller or None (observe-only)
-    estimator : object with update(Sample), or None
+    estimator : hydrolog.step.Estimator, or None
     safety : Safety (its rate limiter keeps the last command)
     observe_only : bool, no command at all
     estimator_in_controller : bool, the controller updates the estimator itself in step()
@@ -75,16 +76,12 @@ def live_step(sample: Sample, controller, estimator, safety: Safety, *, observe_
     return None, u_cmd, u_send
 
 
-def estimator_for(controller, rig, observe_only: bool):
-    """(estimator, inside_controller): the controller's own PayloadEstimator if it has one,
-    else a new one (None when hydrolog.estimation is not available in this build)."""
+def estimator_for(controller, rig, observe_only: bool) -> tuple[Estimator, bool]:
+    """(estimator, inside_controller): the controller's own estimator if it has one (DIARC),
+    else a new PayloadEstimator."""
     own = getattr(controller, "estimator", None) if controller is not None else None
-    if own is not None and hasattr(own, "update") and hasattr(own, "m_hat"):
+    if isinstance(own, Estimator):
         return own, True
-    try:
-        from hydrolog.estimation import PayloadEstimator
-    except ImportError:
-        return None, False
     return PayloadEstimator(rig), False
 
 
@@ -253,7 +250,7 @@ class LiveLoop:
 
         if self.controller is not None:
             self.controller.reset()
-        if self.estimator is not None and not self._est_inside:
+        if not self._est_inside:
             self.estimator.reset()
         self.safety.reset()
         self.assembler.reset()
@@ -357,7 +354,7 @@ class LiveLoop:
             stop_for(str(exc) if isinstance(exc, StopRequested) else "interrupted (Ctrl-C)", is_fault=False)
         # the estimator learns from its partly filled block at the end, as replay and
         # estimate_log do at a log's end, so the record's last estimate is theirs
-        if self.estimator is not None and hasattr(self.estimator, "finish") and len(rec):
+        if len(rec):
             self.estimator.finish()
             m, (lo, hi), _ = self._estimate()
             last = rec.last_row()
@@ -383,10 +380,8 @@ class LiveLoop:
     # ------------------------------------------------------------------ helpers
     def _estimate(self):
         e = self.estimator
-        if e is None:
-            return np.nan, (np.nan, np.nan), []
-        lo, hi = getattr(e, "ci95", (np.nan, np.nan))
-        return float(e.m_hat), (float(lo), float(hi)), list(getattr(e, "events", []))
+        lo, hi = e.ci95
+        return float(e.m_hat), (float(lo), float(hi)), list(e.events)
 
     def _record(self, rec, ix, sample: Sample, u_cmd, u_sent, elapsed):
         n = self.n

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hydrolog.control.base import Sample
+from hydrolog.step import Sample
 
 
 @dataclass(frozen=True)

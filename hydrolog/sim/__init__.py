@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from hydrolog.control.base import Sample, make_controller
+from hydrolog.control.base import make_controller
 from hydrolog.errors import ConfigError
 from hydrolog.io.log import Log, LogMeta, joint_columns
 from hydrolog.rig import Rig, load_rig
@@ -25,6 +25,7 @@ from hydrolog.sim.perturb import LAB_RIG_SEED, PhysicalRig, nominal_rig, perturb
 from hydrolog.sim.plant import DEFAULT_DT, Plant
 from hydrolog.sim.scenario import Scenario, load_scenario, parse_schedule, validate_scenario
 from hydrolog.sim.trajectory import LoadSchedule
+from hydrolog.step import Sample
 
 __all__ = ["simulate", "load_scenario", "Scenario", "Plant", "LAB_RIG_SEED", "perturb_rig",
            "nominal_rig", "PhysicalRig", "resolve_schedule", "saturation_stats"]

@@ -6,10 +6,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hydrolog.control import make_controller
-from hydrolog.control.base import Sample
 from hydrolog.control.pid import (PAPER_GAINS, PIDController, PIDGains, initial_state, load_pid_gains,
                                   make_pid, pid_step, reference_velocity)
 from hydrolog.errors import ConfigError
+from hydrolog.step import Sample
 
 U_MAX = np.full(4, 10.0)
 

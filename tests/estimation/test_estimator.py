@@ -147,7 +147,7 @@ def test_offsets_inflate_the_payload_variance(rig):
 
 
 def test_reset_forgets_everything(rig):
-    from hydrolog.control.base import Sample
+    from hydrolog.step import Sample
 
     log = synth_log(rig, 5.0, duration=4, seed=9)
     est = PayloadEstimator(rig)

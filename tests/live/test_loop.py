@@ -7,11 +7,11 @@ import pytest
 from can.interfaces.virtual import VirtualBus
 
 from hydrolog.control import make_controller
-from hydrolog.control.base import Sample
 from hydrolog.errors import LiveError
 from hydrolog.live.emulator import Fault
 from hydrolog.live.loop import LiveLoop, format_status
 from hydrolog.live.session import open_bus, run_emulated
+from hydrolog.step import Sample
 
 from .conftest import short_scenario
 

@@ -5,9 +5,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hydrolog.control.base import Sample
 from hydrolog.live.config import SafetyConfig
 from hydrolog.live.safety import Limits, Safety, limit_command, range_violation
+from hydrolog.step import Sample
 
 vec = st.lists(st.floats(-50, 50), min_size=4, max_size=4).map(np.array)
 

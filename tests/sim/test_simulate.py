@@ -4,13 +4,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from hydrolog.control.base import Sample
 from hydrolog.control.pid import make_pid
 from hydrolog.errors import ConfigError
 from hydrolog.io import read_log, write_log
 from hydrolog.io.registry import WRITERS
 from hydrolog.sim import LAB_RIG_SEED, simulate
 from hydrolog.sim.scenario import load_scenario
+from hydrolog.step import Sample
 
 COLUMNS = (["t"] + [f"q{i}" for i in range(1, 5)] + [f"pa{i}" for i in range(1, 5)]
            + [f"pb{i}" for i in range(1, 5)] + ["ps"] + [f"u{i}" for i in range(1, 5)]

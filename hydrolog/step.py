@@ -1,0 +1,96 @@
+"""The per-sample interfaces shared by the simulator, open-loop replay and live mode.
+
+Each of them drives the core the same way, once per sample period (docs/layers.md):
+
+1. it builds one :class:`Sample` of what the rig measured (SI units);
+2. it calls ``controller.step(sample)`` for the valve voltages (a :class:`Controller`);
+3. it calls ``estimator.update(sample)`` for the payload estimate (an :class:`Estimator`),
+   unless the controller carries that estimator and updates it inside its own step (DIARC's
+   indirect part: ``controller.estimator``);
+4. at the end of a log or run it calls ``estimator.finish()``, so that the estimate also
+   learns from the samples still queued (the estimator learns in blocks).
+
+These are structural protocols: :class:`hydrolog.control.pid.PIDController`,
+:class:`hydrolog.control.diarc.DiarcController` and
+:class:`hydrolog.estimation.PayloadEstimator` satisfy them without inheriting from them
+(``isinstance(obj, Estimator)`` checks the members' presence).  This module sits below
+``estimation`` and ``control`` so that both can use :class:`Sample` without importing each other.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Sample:
+    """One sample of what the rig measures.
+
+    t : float, s
+    q : ndarray, shape (n,), rad
+    pa, pb : ndarray, shape (n,), Pa (cap side, rod side)
+    qref : ndarray, shape (n,), rad (desired angle)
+    ps : float or None, Pa (supply pressure, when measured)
+    """
+
+    t: float
+    q: np.ndarray
+    pa: np.ndarray
+    pb: np.ndarray
+    qref: np.ndarray
+    ps: float | None = None
+
+
+@runtime_checkable
+class Controller(Protocol):
+    """What the simulator, replay and live mode call."""
+
+    name: str
+
+    def reset(self) -> None:
+        """Forget all state (filters, integrators, estimates)."""
+
+    def step(self, sample: Sample) -> np.ndarray:
+        """Valve voltages for this sample, shape (n,), V, saturated at the valves' limits."""
+
+    def diagnostics(self) -> dict[str, np.ndarray | float]:
+        """Internal signals of the last step (errors, estimates) for traces; may be empty."""
+
+
+@runtime_checkable
+class Estimator(Protocol):
+    """A payload estimator, stepped once per sample beside (or inside) a controller.
+
+    Its state after each call is read from its attributes (the trace columns ``m_hat``,
+    ``m_lo``, ``m_hi``, ``theta_<name>`` and ``excitation``):
+
+    m_hat : float, kg, the payload estimate (theta_1 of eq. 6)
+    ci95 : (lo, hi), kg, its 95 % interval ((nan, nan) when the estimator gives none)
+    theta_hat : ndarray, shape (17,), the parameter estimate in ``rig.arm.param_names`` order
+        (SI units of each parameter: kg, N, N s, N m)
+    excitation : float, 0..1, how well the data so far separate the payload from the other
+        estimated parameters (nan when the estimator does not measure it)
+    events : list of dicts with ``t`` (s) and ``kind`` (``"load_change"``), in time order
+    """
+
+    m_hat: float
+    ci95: tuple[float, float]
+    theta_hat: np.ndarray
+    excitation: float
+    events: list
+
+    def reset(self) -> None:
+        """Forget everything learnt: filters, gains, interval statistics, events."""
+
+    def update(self, sample: Sample) -> Any:
+        """Take one sample (only ``t``, ``q``, ``pa``, ``pb`` are used); a sample with NaN
+        channels is skipped and the estimate held.  Returns the step's outputs (for
+        :class:`hydrolog.estimation.PayloadEstimator` an ``EstimatorStep``), which callers
+        may ignore: the attributes above hold the same state."""
+
+    def finish(self) -> dict | None:
+        """Learn from the samples still queued at the end of a log or run; returns a
+        load-change event found there, or None."""
