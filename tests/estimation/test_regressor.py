@@ -1,11 +1,17 @@
-"""The closed-form body terms equal the model's complex-step terms (Arm.terms)."""
+"""The estimator's body terms equal the complex-step oracle (tests/model/complex_step.py)."""
+
+import sys
+from pathlib import Path
 
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from hydrolog.estimation.regressor import BodyTerms
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "model"))
+from complex_step import ComplexStepArm  # noqa: E402
+
+from hydrolog.estimation.regressor import BodyTerms  # noqa: E402
 
 vec = arrays(float, 4, elements=st.floats(-1.5, 1.5))
 
@@ -14,10 +20,10 @@ vec = arrays(float, 4, elements=st.floats(-1.5, 1.5))
 @settings(max_examples=40, deadline=None)
 def test_momenta_energy_gradients_and_gravity_match_arm_terms(rig, q, qd):
     p, k, G = BodyTerms(rig.arm).compute(q[None], qd[None])
-    T = rig.arm.terms(q, qd)
-    np.testing.assert_allclose(p[0], np.einsum("bij,j->bi", T.M, qd), atol=1e-12)
-    np.testing.assert_allclose(k[0], np.einsum("bji,j->bi", T.C, qd), atol=1e-12)  # C_b^T qd
-    np.testing.assert_allclose(G[0], T.G, atol=1e-12)
+    M, C, G0 = ComplexStepArm(rig.arm).terms(q, qd)
+    np.testing.assert_allclose(p[0], np.einsum("bij,j->bi", M, qd), atol=1e-12)
+    np.testing.assert_allclose(k[0], np.einsum("bji,j->bi", C, qd), atol=1e-12)  # C_b^T qd
+    np.testing.assert_allclose(G[0], G0, atol=1e-12)
 
 
 def test_column_identity_reproduces_the_regressor(rig):
