@@ -6,8 +6,28 @@ All functions are vectorised over the n joints: ``q : ndarray, shape (n,), rad``
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
+
+from hydrolog.model.hydraulics import chamber_volumes
+
+
+def cylinder_geometry(q, rotary, phi0, ab, ab2, two_ab, lever, x_rot0, l_retracted):
+    """Moment arm mu(q) = dl/dq (m/rad) and piston position x(q) = l(q) - l_retracted (m).
+
+    Cylinder: law of cosines on the mount triangle, ``l = sqrt(a^2 + b^2 - 2 a b cos(q + phi0))``,
+    ``mu = a b sin(q + phi0) / l``; rotary: the equivalent cylinder ``x = stroke/2 + lever q``
+    (piston centred at q = 0), ``mu = lever``.  ``ab, ab2, two_ab`` are a b, a^2 + b^2, 2 a b
+    (a rotary actuator carries a dummy triangle so that no NaN appears: see ActuatorSet).
+    ``rotary`` is 1 or 0 (or bool).  Elementwise on arrays and on floats (the plant's compiled
+    substep calls it on floats; the select ``rot a + (1 - rot) b`` is exact and compiles to a float).
+    """
+    psi = q + phi0
+    l_cyl = np.sqrt(ab2 - two_ab * np.cos(psi))
+    cyl = 1 - rotary
+    return (rotary * lever + cyl * (ab * np.sin(psi) / l_cyl),
+            rotary * (x_rot0 + lever * q) + cyl * (l_cyl - l_retracted))
 
 
 @dataclass(frozen=True)
@@ -34,6 +54,34 @@ class ActuatorSet:
     dead_b: np.ndarray
     leakage: np.ndarray
 
+    # the mount triangle as cylinder_geometry takes it (a dummy a = 1, b = 0.5 for rotary actuators)
+    @cached_property
+    def ab(self):
+        return np.where(self.rotary, 0.5, self.a * self.b)
+
+    @cached_property
+    def ab2(self):
+        return np.where(self.rotary, 1.25, self.a**2 + self.b**2)
+
+    @cached_property
+    def two_ab(self):
+        return np.where(self.rotary, 1.0, 2 * self.a * self.b)
+
+    @cached_property
+    def rotary_f(self):
+        """``rotary`` as 1.0 / 0.0."""
+        return self.rotary.astype(float)
+
+    @cached_property
+    def x_rot0(self):
+        """Piston position of a rotary actuator at q = 0 (centred), m."""
+        return self.stroke / 2
+
+    def geometry(self, q):
+        """(mu(q), x(q)), m/rad and m, each shape of ``q`` (..., n): :func:`cylinder_geometry`."""
+        return cylinder_geometry(np.asarray(q, float), self.rotary_f, self.phi0, self.ab, self.ab2,
+                                 self.two_ab, self.lever, self.x_rot0, self.l_retracted)
+
     @classmethod
     def from_rig(cls, rig) -> "ActuatorSet":
         acts = [j.actuator for j in rig.joints]
@@ -54,24 +102,12 @@ class ActuatorSet:
         )
 
     def length(self, q):
-        """Pin-to-pin length l(q), m, shape (n,).
-
-        Cylinder: law of cosines on the mount triangle; rotary: the equivalent
-        cylinder ``l = l_retracted + stroke/2 + lever q`` (piston centred at q = 0).
-        """
-        q = np.asarray(q)
-        psi = q + self.phi0
-        l_cyl = np.sqrt(np.abs(self.a**2 + self.b**2 - 2 * self.a * self.b * np.cos(psi)))
-        l_rot = self.l_retracted + self.stroke / 2 + self.lever * q
-        return np.where(self.rotary, l_rot, l_cyl)
+        """Pin-to-pin length l(q), m, shape (n,) (see :func:`cylinder_geometry`)."""
+        return self.geometry(q)[1] + self.l_retracted
 
     def mu(self, q):
         """mu(q) = dl/dq, m/rad, shape (n,) (eq. 2: tau = mu F_L)."""
-        q = np.asarray(q)
-        psi = q + self.phi0
-        l_cyl = np.sqrt(np.abs(self.a**2 + self.b**2 - 2 * self.a * self.b * np.cos(psi)))
-        mu_cyl = self.a * self.b * np.sin(psi) / np.where(l_cyl > 0, l_cyl, 1.0)
-        return np.where(self.rotary, self.lever, mu_cyl)
+        return self.geometry(q)[0]
 
     def dmu_dq(self, q):
         """d mu / dq, m/rad^2, shape (n,) (needed for dF_Ld/dq in eq. 19)."""
@@ -86,11 +122,11 @@ class ActuatorSet:
 
     def piston_position(self, q):
         """Piston travel x = l(q) - l_retracted, m, shape (n,); 0 is the retracted end stop."""
-        return self.length(q) - self.l_retracted
+        return self.geometry(q)[1]
 
     def chamber_volumes(self, x):
         """Chamber volumes (V_a, V_b), m^3, for piston positions ``x`` (m)."""
-        return self.dead_a + self.area_a * x, self.dead_b + self.area_b * (self.stroke - x)
+        return chamber_volumes(x, self.dead_a, self.dead_b, self.area_a, self.area_b, self.stroke)
 
     def force(self, pa, pb):
         """Cylinder force F_L = pa A_a - pb A_b, N (eq. 2)."""

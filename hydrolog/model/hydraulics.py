@@ -14,22 +14,36 @@ import numpy as np
 P_LAMINAR = 2.0e4
 
 
+def orifice_flow(kqu, dp, p_lam: float = P_LAMINAR):
+    """One metering land of eq. 5: flow ``Q = kqu sign(dp) sqrt(|dp|)`` (laminar, linear, below
+    ``p_lam``) and its conductance ``g = |dQ/d dp|``, m^3/s and m^3/(s Pa).
+
+    Written as ``kqu dp / sqrt(max(|dp|, p_lam))``; works elementwise on arrays and on floats
+    (the plant's compiled substep, hydrolog.sim.fast, calls it on floats).
+
+    kqu : kq u, m^3/(s sqrt(Pa)) (valve gain times spool position);  dp : Pa, the land's drop
+    """
+    r = np.sqrt(np.maximum(np.abs(dp), p_lam))
+    # d/d dp of dp / sqrt(|dp|) is 1/2 of 1/r above p_lam, 1/r below (a select written as
+    # arithmetic so that it compiles to a float, not an array, in the substep)
+    return kqu * dp / r, np.abs(kqu) * (1.0 - 0.5 * (r > np.sqrt(p_lam))) / r
+
+
 def signed_sqrt(dp, p_lam: float = P_LAMINAR):
-    """sign(dp) sqrt(|dp|), linear for |dp| < p_lam (continuous at p_lam)."""
-    dp = np.asarray(dp, dtype=float)
-    a = np.abs(dp)
-    return np.where(a >= p_lam, np.sign(dp) * np.sqrt(a), dp / np.sqrt(p_lam))
+    """sign(dp) sqrt(|dp|), linear for |dp| < p_lam (continuous at p_lam): eq. 5's root."""
+    return orifice_flow(1.0, np.asarray(dp, dtype=float), p_lam)[0]
 
 
 def land_drops(u, pa, pb, ps, pt):
     """The drops across the two metering lands, eq. 5 (dP_1, dP_2), Pa.
 
     u >= 0: dP_1 = ps - pa, dP_2 = pb - pt;  u < 0: dP_1 = pa - pt, dP_2 = ps - pb.
+    Works elementwise on arrays and on floats (the select ``pos a + (1 - pos) b`` is exact for
+    the finite drops, and compiles to a float in the substep).
     """
-    pos = np.asarray(u) >= 0
-    dp1 = np.where(pos, ps - pa, pa - pt)
-    dp2 = np.where(pos, pb - pt, ps - pb)
-    return dp1, dp2
+    pos = u >= 0
+    neg = 1 - pos
+    return pos * (ps - pa) + neg * (pa - pt), pos * (pb - pt) + neg * (ps - pb)
 
 
 def valve_flows(u, pa, pb, ps, pt, kq):
@@ -45,8 +59,9 @@ def valve_flows(u, pa, pb, ps, pt, kq):
     -------
     Q_a : flow into chamber a; Q_b : flow out of chamber b (both m^3/s).
     """
-    dp1, dp2 = land_drops(u, pa, pb, ps, pt)
-    return kq * u * signed_sqrt(dp1), kq * u * signed_sqrt(dp2)
+    dp1, dp2 = land_drops(np.asarray(u), pa, pb, ps, pt)
+    kqu = kq * u
+    return orifice_flow(kqu, dp1)[0], orifice_flow(kqu, dp2)[0]
 
 
 def pressure_rates(Q_a, Q_b, xdot, pa, pb, V_a, V_b, A_a, A_b, beta, leakage):
@@ -58,6 +73,33 @@ def pressure_rates(Q_a, Q_b, xdot, pa, pb, V_a, V_b, A_a, A_b, beta, leakage):
     q_leak = leakage * (pa - pb)
     return (beta / V_a * (Q_a - A_a * xdot - q_leak),
             beta / V_b * (-Q_b + A_b * xdot + q_leak))
+
+
+def chamber_step(pa, pb, Q_a, Q_b, g_a, g_b, V_a, V_b, beta, leakage, dt):
+    """Eq. 4 per chamber over a step ``dt``, linearly implicit in the orifice and the piston.
+
+    The orifice flow falls as the chamber pressure rises (dQ_a/dpa = -g_a, d(-Q_b)/dpb = -g_b),
+    stiff in a small chamber, so it is taken at the end of the step:
+    ``pa' = pa + dt Ka (Q_a - g_a (pa' - pa) - C_l (pa - pb) - A_a xdot')``, i.e. the stiffness
+    ``Ka = beta/V_a`` becomes ``Ka / (1 + dt Ka g_a)`` (likewise b).  Returns the explicit parts
+    and the stiffnesses, so that ``pa' = pa_e - dt Ka A_a xdot'`` and ``pb' = pb_e + dt Kb A_b xdot'``
+    once the piston velocity xdot' of the step is known.  Elementwise on arrays or floats.
+
+    Returns
+    -------
+    pa_e, pb_e : Pa;  Ka, Kb : Pa/m^3
+    """
+    leak = leakage * (pa - pb)
+    Ka = beta / V_a
+    Kb = beta / V_b
+    Ka = Ka / (1.0 + dt * Ka * g_a)
+    Kb = Kb / (1.0 + dt * Kb * g_b)
+    return pa + dt * Ka * (Q_a - leak), pb + dt * Kb * (leak - Q_b), Ka, Kb
+
+
+def chamber_volumes(x, dead_a, dead_b, area_a, area_b, stroke):
+    """Chamber volumes (V_a, V_b), m^3, at piston position ``x`` (m): dead volume plus the swept part."""
+    return dead_a + area_a * x, dead_b + area_b * (stroke - x)
 
 
 def load_flow(Q_a, Q_b, V_a, V_b, A_a, A_b):

@@ -5,11 +5,11 @@ What the plant integrates (state ``q, qd, pa, pb, spool, ps``; SI units):
 - the arm (eq. 1) with the payload as a point mass that may carry its own rotational
   inertia (a sphere of radius R: 2/5 m R^2), link inertias scaled by the physical rig's
   ``inertia_scale``.  M(q) and C(q, qd) qd + G(q) come from a closed form of the
-  Lagrangian of this yaw + three-pitch chain (:func:`rigid_body`), checked against
-  ``rig.arm`` (itself checked against Pinocchio) in tests/sim/test_plant.py;
+  kernel's closed form (hydrolog.model.kernel, docs/kernel.md) summed over the bodies
+  (:func:`rigid_body`), checked against the kernel in tests/sim/test_fast.py;
 - per actuator the two chamber pressures (eq. 4 per chamber:
-  :func:`hydrolog.model.hydraulics.pressure_rates` with the orifice flows of eq. 5,
-  :func:`hydrolog.model.hydraulics.valve_flows`), the spool as a first-order lag of the
+  :func:`hydrolog.model.hydraulics.chamber_step` with the orifice flows of eq. 5,
+  :func:`hydrolog.model.hydraulics.orifice_flow`), the spool as a first-order lag of the
   command with a deadband (residual overlap);
 - the supply line: a fixed-displacement pump of ``pump_flow`` into ``line_volume``, a relief
   valve of gain ``relief_gain`` above ``supply_pressure``; when the valves ask for more than
@@ -29,8 +29,9 @@ secant slope F(v)/v, which is >= 0, so friction never injects energy and sticks 
 zero velocity), the end-stop spring and damper, and the supply line's relief and valve draw.
 The orifice flows and the rigid-body terms are explicit.  Against a 20x finer step the 1 ms
 step moves the joints by < 0.01 deg and the pressures by < 1 bar over 10 s of paper_p2p; it
-damps the hydraulic resonance (hundreds of rad/s) more than the oil would.  :class:`Plant`
-runs the same step on Python floats (:mod:`hydrolog.sim.fast`), about 3x faster.
+damps the hydraulic resonance (hundreds of rad/s) more than the oil would.  The step itself
+is :func:`hydrolog.sim.fast.run_substeps` (scalar code, compiled by numba when installed); this
+module holds its parameters, state and diagnostics.
 """
 
 from __future__ import annotations
@@ -40,24 +41,19 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hydrolog.model.hydraulics import P_LAMINAR
+from hydrolog.model.kernel import MassProperties
 from hydrolog.model.kinematics import Geometry
 from hydrolog.rig import Rig
+from hydrolog.sim import fast as fastpath
+from hydrolog.sim.fast import IDEAL_SIGN_BAND
 from hydrolog.sim.perturb import PhysicalRig, nominal_rig
 
 #: N/m and N s/m: end stop spring and damper (steel stop behind an oil cushion)
 END_STOP_STIFFNESS = 5.0e7
 END_STOP_DAMPING = 5.0e4
-#: rad/s: in ``ideal`` mode, s(qd) of the model friction is linear inside this band
-IDEAL_SIGN_BAND = 1.0e-4
 #: s: the default integration step of the plant
 DEFAULT_DT = 1.0e-3
 
-_T = np.tril(np.ones((3, 3)))  # phi = T q[1:]: elevations of links 2..4 (kinematics.elevations)
-_TT = np.ascontiguousarray(_T.T)
-_D3 = np.diag_indices(3)
-_D4 = np.diag_indices(4)
-_SQRT_PLAM = math.sqrt(P_LAMINAR)
 _ZERO4 = np.zeros(4)
 _ZERO4.setflags(write=False)
 
@@ -103,13 +99,9 @@ def make_bodies(geom: Geometry, link_masses, link_radii, inertia_scale, load_mas
     load_mass : kg;  payload_radius : m (0: a point mass, as the model has it)
     gravity : m/s^2
     """
-    L = geom.lengths
-    m_l = np.asarray(link_masses, float)
-    r = np.asarray(link_radii, float)
-    s = np.asarray(inertia_scale, float)
-    m = np.append(m_l, float(load_mass))
-    Ia = np.append(s * m_l * r**2 / 2, 0.4 * load_mass * payload_radius**2)
-    Ip = np.append(s * m_l * (3 * r**2 + L**2) / 12, 0.4 * load_mass * payload_radius**2)
+    props = MassProperties.rods(geom, link_masses, link_radii, inertia_scale, load_mass, payload_radius)
+    m = props.m
+    Ia, Ip = m * props.ka, m * props.kp
     r0, c, _ = geom.coeffs
     link = geom.body_link
     P = np.array([Ip[link == i + 1].sum() for i in range(3)])
@@ -120,12 +112,8 @@ def make_bodies(geom: Geometry, link_masses, link_radii, inertia_scale, load_mas
 
 
 def rigid_body(bd: Bodies, q, qd):
-    """M(q) and h(q, qd) = C(q, qd) qd + G(q) of eq. 1 for the bodies ``bd``.
-
-    From the Lagrangian ``T = 1/2 J1(q) qd1^2 + 1/2 phid^T M_phi(q) phid``, ``V = g sum m_b z_b``
-    with ``phi = T q[1:]`` the link elevations:
-    ``M_phi,ij = A_ij cos(phi_i - phi_j) + delta_ij P_i``,
-    ``J1 = sum m_b r_b^2 + sum Ip_b + sum_i E_i sin^2 phi_i``.
+    """M(q) and h(q, qd) = C(q, qd) qd + G(q) of eq. 1 for the bodies ``bd``, from the
+    substep's own :func:`hydrolog.sim.fast.rigid_body`.
 
     Parameters
     ----------
@@ -135,25 +123,12 @@ def rigid_body(bd: Bodies, q, qd):
     -------
     M : ndarray, shape (4, 4), kg m^2;  h : ndarray, shape (4,), N m
     """
-    phi = np.cumsum(q[1:])
-    phid = np.cumsum(qd[1:])
-    cp, sp = np.cos(phi), np.sin(phi)
-    cc, ss = cp[:, None], sp[:, None]
-    cos_ij = cc * cp + ss * sp  # cos(phi_i - phi_j)
-    sin_ij = ss * cp - cc * sp  # sin(phi_i - phi_j)
-    Mphi = bd.A * cos_ij
-    Mphi[_D3] += bd.P
-    r = bd.r0 + bd.c @ cp  # radial distance of every body from the slew axis
-    J1 = bd.m @ (r * r) + bd.J0 + bd.E @ (sp * sp)
-    dJ1 = -2.0 * sp * (r @ bd.mc) + 2.0 * sp * cp * bd.E  # dJ1/dphi_i
-    h_phi = (bd.A * sin_ij) @ (phid * phid) - 0.5 * dJ1 * qd[0] ** 2 + bd.g * bd.a * cp
+    J1, x00, x01, x02, x11, x12, x22, h0, h1, h2, h3 = fastpath.rigid_body(
+        fastpath.pack_bodies(bd), *(float(v) for v in q), *(float(v) for v in qd))
     M = np.zeros((4, 4))
     M[0, 0] = J1
-    M[1:, 1:] = _TT @ Mphi @ _T
-    h = np.empty(4)
-    h[0] = (dJ1 @ phid) * qd[0]
-    h[1:] = _TT @ h_phi
-    return M, h
+    M[1:, 1:] = [[x00, x01, x02], [x01, x11, x12], [x02, x12, x22]]
+    return M, np.array([h0, h1, h2, h3])
 
 
 def mechanical_energy(bd: Bodies, q, qd) -> float:
@@ -211,7 +186,7 @@ class PlantParams:
     Fc: np.ndarray
     Fv: np.ndarray
     offset: np.ndarray
-    # actuator geometry for the hot path (see actuator_geometry)
+    # actuator geometry as hydrolog.model.actuators.cylinder_geometry takes it
     rotary: np.ndarray = None
     phi0: np.ndarray = None
     ab: np.ndarray = None
@@ -248,11 +223,8 @@ def plant_params(physical: PhysicalRig, ideal: bool = False) -> PlantParams:
         stribeck=not ideal, Fc_cyl=Fc_cyl, Fs_cyl=rig.plant.stribeck_ratio * Fc_cyl,
         Fv_cyl=Fv / mu_ref**2, v_s=rig.plant.stribeck_velocity, v_st=rig.plant.stiction_velocity,
         Fc=Fc, Fv=Fv, offset=np.array([j.friction.offset for j in js]),
-        rotary=acts.rotary, phi0=acts.phi0, ab=np.where(acts.rotary, 0.5, acts.a * acts.b),
-        # a rotary actuator gets a dummy triangle (a = 1, b = 0.5) so that no NaN appears
-        ab2=np.where(acts.rotary, 1.25, acts.a**2 + acts.b**2),
-        two_ab=np.where(acts.rotary, 1.0, 2 * acts.a * acts.b), lever=acts.lever,
-        l_retracted=acts.l_retracted, x_rot0=acts.stroke / 2, area_a2=acts.area_a**2,
+        rotary=acts.rotary_f, phi0=acts.phi0, ab=acts.ab, ab2=acts.ab2, two_ab=acts.two_ab,
+        lever=acts.lever, l_retracted=acts.l_retracted, x_rot0=acts.x_rot0, area_a2=acts.area_a**2,
         area_b2=acts.area_b**2,
     )
 
@@ -281,48 +253,25 @@ class StepInfo:
 
 
 def friction_secant(p: PlantParams, qd, mu):
-    """Friction torque as ``S qd + tau_0``: secant slope S >= 0 (N m s/rad) and offset tau_0 (N m).
-
-    Plant law (cylinder, Stribeck with stiction): tau_f = mu F(mu qd), S = mu^2 F(v)/v.
-    Model law (``ideal``): Fc s(qd) + Fv qd + offset, s linear inside +-IDEAL_SIGN_BAND.
+    """Friction torque as ``S qd + tau_0`` per joint, shape (4,) each (N m s/rad, N m): the
+    substep's law :func:`hydrolog.sim.fast.friction_secant` on each joint.
 
     qd, mu : ndarray, shape (4,), rad/s and m/rad
     """
-    if p.stribeck:
-        v = mu * qd
-        x = v / p.v_st
-        small = np.abs(x) < 1e-8
-        th_over_v = np.where(small, 1.0, np.tanh(x) / np.where(small, 1.0, x)) / p.v_st  # tanh(v/v_st)/v
-        level = p.Fc_cyl + (p.Fs_cyl - p.Fc_cyl) * np.exp(-(v / p.v_s) ** 2)
-        return mu * mu * (level * th_over_v + p.Fv_cyl), 0.0
-    return p.Fc / np.maximum(np.abs(qd), IDEAL_SIGN_BAND) + p.Fv, p.offset
+    law = fastpath.friction_secant
+    out = [law(float(qd[i]), float(mu[i]), p.stribeck, p.Fc_cyl[i], p.Fs_cyl[i], p.Fv_cyl[i], p.v_s,
+               p.v_st, p.Fc[i], p.Fv[i], p.offset[i]) for i in range(4)]
+    return np.array([o[0] for o in out]), np.array([o[1] for o in out])
 
 
 def actuator_geometry(p: PlantParams, q):
-    """Moment arm mu(q) (m/rad) and piston position x(q) (m), shape (4,) each: the same as
-    ActuatorSet.mu and .piston_position, in fewer operations (the substep's hot path)."""
-    psi = q + p.phi0
-    l_cyl = np.sqrt(p.ab2 - p.two_ab * np.cos(psi))
-    mu = np.where(p.rotary, p.lever, p.ab * np.sin(psi) / l_cyl)
-    x = np.where(p.rotary, p.x_rot0 + p.lever * q, l_cyl - p.l_retracted)
-    return mu, x
-
-
-def _solve_block(A, b):
-    """Solve A y = b for the 4x4 A of the velocity step, block diagonal (1 + 3x3, the slew joint
-    decouples from the pitch joints: M_1j = 0), by Cramer's rule on floats."""
-    (a, b1, c), (d, e, f), (g, h, i) = A[1:, 1:].tolist()
-    r0, r1, r2, r3 = b.tolist()
-    ei_fh, fg_di, dh_eg = e * i - f * h, f * g - d * i, d * h - e * g
-    det = a * ei_fh + b1 * fg_di + c * dh_eg
-    y1 = (r1 * ei_fh + b1 * (r3 * f - r2 * i) + c * (r2 * h - r3 * e)) / det
-    y2 = (a * (r2 * i - r3 * f) + r1 * fg_di + c * (r3 * d - r2 * g)) / det
-    y3 = (a * (r3 * e - r2 * h) + b1 * (r2 * g - r3 * d) + r1 * dh_eg) / det
-    return np.array([r0 / A[0, 0], y1, y2, y3])
+    """Moment arm mu(q) (m/rad) and piston position x(q) (m), shape (4,) each (ActuatorSet.geometry)."""
+    return p.actuators.geometry(q)
 
 
 def plant_step(p: PlantParams, bd: Bodies, s: PlantState, u, dt: float):
-    """Advance the plant by one linearly implicit Euler step of ``dt`` under valve command ``u``.
+    """Advance the plant by one linearly implicit Euler step of ``dt`` under valve command ``u``
+    (:func:`hydrolog.sim.fast.run_substeps`, the simulator's own step).
 
     Parameters
     ----------
@@ -335,74 +284,39 @@ def plant_step(p: PlantParams, bd: Bodies, s: PlantState, u, dt: float):
     -------
     PlantState at ``s.t + dt``, StepInfo
     """
-    # valve spool: first-order lag, exact over the step; deadband = residual spool overlap
-    spool = s.spool + (1.0 - np.exp(-dt / p.tau_v)) * (u - s.spool)
-    uf = np.sign(spool) * np.maximum(np.abs(spool) - p.deadband, 0.0) if p.deadband > 0 else spool
-    q, qd, pa, pb, ps = s.q, s.qd, s.pa, s.pb, s.ps
-    mu, x = actuator_geometry(p, q)
-    xc = np.clip(x, 0.0, p.stroke)
-    Va = p.dead_a + p.area_a * xc
-    Vb = p.dead_b + p.area_b * (p.stroke - xc)
-    # orifice flows of eq. 5 (Q_a into chamber a, Q_b out of chamber b); signed_sqrt(dp) written
-    # as dp / sqrt(max(|dp|, P_LAMINAR)) (the same function: laminar below P_LAMINAR)
-    pos = uf >= 0
-    dp1 = np.where(pos, ps - pa, pa - p.pt)
-    dp2 = np.where(pos, pb - p.pt, ps - pb)
-    r1 = np.sqrt(np.maximum(np.abs(dp1), P_LAMINAR))
-    r2 = np.sqrt(np.maximum(np.abs(dp2), P_LAMINAR))
-    kqu = p.kq * uf
-    Qa = kqu * dp1 / r1
-    Qb = kqu * dp2 / r2
-    leak = p.leakage * (pa - pb)
-    # eq. 4 per chamber.  The orifice flow falls as the chamber pressure rises (dQ_a/dpa = -g_a,
-    # d(-Q_b)/dpb = -g_b, g >= 0); with a small chamber this is stiff, so it is taken at the end
-    # of the step: pa' = pa + dt Ka (Qa - g_a (pa' - pa) - leak - A_a xdot'), i.e. the explicit
-    # form with Ka replaced by Ka / (1 + dt Ka g_a) (likewise b)
-    aku = np.abs(kqu)
-    g_a = aku * np.where(r1 > _SQRT_PLAM, 0.5, 1.0) / r1
-    g_b = aku * np.where(r2 > _SQRT_PLAM, 0.5, 1.0) / r2
-    Ka, Kb = p.beta / Va, p.beta / Vb
-    Ka = Ka / (1.0 + dt * Ka * g_a)
-    Kb = Kb / (1.0 + dt * Kb * g_b)
-    # then pa' = pa_e - dt Ka A_a mu qd', pb' = pb_e + dt Kb A_b mu qd'
-    pa_e = pa + dt * Ka * (Qa - leak)
-    pb_e = pb + dt * Kb * (leak - Qb)
-    K = mu * mu * (Ka * p.area_a2 + Kb * p.area_b2)  # hydraulic spring at the joint, N m/rad
-    tau_h = mu * (pa_e * p.area_a - pb_e * p.area_b)  # eq. 2 with the step's flows
-    S, tau0 = friction_secant(p, qd, mu)
-    # end stops: penetration > 0 pushes out of the retracted stop, < 0 in from the extended one
-    pen = np.maximum(-x, 0.0) - np.maximum(x - p.stroke, 0.0)
-    touching = bool(pen.any())
-    # the velocity step: (M + dt (S + D) + dt^2 K) qd' = M qd + dt (tau_h + tau_stop - tau0 - h)
-    M, h = rigid_body(bd, q, qd)
-    diag = dt * S + (dt * dt) * K
-    rhs = M @ qd + dt * (tau_h - tau0 - h)
-    if touching:
-        contact = pen != 0.0
-        diag = diag + dt * np.where(contact, mu * mu * (p.c_stop + dt * p.k_stop), 0.0)
-        rhs = rhs + dt * mu * p.k_stop * pen
-    A = M.copy()
-    A[_D4] += diag
-    qd_new = _solve_block(A, rhs)
-    q_new = q + dt * qd_new
-    xdot = mu * qd_new
-    pa_new = np.maximum(pa_e - dt * Ka * p.area_a * xdot, 0.0)  # no tension in the oil
-    pb_new = np.maximum(pb_e + dt * Kb * p.area_b * xdot, 0.0)
-    # supply line: pump in, valves' draw and relief out; draw and relief taken implicitly in ps
-    draw = float(np.where(pos, Qa, -Qb).sum())
-    # d draw / d ps: the land fed from supply, d(dp/sqrt(max(|dp|, P_LAM)))/d dp
-    g_draw = float(np.where(pos, g_a, g_b).sum())
-    c = p.beta / p.line_volume
-    num = ps + dt * c * (p.pump_flow - draw + g_draw * ps)
-    den = 1.0 + dt * c * g_draw
-    ps_new = num / den
-    relief = 0.0
-    if ps_new > p.p_crack:
-        ps_new = (num + dt * c * p.relief_gain * p.p_crack) / (den + dt * c * p.relief_gain)
-        relief = p.relief_gain * (ps_new - p.p_crack)
-    ps_new = max(ps_new, 0.0)
-    new = PlantState(t=s.t + dt, q=q_new, qd=qd_new, pa=pa_new, pb=pb_new, spool=spool, ps=ps_new)
-    return new, StepInfo(draw=draw, relief=relief, penetration=np.abs(pen) if touching else _ZERO4)
+    pj, ps_, bvec = fastpath.pack(p, bd)
+    x = _state_vector(s)
+    diag = _diag_vector(PlantDiagnostics())
+    info = np.zeros(6)
+    fastpath.run_substeps(pj, ps_, bvec, x, np.asarray(u, float), _alpha(p, dt), float(dt), 1, diag, info)
+    pen = info[2:].copy()
+    return (_state_of(x, s.t + dt),
+            StepInfo(draw=float(info[0]), relief=float(info[1]), penetration=pen if pen.any() else _ZERO4))
+
+
+def _alpha(p: PlantParams, dt: float):
+    """The spool lag's 1 - exp(-dt/tau_v) per joint, shape (4,)."""
+    return np.array([1.0 - math.exp(-dt / float(tv)) for tv in p.tau_v])
+
+
+def _state_vector(s: PlantState):
+    return np.concatenate([s.q, s.qd, s.pa, s.pb, s.spool, [s.ps]]).astype(float)
+
+
+def _state_of(x, t: float) -> PlantState:
+    return PlantState(t=float(t), q=x[0:4].copy(), qd=x[4:8].copy(), pa=x[8:12].copy(), pb=x[12:16].copy(),
+                      spool=x[16:20].copy(), ps=float(x[20]))
+
+
+def _diag_vector(d: "PlantDiagnostics"):
+    return np.concatenate([[d.max_draw, d.over_demand_time, d.min_ps, d.max_ps, d.pump_limited_time],
+                           d.end_stop_time, d.max_penetration]).astype(float)
+
+
+def _diag_store(v, d: "PlantDiagnostics") -> None:
+    d.max_draw, d.over_demand_time, d.min_ps, d.max_ps, d.pump_limited_time = (float(x) for x in v[:5])
+    d.end_stop_time[:] = v[5:9]
+    d.max_penetration[:] = v[9:13]
 
 
 def equilibrium_state(p: PlantParams, bd: Bodies, q, ps=None, t: float = 0.0) -> PlantState:
@@ -466,8 +380,7 @@ class Plant:
     ideal : bool: the model's friction, no deadband (see :func:`plant_params`)
     q0 : ndarray, shape (4,), rad: start at rest here with holding pressures (default: mid-range)
     dt : float, s: integration step (<= 1 ms)
-    fast : bool: run the substeps with :class:`hydrolog.sim.fast.FastStepper` (the same step on
-        Python floats, about 3x faster; tests/sim/test_fast.py) instead of :func:`plant_step`
+    fast : bool: kept for callers; there is one substep (:func:`hydrolog.sim.fast.run_substeps`)
     """
 
     def __init__(self, physical: PhysicalRig | Rig, load_mass: float = 0.0, *, payload_radius: float = 0.0,
@@ -482,11 +395,8 @@ class Plant:
         self.params = plant_params(physical, ideal=self.ideal)
         self._load_mass = float(load_mass)
         self.bodies = self._bodies(self._load_mass)
-        self._fast = None
-        if fast:
-            from hydrolog.sim.fast import FastStepper
-
-            self._fast = FastStepper(self.params, self.bodies)
+        self._packed = fastpath.pack(self.params, self.bodies)
+        self._alpha_dt = None
         if q0 is None:
             q0 = np.array([(j.q_min + j.q_max) / 2 for j in self.rig.joints])
         self.reset(q0)
@@ -506,8 +416,7 @@ class Plant:
         if float(load_mass) != self._load_mass:
             self._load_mass = float(load_mass)
             self.bodies = self._bodies(self._load_mass)
-            if self._fast is not None:
-                self._fast.set_bodies(self.bodies)
+            self._packed = self._packed[:2] + (fastpath.pack_bodies(self.bodies),)
 
     def reset(self, q0, t: float = 0.0) -> None:
         """Put the arm at rest at ``q0`` with holding pressures; clear the diagnostics."""
@@ -519,29 +428,15 @@ class Plant:
         u = np.clip(np.asarray(u, float), -self.params.u_max, self.params.u_max)
         n = max(1, int(math.ceil(dt / self.dt - 1e-9)))
         h = dt / n
-        p, bd, d = self.params, self.bodies, self.diag
-        s = self.state
-        if self._fast is not None:
-            st = [s.q.tolist(), s.qd.tolist(), s.pa.tolist(), s.pb.tolist(), s.spool.tolist(), float(s.ps)]
-            q, qd, pa, pb, spool, ps = self._fast.run(st, u.tolist(), h, n, d)
-            s = PlantState(t=s.t + n * h, q=np.array(q), qd=np.array(qd), pa=np.array(pa),
-                           pb=np.array(pb), spool=np.array(spool), ps=ps)
-            n = 0
-        for _ in range(n):
-            s, info = plant_step(p, bd, s, u, h)
-            if info.draw > d.max_draw:
-                d.max_draw = info.draw
-            if info.draw > p.pump_flow:
-                d.over_demand_time += h
-            if s.ps < d.min_ps:
-                d.min_ps = s.ps
-            if s.ps < p.p_crack:
-                d.pump_limited_time += h
-            if s.ps > d.max_ps:
-                d.max_ps = s.ps
-            if info.penetration.any():
-                d.end_stop_time += h * (info.penetration > 0)
-                np.maximum(d.max_penetration, info.penetration, out=d.max_penetration)
+        p, d = self.params, self.diag
+        if self._alpha_dt != h:
+            self._alpha, self._alpha_dt = _alpha(p, h), h
+        x = _state_vector(self.state)
+        dv = _diag_vector(d)
+        pj, ps_, bvec = self._packed
+        fastpath.run_substeps(pj, ps_, bvec, x, u, self._alpha, h, n, dv, np.zeros(6))
+        _diag_store(dv, d)
+        s = _state_of(x, self.state.t + n * h)
         x = p.actuators.piston_position(s.q)
         np.minimum(d.min_stop_margin, np.minimum(x, p.stroke - x), out=d.min_stop_margin)
         d.time += dt

@@ -1,61 +1,97 @@
-"""The float fast path of the plant equals the numpy step (plant_step, rigid_body)."""
+"""The plant's one substep (hydrolog.sim.fast): its rigid body equals the dynamics kernel, and
+the compiled path (numba) gives the same numbers as the same source run as plain Python."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hydrolog.sim.fast import FastStepper
+from hydrolog.compiled import HAVE_NUMBA
+from hydrolog.model.kernel import Kernel, MassProperties, combine
+from hydrolog.sim import fast
 from hydrolog.sim.perturb import perturb_rig
-from hydrolog.sim.plant import Plant, PlantDiagnostics, PlantState, plant_step, rigid_body
+from hydrolog.sim.plant import Plant
 
+REPO = Path(__file__).resolve().parents[2]
 vec = lambda lo, hi: st.lists(st.floats(lo, hi), min_size=4, max_size=4).map(np.array)  # noqa: E731
 
 
 @pytest.fixture(scope="module")
-def plants(rig):
-    return {ideal: Plant(perturb_rig(rig, 5), load_mass=3.0, payload_radius=0.04, ideal=ideal)
-            for ideal in (False, True)}
+def plant(rig):
+    return Plant(perturb_rig(rig, 5), load_mass=3.0, payload_radius=0.04)
 
 
-@settings(max_examples=60, deadline=None)
-@given(q=vec(-1.2, 1.2), qd=vec(-1.5, 1.5))
-def test_rigid_body_floats_equal_numpy(plants, q, qd):
-    plant = plants[False]
-    J1, Mq, h = FastStepper(plant.params, plant.bodies).rigid_body(q.tolist(), qd.tolist())
-    M, h_ref = rigid_body(plant.bodies, q, qd)
+@settings(max_examples=80, deadline=None)
+@given(q=vec(-2.0, 2.0), qd=vec(-2.0, 2.0))
+def test_substep_rigid_body_equals_the_kernel(plant, q, qd):
+    """M(q) and C(q, qd) qd + G(q) of the substep against the batched kernel with the same
+    per-body mass properties (perturbed inertias, a spherical payload)."""
+    rig = plant.rig
+    props = MassProperties.rods(rig.arm.geom, [j.link.mass for j in rig.joints],
+                                [j.link.radius for j in rig.joints], plant.physical.inertia_scale,
+                                3.0, 0.04)
+    kern = Kernel(rig.arm.geom, rig.gravity, props.ka, props.kp)
+    M_b, _, _ = kern.matrices(q, qd)
+    M = combine(props.m, M_b)[0]
+    h = combine(props.m, kern.columns(q, qd, np.zeros(4)))[0]
+    J1, x00, x01, x02, x11, x12, x22, *hh = fast.rigid_body(fast.pack_bodies(plant.bodies), *q, *qd)
     np.testing.assert_allclose(J1, M[0, 0], rtol=1e-13)
-    np.testing.assert_allclose(Mq, M[1:, 1:], rtol=1e-12, atol=1e-14)
-    np.testing.assert_allclose(h, h_ref, rtol=1e-11, atol=1e-11)
+    np.testing.assert_allclose([[x00, x01, x02], [x01, x11, x12], [x02, x12, x22]], M[1:, 1:],
+                               rtol=1e-12, atol=1e-13)
+    np.testing.assert_allclose(M[0, 1:], 0.0, atol=1e-13)  # the slew joint decouples
+    np.testing.assert_allclose(hh, h, rtol=1e-11, atol=1e-11)
 
 
-@settings(max_examples=60, deadline=None)
-@given(ideal=st.booleans(), q=vec(-0.8, 0.8), qd=vec(-0.5, 0.5), pa=vec(0.0, 9e6), pb=vec(0.0, 9e6),
-       spool=vec(-10, 10), u=vec(-10, 10), ps=st.floats(5e6, 9.5e6))
-def test_one_substep_floats_equal_numpy(plants, ideal, q, qd, pa, pb, spool, u, ps):
-    plant = plants[ideal]
-    s = PlantState(0.0, q, qd, pa, pb, spool, ps)
-    ref, _ = plant_step(plant.params, plant.bodies, s, u, 1e-3)
-    st_ = [q.tolist(), qd.tolist(), pa.tolist(), pb.tolist(), spool.tolist(), ps]
-    out = FastStepper(plant.params, plant.bodies).run(st_, u.tolist(), 1e-3, 1, PlantDiagnostics())
-    for k, name in enumerate(("q", "qd", "pa", "pb", "spool")):
-        np.testing.assert_allclose(out[k], getattr(ref, name), rtol=1e-9, atol=1e-9, err_msg=name)
-    assert out[5] == pytest.approx(ref.ps, rel=1e-12)
+def test_friction_and_geometry_are_the_models(rig, plant):
+    """The substep's moment arm is ActuatorSet's (one geometry)."""
+    p = plant.params
+    for q in np.random.default_rng(0).uniform(-1.0, 1.0, (20, 4)):
+        mu, x = fast._geometry(q[1], p.rotary[1], p.phi0[1], p.ab[1], p.ab2[1], p.two_ab[1], p.lever[1],
+                               p.x_rot0[1], p.l_retracted[1])
+        assert mu == pytest.approx(p.actuators.mu(q)[1], rel=1e-15)
+        assert x == pytest.approx(p.actuators.piston_position(q)[1], rel=1e-15, abs=1e-16)
 
 
-@pytest.mark.parametrize("ideal", [False, True])
-def test_a_second_of_motion_is_the_same_on_both_paths(rig, ideal):
-    runs = {}
-    for fast in (True, False):
-        plant = Plant(perturb_rig(rig, 5), load_mass=3.0, ideal=ideal, fast=fast,
-                      q0=np.array([0.0, 0.4, -0.9, 0.1]))
-        for k in range(40):
-            plant.step(4.0 * np.sin(2 * np.pi * 0.8 * k * 0.025 + np.arange(4)), 0.025)
-        runs[fast] = plant
-    a, b = runs[True], runs[False]
-    np.testing.assert_allclose(a.state.q, b.state.q, rtol=1e-9, atol=1e-12)
-    np.testing.assert_allclose(a.state.pa, b.state.pa, rtol=1e-8)
-    np.testing.assert_allclose(a.state.pb, b.state.pb, rtol=1e-8)
-    assert a.diag.max_draw == pytest.approx(b.diag.max_draw, rel=1e-8)
-    assert a.diag.min_ps == pytest.approx(b.diag.min_ps, rel=1e-10)
-    np.testing.assert_allclose(a.diag.end_stop_time, b.diag.end_stop_time)
+_RUN = """
+import json, sys
+import numpy as np
+{block}
+from hydrolog.compiled import HAVE_NUMBA
+from hydrolog.rig import load_rig
+from hydrolog.sim.perturb import perturb_rig
+from hydrolog.sim.plant import Plant
+out = {{"numba": HAVE_NUMBA}}
+for ideal in (False, True):
+    plant = Plant(perturb_rig(load_rig("lab4dof"), 5), load_mass=3.0, ideal=ideal,
+                  q0=np.array([0.0, 0.4, -0.9, 0.1]))
+    for k in range(20):
+        plant.step(4.0 * np.sin(2 * np.pi * 0.8 * k * 0.025 + np.arange(4)), 0.025)
+    s = plant.state
+    out[str(ideal)] = [*s.q, *s.qd, *s.pa, *s.pb, s.ps, plant.diag.max_draw, plant.diag.min_ps]
+print(json.dumps(out))
+"""
+
+
+def _run(block_numba: bool):
+    code = _RUN.format(block="sys.modules['numba'] = None" if block_numba else "")
+    env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=REPO,
+                         timeout=600)
+    assert res.returncode == 0, res.stderr
+    return json.loads(res.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.skipif(not HAVE_NUMBA, reason="numba not installed: only the plain path exists")
+def test_compiled_substep_equals_plain_python():
+    """Half a second of motion, stribeck and ideal: numba's compiled substep against the same
+    source with numba blocked (the fallback of a plain install without it)."""
+    plain, compiled = _run(True), _run(False)
+    assert plain["numba"] is False and compiled["numba"] is True
+    for ideal in ("False", "True"):
+        np.testing.assert_allclose(compiled[ideal], plain[ideal], rtol=1e-9, atol=1e-12)

@@ -107,7 +107,7 @@ def test_equilibrium_state_is_at_rest(rig):
 
 def test_plant_class_equals_the_plain_step(rig):
     phys = perturb_rig(rig, LAB_RIG_SEED)
-    plant = Plant(phys, load_mass=2.0, q0=np.array([0.1, 0.5, -0.9, 0.1]), fast=False)  # fast: test_fast.py
+    plant = Plant(phys, load_mass=2.0, q0=np.array([0.1, 0.5, -0.9, 0.1]))
     p, bd = plant_params(phys), plant.bodies
     s = plant.state
     u = np.array([1.5, -2.0, 3.0, -0.5])
