@@ -6,8 +6,7 @@ import json
 import pandas as pd
 import pytest
 
-from hydrolog.batch import (BatchConfig, RunOptions, expand_inputs, process_one, run_batch,
-                            write_batch)
+from hydrolog.batch import BatchConfig, RunOptions, process_one, run_batch, write_batch
 from hydrolog.errors import ConfigError, LogReadError
 
 
@@ -23,31 +22,6 @@ def logs(tmp_path_factory):
         write_log(simulate(sc, controller="pid", load_mass=m, duration=3.0, seed=seed), d / f"run{k}.csv")
     (d / "bad.csv").write_text("this is,not\na log,at all\n")
     return d
-
-
-def test_expand_inputs_files_folders_globs(logs, tmp_path):
-    good = sorted(logs.glob("run*.csv"))
-    assert expand_inputs([logs]) == sorted(logs.glob("*.csv"))  # folder: no .meta.json sidecars
-    assert expand_inputs([str(logs / "run*.csv")]) == good
-    # duplicates are dropped, first occurrence wins; an explicit file is kept whatever it is
-    assert expand_inputs([good[1], str(logs / "run*.csv")]) == [good[1], good[0], good[2]]
-    # what a shell's dir/* names besides logs (sidecars, scripts) is skipped, and said
-    (tmp_path / "remake.sh").write_text("x")
-    skipped = []
-    got = expand_inputs([*sorted(logs.iterdir()), tmp_path / "remake.sh"], skipped=skipped)
-    assert got == sorted(logs.glob("*.csv"))  # bad.csv kept: it has a log suffix
-    assert sorted(p.split("/")[-1] for p, _ in skipped) == ["remake.sh", "run0.meta.json", "run1.meta.json",
-                                                             "run2.meta.json"]
-    with pytest.raises(LogReadError, match="no log files among the inputs"):
-        expand_inputs([tmp_path / "remake.sh"])
-    with pytest.raises(LogReadError, match="no such file or folder"):
-        expand_inputs([tmp_path / "missing.csv"])
-    with pytest.raises(LogReadError, match="no log files"):
-        expand_inputs([str(tmp_path / "*.mcap")])
-    empty = tmp_path / "empty"
-    empty.mkdir()
-    with pytest.raises(LogReadError, match="no log files"):
-        expand_inputs([empty])
 
 
 def test_a_bad_log_is_captured_with_its_name_and_the_rest_go_on(logs):

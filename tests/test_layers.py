@@ -25,14 +25,11 @@ _REGISTRY = re.compile(r"^(hydrolog(?:\.\w+)+):\w+$")
 
 #: known violations still to be removed (kind, description); this list only shrinks
 ALLOWED: set[tuple[str, str]] = {
-    ('module cycle', 'hydrolog.batch <-> hydrolog.report.render'),
     ('module cycle', 'hydrolog.estimation.batch <-> hydrolog.estimation.estimator'),
-    ('package cycle', 'hydrolog.batch <-> hydrolog.report'),
     ('private name', 'hydrolog.estimation.batch -> hydrolog.estimation.estimator._log_arrays'),
     ('private name', 'hydrolog.io.convert -> hydrolog.io.canlog._plan'),
     ('private name', 'hydrolog.io.csvlog -> hydrolog.io.matlog._from_rows'),
     ('private name', 'hydrolog.live.config -> hydrolog.rig._build'),
-    ('upward import', 'hydrolog.report.render -> hydrolog.batch'),
 }
 
 

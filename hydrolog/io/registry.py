@@ -49,6 +49,11 @@ _WRITE_SUFFIX = {".csv": "csv", ".mcap": "mcap", ".bag": "bag", ".mat": "mat", "
                  ".asc": "asc", ".blf": "blf", ".trc": "trc", "": "ros2"}
 
 
+def read_suffixes() -> tuple[str, ...]:
+    """File suffixes a reader is known for (``.csv``, ``.mcap``, ``.bag``, ...), sorted."""
+    return tuple(sorted(_READ_SUFFIX))
+
+
 def _load(target: str):
     mod, attr = target.split(":")
     return getattr(importlib.import_module(mod), attr)

@@ -449,12 +449,11 @@ def report_runs(inputs: Sequence, out_dir, rig="lab4dof", controller: str | None
     """``hydrolog report``: estimate and replay each log (traces are taken as they are), then
     write one report of every run (overview, Tables 2 and 3 forms, plots) to ``out_dir``.
 
-    ``inputs`` are files, folders or glob patterns (:func:`hydrolog.batch.expand_inputs`):
+    ``inputs`` are files, folders or glob patterns (:func:`hydrolog.io.inputs.expand_inputs`):
     what is no log at all (``.meta.json`` sidecars, scripts) is skipped and listed."""
+    from hydrolog.io.inputs import expand_inputs
     from hydrolog.report.summary import summarize_path
     from hydrolog.rig import load_rig
-
-    from hydrolog.batch import expand_inputs
 
     rig_obj = load_rig(rig) if isinstance(rig, (str, os.PathLike)) else rig
     skipped: list = []
