@@ -2,7 +2,7 @@
 
 ``run_batch(inputs, config)`` expands files, folders and glob patterns into logs
 (:func:`hydrolog.io.inputs.expand_inputs`), runs :func:`process_one` on each (estimate + replay -> summary row,
-:func:`hydrolog.report.summary.summarize_path`) in a :class:`concurrent.futures.ProcessPoolExecutor`
+:func:`hydrolog.pipeline.summarize_path`) in a :class:`concurrent.futures.ProcessPoolExecutor`
 with ``config.jobs`` workers, or on a Dask distributed cluster when ``config.dask_address``
 is set (``dask`` is imported only then: the optional extra ``hydrolog[dask]``).  A log that
 fails is captured with its error and the others go on.  :func:`write_batch` writes
@@ -27,6 +27,9 @@ import pandas as pd
 
 from hydrolog.errors import ConfigError, HydrologError
 from hydrolog.io.inputs import expand_inputs
+from hydrolog.metrics.summary import check_row, known_keys, parse_fail_if
+from hydrolog.pipeline import summarize_path
+from hydrolog.report.render import dumps_json, write_text_atomic
 
 
 @dataclass(frozen=True)
@@ -111,8 +114,6 @@ def process_one(index: int, path: str, options: RunOptions) -> BatchItem:
     """Summarise one log; any error becomes ``BatchItem.error`` (one line, naming the file)."""
     t0 = time.perf_counter()
     try:
-        from hydrolog.report.summary import summarize_path
-
         summary, _ = summarize_path(path, options.rig, controller=options.controller,
                                     channel_map=options.channel_map, want_trace=False)
         return BatchItem(index, str(path), row=summary.row(), seconds=time.perf_counter() - t0)
@@ -131,15 +132,6 @@ def process_one(index: int, path: str, options: RunOptions) -> BatchItem:
 Worker = Callable[[int, str, RunOptions], BatchItem]
 
 
-def _warm_imports() -> None:
-    """Import the per-log pipeline once here, so that forked workers inherit it instead of
-    each importing scipy, the estimator and the controllers again."""
-    import hydrolog.estimation  # noqa: F401
-    import hydrolog.replay  # noqa: F401
-    import hydrolog.report.summary  # noqa: F401
-    import hydrolog.metrics.tracking  # noqa: F401
-
-
 def iter_local(paths: Sequence[str], options: RunOptions, jobs: int = 1,
                worker: Worker = process_one) -> Iterator[BatchItem]:
     """Items in completion order, from ``jobs`` processes (or this process when jobs == 1)."""
@@ -147,7 +139,6 @@ def iter_local(paths: Sequence[str], options: RunOptions, jobs: int = 1,
         for i, p in enumerate(paths):
             yield worker(i, p, options)
         return
-    _warm_imports()
     with ProcessPoolExecutor(max_workers=min(jobs, len(paths))) as pool:
         futures = {pool.submit(worker, i, p, options): i for i, p in enumerate(paths)}
         try:
@@ -200,8 +191,6 @@ def run_batch(inputs: Iterable[str | os.PathLike], config: BatchConfig = BatchCo
     BatchResult
         Items in input order, and the ``--fail-if`` outcomes of each good row.
     """
-    from hydrolog.report.summary import check_row, known_keys, parse_fail_if
-
     exprs = [parse_fail_if(e, known_keys()) for e in config.fail_if]
     for e in exprs:
         if e.delta:
@@ -230,8 +219,6 @@ def run_batch(inputs: Iterable[str | os.PathLike], config: BatchConfig = BatchCo
 
 def write_batch(result: BatchResult, out_dir) -> tuple[Path, Path]:
     """Write ``summary.csv`` (one row per good log) and ``summary.json``, each atomically."""
-    from hydrolog.report.render import dumps_json, write_text_atomic
-
     out = Path(out_dir)
     frame = result.to_frame()
     csv = write_text_atomic(out / "summary.csv", frame.to_csv(index=False, float_format="%.17g"))

@@ -80,7 +80,7 @@ def batch(inputs, out_dir, jobs, fail_if, dask_address, dask_timeout, rig_file, 
     from hydrolog.batch import BatchConfig, RunOptions, run_batch, write_batch
     from hydrolog.cli.common import echo_json
     from hydrolog.errors import ConfigError, FailIfTriggered, HydrologError
-    from hydrolog.report.summary import known_keys, parse_fail_if
+    from hydrolog.metrics.summary import known_keys, parse_fail_if
 
     try:
         for e in fail_if:

@@ -7,7 +7,7 @@ import click
 
 def _fail_if_exprs(values):
     from hydrolog.errors import ConfigError
-    from hydrolog.report.summary import known_keys, parse_fail_if
+    from hydrolog.metrics.summary import known_keys, parse_fail_if
 
     try:
         return [parse_fail_if(v, known_keys()) for v in values]
@@ -53,7 +53,8 @@ def compare(a, b, rig_file, controller, channel_map, fail_if, as_json):
     figure of both, and its change B - A, as evo_res does."""
     from hydrolog.cli.common import echo_json
     from hydrolog.errors import FailIfTriggered
-    from hydrolog.report.summary import check_comparison, compare_inputs
+    from hydrolog.metrics.summary import check_comparison
+    from hydrolog.pipeline import compare_inputs
 
     exprs = _fail_if_exprs(fail_if)
     comps = compare_inputs(a, b, rig=rig_file, controller=controller, channel_map=channel_map)

@@ -25,7 +25,7 @@ def report(inputs, out_dir, rig_file, controller, channel_map, title, as_json):
     import json
 
     from hydrolog.cli.common import echo_json
-    from hydrolog.report.render import report_runs
+    from hydrolog.report.runs import report_runs
 
     files = report_runs(inputs, out_dir, rig=rig_file, controller=controller, channel_map=channel_map,
                         title=title)

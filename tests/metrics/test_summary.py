@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from hydrolog.errors import ConfigError
-from hydrolog.report import summary as S
+from hydrolog.metrics import summary as S
 
 
 def _estimate(mass=5.1, errs=(2.0, -4.0), conv=(3.0, 6.5)):

@@ -1,5 +1,8 @@
 """A run's summary row, the comparison of two summaries, and the ``--fail-if`` expressions.
 
+Pure figures from figures: :mod:`hydrolog.pipeline` estimates and replays a log and hands the
+outcome to :func:`make_summary`; ``batch``, ``compare`` and ``report`` read the rows.
+
 A *summary row* is a flat mapping of one run's headline figures (DESIGN.md "Figures, defined
 once"), the same keys for every run so that ``batch`` can put rows in one table and ``compare``
 can subtract them:
@@ -16,7 +19,7 @@ error_pct              %     worst |error %| of a segment's final estimate again
 error_avg_pct          %     worst error % of a segment's settled average (Table 3 "Avg.")
 convergence_s          s     worst segment convergence time (None: a segment never settled);
                              against truth where the log has it, else against the segment's
-                             final estimate (hydrolog.metrics.segments)
+                             final estimate (:mod:`hydrolog.metrics.segments`)
 n_segments, unsettled_segments, n_events
 excitation             -     the estimator's excitation figure
 max_error_deg          deg   worst joint's max |q - qref|; also ``max_error_deg_j<i>``
@@ -48,8 +51,6 @@ import numpy as np
 import pandas as pd
 
 from hydrolog.errors import ConfigError
-from hydrolog.metrics.segments import estimate_summary
-from hydrolog.metrics.tracking import log_tracking
 
 #: keys every summary row has (per-joint keys are added for each joint found)
 BASE_KEYS = ("mass_kg", "ci95_lo_kg", "ci95_hi_kg", "converged_at_s", "true_mass_kg", "error_pct",
@@ -370,192 +371,3 @@ def _fmt(x) -> str:
     if math.isinf(x):
         return "never" if x > 0 else "-inf"
     return f"{x:.4g}"
-
-
-# ------------------------------------------------------------------ runs: log or trace -> summary
-
-
-def is_trace(log) -> bool:
-    """A trace is a Log that estimate/replay wrote (``meta.extra["kind"] == "trace"``)."""
-    return (log.meta.extra or {}).get("kind") == "trace"
-
-
-def _replay_controller(log, controller: str | None) -> str:
-    extra = log.meta.extra or {}
-    return controller or extra.get("controller") or "diarc"
-
-
-def analyze_log(log, rig, controller: str | None = None):
-    """Estimate and replay a log (or take a trace as it is).
-
-    Returns
-    -------
-    trace : Log with the trace columns (m_hat, m_lo, m_hi, theta_*, excitation, ucmd* when
-        replayed); estimate : the ``estimate --json`` mapping (with ``events``)
-    """
-    if is_trace(log):
-        return log, trace_estimate(log)
-    from hydrolog.estimation import estimate_log
-
-    res = estimate_log(log, rig)
-    trace = res.to_trace()
-    estimate = dict(res.stats)
-    trace = _with_replay(trace, log, rig, _replay_controller(log, controller))
-    return trace, estimate
-
-
-def _with_replay(trace, log, rig, controller: str):
-    """Add ``ucmd1..n`` (what ``controller`` would have commanded) when the log has qref."""
-    n = log.n_joints
-    if not log.has(*[f"qref{i}" for i in range(1, n + 1)]):
-        return trace
-    from hydrolog.replay import replay_log
-
-    rep = replay_log(log, rig, controller=controller)
-    rf = rep.trace.frame
-    cols = [c for c in rf.columns if re.fullmatch(r"ucmd\d+", c)]
-    frame = trace.frame.copy()
-    for c in cols:
-        frame[c] = rf[c].to_numpy()
-    extra = dict(trace.meta.extra)  # "controller" stays the one that recorded the log
-    extra["replay"] = {"controller": controller, "command": rep.stats.get("command")}
-    return type(trace)(frame, trace.meta).with_meta(extra=extra)
-
-
-def trace_estimate(trace) -> dict[str, Any]:
-    """The ``estimate --json`` mapping of a trace: as stored in its metadata, else recomputed
-    from its columns with :func:`hydrolog.metrics.segments.estimate_summary`."""
-    extra = trace.meta.extra or {}
-    events = list(extra.get("events") or [])
-    stored = extra.get("estimation")
-    if isinstance(stored, Mapping) and "segments" in stored:
-        return {**stored, "events": events}
-    f = trace.frame
-    if "m_hat" not in f.columns:
-        return {}
-    col = lambda c: f[c].to_numpy(float) if c in f.columns else None  # noqa: E731
-    est = dict(estimate_summary(col("t"), col("m_hat"), col("m_lo"), col("m_hi"), col("m_true"), events))
-    est["events"] = events
-    if "excitation" in f.columns and est.get("excitation") is None:
-        est["excitation"] = float(f["excitation"].to_numpy(float)[-1])
-    return est
-
-
-def tracking_tables(trace, rig) -> tuple[pd.DataFrame, dict[str, float]]:
-    """Per-joint (joint, max_error_deg, rmse_deg, iae_deg_s) and Cartesian {max_error_cm,
-    rmse_cm} figures from :mod:`hydrolog.metrics.tracking` (DESIGN.md definitions)."""
-    n = trace.n_joints
-    if n == 0 or not trace.has(*[f"qref{i}" for i in range(1, n + 1)]):
-        return pd.DataFrame(), {}
-    res = log_tracking(trace, rig)
-    return res.per_joint(), res.cartesian()
-
-
-def summarize_trace(trace, rig, name: str, source: str = "", kind: str = "log",
-                    estimate: Mapping | None = None) -> RunSummary:
-    """The :class:`RunSummary` of a trace (tracking from its q/qref, estimation figures from
-    ``estimate`` or the trace itself)."""
-    est = dict(estimate) if estimate is not None else trace_estimate(trace)
-    tracking, cart = tracking_tables(trace, rig)
-    f = trace.frame
-    extra = {"duration_s": trace.duration, "n_samples": len(trace)}
-    n = trace.n_joints
-    u = [f"u{i}" for i in range(1, n + 1)]
-    uc = [f"ucmd{i}" for i in range(1, n + 1)]
-    if n and trace.has(*u, *uc):
-        d = np.abs(f[uc].to_numpy(float) - f[u].to_numpy(float))
-        extra["ucmd_max_diff_v"] = float(np.nanmax(d)) if np.any(np.isfinite(d)) else None
-    return make_summary(name, source, kind, estimate=est, tracking=tracking, cartesian=cart, extra=extra)
-
-
-def run_name(path) -> str:
-    from pathlib import Path
-
-    return Path(path).stem
-
-
-def summarize_path(path, rig="lab4dof", controller: str | None = None, channel_map=None,
-                   want_trace: bool = True):
-    """Read one log or trace, estimate and replay it, and summarise it.
-
-    Returns
-    -------
-    (RunSummary, trace or None)
-    """
-    from hydrolog.io import read_log
-    from hydrolog.rig import load_rig
-
-    rig_obj = load_rig(rig) if isinstance(rig, (str, bytes)) or hasattr(rig, "__fspath__") else rig
-    log = read_log(path, channel_map)
-    kind = "trace" if is_trace(log) else "log"
-    trace, est = analyze_log(log, rig_obj, controller)
-    summ = summarize_trace(trace, rig_obj, run_name(path), str(path), kind, estimate=est)
-    return summ, (trace if want_trace else None)
-
-
-# ------------------------------------------------------------------ compare inputs
-
-
-def read_summary_file(path) -> list[dict[str, Any]]:
-    """Rows of a ``summary.json`` (``report``'s or ``batch``'s), or of a single row object.
-
-    Raises
-    ------
-    LogReadError
-        Not JSON, or no summary rows in it.
-    """
-    import json
-    from pathlib import Path
-
-    from hydrolog.errors import LogReadError
-
-    p = Path(path)
-    try:
-        data = json.loads(p.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise LogReadError(f"{p}: not a readable summary: {err}") from err
-    if isinstance(data, Mapping) and isinstance(data.get("rows"), list):
-        rows = data["rows"]
-    elif isinstance(data, Mapping) and isinstance(data.get("row"), Mapping):
-        rows = [data["row"]]
-    elif isinstance(data, Mapping) and any(k in data for k in BASE_KEYS):
-        rows = [data]
-    else:
-        raise LogReadError(f"{p}: no summary rows in it (expected a hydrolog report or batch summary.json)")
-    if not rows or not all(isinstance(r, Mapping) for r in rows):
-        raise LogReadError(f"{p}: no summary rows in it")
-    return [dict(r) for r in rows]
-
-
-def load_rows(path, rig="lab4dof", controller=None, channel_map=None) -> list[dict[str, Any]]:
-    """Summary rows of an input: a summary.json as it is, a log or trace summarised now."""
-    from pathlib import Path
-
-    if Path(path).suffix.lower() == ".json" and not Path(path).name.endswith(".meta.json"):
-        return read_summary_file(path)
-    summ, _ = summarize_path(path, rig, controller=controller, channel_map=channel_map, want_trace=False)
-    return [summ.row()]
-
-
-def compare_inputs(a, b, rig="lab4dof", controller=None, channel_map=None) -> list[Comparison]:
-    """Compare two runs (logs, traces or summaries).  Multi-row summaries (batch) are paired
-    by run name; a single row on each side is compared whatever the names.
-
-    Raises
-    ------
-    ConfigError
-        Two multi-row summaries with no run name in common.
-    """
-    ra = load_rows(a, rig, controller, channel_map)
-    rb = load_rows(b, rig, controller, channel_map)
-    if len(ra) == 1 and len(rb) == 1:
-        na = str(ra[0].get("name") or a)
-        nb = str(rb[0].get("name") or b)
-        if na == nb:
-            na, nb = f"{na} ({a})", f"{nb} ({b})"
-        return [compare_rows(ra[0], rb[0], na, nb)]
-    by_b = {str(r.get("name")): r for r in rb}
-    pairs = [(r, by_b[str(r.get("name"))]) for r in ra if str(r.get("name")) in by_b]
-    if not pairs:
-        raise ConfigError(f"{a} and {b}: no run name in common to compare")
-    return [compare_rows(x, y, f"{x.get('name')} (A)", f"{y.get('name')} (B)") for x, y in pairs]
