@@ -132,7 +132,7 @@ def replay_log(log: Log, rig, controller: str = "diarc", controller_options=None
     m_hat = np.full(N, np.nan)
     m_lo = np.full(N, np.nan)
     m_hi = np.full(N, np.nan)
-    theta = np.full((N, 17), np.nan)
+    theta = np.full((N, len(rig.arm.param_names)), np.nan)
     excitation = np.full(N, np.nan)
     wall0 = time.perf_counter()
     for k in range(N):

@@ -59,6 +59,7 @@ from hydrolog.control.base import Sample
 from hydrolog.control.filters import FadingMemoryFilter, ReferenceDifferentiator
 from hydrolog.errors import ConfigError, ControlError
 from hydrolog.model import hydraulics as hyd
+from hydrolog.model.kernel import THETA
 
 RECIPES = Path(__file__).resolve().parents[2] / "recipes"
 DEFAULT_CONFIG = RECIPES / "controllers" / "diarc.toml"
@@ -207,12 +208,14 @@ def step_one(q, qref, qd_hat, qd_d, qdd_d, k1):
 
 
 def phi_1m(arm, q, qd, qd_eq, qdd_eq, coulomb_velocity):
-    """The regressor of eq. 13, shape (4, 17): phi_1m^T theta = M qdd_eq + C qd_eq + G + friction.
+    """The regressor of eq. 13, shape (4, 17) (or (N, 4, 17) for a batch of states):
+    phi_1m^T theta = M qdd_eq + C qd_eq + G + friction.
 
     Coulomb columns use tanh(qd_eq / coulomb_velocity) for s(qd) (see module notes).
     """
     Y = arm.regressor(q, qd, qdd_eq, qd_c=qd_eq)
-    Y[:, 5:9] = np.diag(np.tanh(qd_eq / coulomb_velocity))  # eq. 13: Fc s(qd)
+    d, col = THETA.diagonal(THETA.coulomb)
+    Y[..., d, col] = np.tanh(qd_eq / coulomb_velocity)  # eq. 13: Fc s(qd)
     return Y
 
 
@@ -292,10 +295,10 @@ def static_payload(arm, acts, q, pa, pb, theta, weights, m_max):
     """
     Y = arm.regressor(q, np.zeros(4), np.zeros(4))  # eq. 7 at rest: gravity and offsets
     th = np.array(theta, float)
-    th[0] = 0.0
+    th[THETA.payload] = 0.0
     r = acts.torque(q, pa, pb) - Y @ th  # eq. 2: tau = mu F_L, minus what the links need
     w2 = np.asarray(weights, float) ** 2
-    g = Y[:, 0]
+    g = Y[:, THETA.payload]
     den = float(np.sum(w2 * g * g))
     if not den > 0:
         return 0.0
@@ -377,14 +380,14 @@ class DiarcController:
         self.omega12 = np.asarray(config.omega_ratio) * hyd.a_o(Va, Vb, self.acts.area_a, self.acts.area_b)
         theta_nom = np.abs(self.arm.theta(0.0))
         theta_m = config.theta_max_scale * theta_nom
-        theta_m[0] = rig.payload_max
+        theta_m[THETA.payload] = rig.payload_max
         self.theta_m_norm = float(np.linalg.norm(theta_m))  # ||theta_M|| of eq. 29
         # Omega_theta, the known parameter set the design assumes theta_hat stays in (eq. 29's theta_M):
         # the model rig's theta +- theta_max_scale |theta|, the payload in [0, payload_max]
         th_rig = self.arm.theta(0.0)
         self.theta_lo = th_rig - config.theta_max_scale * np.abs(th_rig)
         self.theta_hi = th_rig + config.theta_max_scale * np.abs(th_rig)
-        self.theta_lo[0], self.theta_hi[0] = 0.0, rig.payload_max
+        self.theta_lo[THETA.payload], self.theta_hi[THETA.payload] = 0.0, rig.payload_max
         self.kq = np.array([j.valve.kq for j in rig.joints])
         self.u_max = np.array([j.valve.u_max for j in rig.joints])
         self.leak_max = (1.0 + config.theta_max_scale) * self.acts.leakage
@@ -425,18 +428,19 @@ class DiarcController:
         if self.config.project_theta:
             th = project_theta(th, self.theta_lo, self.theta_hi)  # onto Omega_theta (eq. 29's bound)
         if not self.payload:
-            th[0] = 0.0  # section 4: theta_1 = 0
+            th[THETA.payload] = 0.0  # section 4: theta_1 = 0
         elif self._seed_n and getattr(self.estimator, "n_updates", 1) == 0:
-            th[0] = self._seed_sum / self._seed_n
+            th[THETA.payload] = self._seed_sum / self._seed_n
         return th
 
     def _force(self, q, qd, qref, qd_d, qdd_d, theta):
-        """F_Ld at one (state, reference) pair, with the current d1_hat; and its pieces."""
+        """F_Ld at (state, reference) pairs, shape (4,) or a batch (N, 4), with the current
+        d1_hat; and its pieces (the dynamics kernel evaluates the batch at once)."""
         c = self.config
         Z1, qd_eq, Z2, qdd_eq = step_one(q, qref, qd, qd_d, qdd_d, self.k1)
         Y = phi_1m(self.arm, q, qd, qd_eq, qdd_eq, c.coulomb_velocity)
         mu = self.acts.mu(q)
-        k2s1 = robust_gain(c.d1_max, self.theta_m_norm, np.linalg.norm(Y, axis=1), c.nu1, c.eta1)
+        k2s1 = robust_gain(c.d1_max, self.theta_m_norm, np.linalg.norm(Y, axis=-1), c.nu1, c.eta1)
         F_Ld, parts = virtual_force(Y, theta, mu, Z2, self.d1_hat, self.k2, k2s1)
         return F_Ld, Z1, Z2, qd_eq, k2s1, parts
 
@@ -459,19 +463,19 @@ class DiarcController:
         qd_d, qdd_d, qddd_d = self.refdiff.update(t, qref)
         theta = self.theta_control()
 
-        # ---- step I (eq. 10-17)
-        F_Ld, Z1, Z2, qd_eq, k2s1, parts = self._force(q, qd_hat, qref, qd_d, qdd_d, theta)
-        # ---- eq. 19: calculable part of dF_Ld/dt, a central difference along the motion
+        # ---- step I (eq. 10-17) at the sample, and at +-h along the motion for eq. 19: one batch
+        # of three states, the reference moved along its own Taylor expansion
         h = c.fd_step
-        fwd = []
-        for s in (h, -h):
-            qs = q + s * qd_hat
-            qds = qd_hat + s * qdd_hat
-            rs = qref + s * qd_d + s * s / 2 * qdd_d + s**3 / 6 * qddd_d
-            rds = qd_d + s * qdd_d + s * s / 2 * qddd_d
-            rdds = qdd_d + s * qddd_d
-            fwd.append(self._force(qs, qds, rs, rds, rdds, theta)[0])
-        dF_Ldc = (fwd[0] - fwd[1]) / (2 * h)  # eq. 19
+        s = np.array([[0.0], [h], [-h]])
+        qs = q + s * qd_hat
+        qds = qd_hat + s * qdd_hat
+        rs = qref + s * qd_d + s * s / 2 * qdd_d + s**3 / 6 * qddd_d
+        rds = qd_d + s * qdd_d + s * s / 2 * qddd_d
+        rdds = qdd_d + s * qddd_d
+        F_all, Z1, Z2, qd_eq, k2s1, parts = self._force(qs, qds, rs, rds, rdds, theta)
+        F_Ld, Z1, Z2, qd_eq, k2s1 = F_all[0], Z1[0], Z2[0], qd_eq[0], k2s1[0]
+        parts = tuple(x[0] for x in parts)
+        dF_Ldc = (F_all[1] - F_all[2]) / (2 * h)  # eq. 19
 
         # ---- step II (eq. 18-22)
         acts = self.acts
@@ -502,7 +506,7 @@ class DiarcController:
         self._diag = {"Z1": Z1, "Z2": Z2, "Z3": Z3, "F_Ld": F_Ld, "F_L": F_L, "Q_Ld": Q_Ld,
                       "dF_Ldc": dF_Ldc, "d1_hat": self.d1_hat.copy(), "d2_hat": self.d2_hat.copy(),
                       "qd_hat": qd_hat, "qd_d": qd_d, "k2s1": k2s1, "k2s2": k2s2,
-                      "F_Lda1": parts[0], "m_hat": float(theta[0]) if self.payload else 0.0}
+                      "F_Lda1": parts[0], "m_hat": float(theta[THETA.payload]) if self.payload else 0.0}
         return u.copy()
 
     def diagnostics(self) -> dict:

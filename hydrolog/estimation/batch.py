@@ -9,6 +9,7 @@ import dataclasses
 import numpy as np
 
 from hydrolog.errors import EstimationError
+from hydrolog.model.kernel import THETA
 
 
 def batch_ls(Phi, y, theta0=None, P0=None):
@@ -84,7 +85,7 @@ def excitation_report(y, Phi, learnt, est) -> dict:
     E = [int(i) for i in est.E]
     v = _vif_sub(H, E)
     v2 = _vif_sub(H, sorted(set(E) | set(GROUPS["off"])))
-    v3 = _vif_sub(H, list(range(17)))
+    v3 = _vif_sub(H, list(range(THETA.size)))
     exc = 1.0 / v if np.isfinite(v) and v > 0 else 0.0
     if exc < 0.1:
         msg = (f"poor: the payload is nearly collinear with the other estimated parameters "
@@ -146,32 +147,38 @@ def calibrate(log, rig, config=None, offsets: bool = False):
     if learnable.sum() < 200:
         raise EstimationError(f"{log.meta.source or 'log'}: only {int(learnable.sum())} usable "
                               f"samples; calibration needs a longer empty-arm run")
-    cols = list(range(1, 17))
+    L = THETA
+    cols = [i for i in range(L.size) if i != L.payload]  # everything but the payload (m_t = 0)
     w = np.broadcast_to(est.w, (int(learnable.sum()), 4))
     if est.cfg.v_min > 0:  # the same rows as the estimator: slow joints' rows left out
-        d = np.arange(4)
-        w = np.where(np.abs(Phi[learnable][:, d, 9 + d]) >= est.cfg.v_min, w, w * est.cfg.rest_weight)
+        w = np.where(np.abs(Phi[learnable][(slice(None),) + L.diagonal(L.viscous)]) >= est.cfg.v_min,
+                     w, w * est.cfg.rest_weight)
     A = (Phi[learnable][:, :, cols] * w[:, :, None]).reshape(-1, len(cols))
     b = (y[learnable] * w).reshape(-1)
-    nominal = rig.arm.theta(0.0)[1:]
+    nom = rig.arm.theta(0.0)
     # link masses within [0.5, 2] x the rig file (a link the log barely excites, such as the
     # turret seen only by the slew joint, must not be identified as 0 kg); friction >= 0
-    lo = np.concatenate([0.5 * nominal[:4], np.full(8, 0.0), np.full(4, -np.inf)])
-    hi = np.concatenate([2.0 * nominal[:4], np.full(12, np.inf)])
+    lo_f = np.full(L.size, -np.inf)
+    hi_f = np.full(L.size, np.inf)
+    lo_f[L.link_masses], hi_f[L.link_masses] = 0.5 * nom[L.link_masses], 2.0 * nom[L.link_masses]
+    lo_f[L.coulomb] = lo_f[L.viscous] = 0.0
+    if not offsets:  # keep the rig file's offsets: identify masses and friction only
+        lo_f[L.offsets], hi_f[L.offsets] = nom[L.offsets] - 1e-12, nom[L.offsets] + 1e-12
+    lo, hi, nominal = lo_f[cols], hi_f[cols], nom[cols]
     # scale columns so the solver sees comparable magnitudes
     sc = np.linalg.norm(A, axis=0)
     sc[sc == 0] = 1.0
-    if not offsets:  # keep the rig file's offsets: identify masses and friction only
-        lo[12:], hi[12:] = nominal[12:] - 1e-12, nominal[12:] + 1e-12
     res = lsq_linear(A / sc, b, bounds=(lo * sc, hi * sc), method="bvls")
     theta = res.x / sc
     r = (b - A @ theta).reshape(-1, 4) / np.where(w > 0, w, np.inf)
-    names = rig.arm.param_names[1:]
+    names = [rig.arm.param_names[i] for i in cols]
+    th = np.zeros(L.size)
+    th[cols] = theta
     joints = []
     for i, j in enumerate(rig.joints):
-        link = dataclasses.replace(j.link, mass=float(theta[i]))
-        fr = dataclasses.replace(j.friction, coulomb=float(theta[4 + i]), viscous=float(theta[8 + i]),
-                                 offset=float(theta[12 + i]))
+        link = dataclasses.replace(j.link, mass=float(th[L.link_masses][i]))
+        fr = dataclasses.replace(j.friction, coulomb=float(th[L.coulomb][i]), viscous=float(th[L.viscous][i]),
+                                 offset=float(th[L.offsets][i]))
         joints.append(dataclasses.replace(j, link=link, friction=fr))
     src = str(log.meta.source or "a log")
     rig_out = dataclasses.replace(rig, joints=tuple(joints), calibration=src)

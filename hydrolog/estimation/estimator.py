@@ -45,10 +45,10 @@ from hydrolog.estimation.detect import LoadChangeDetector
 from hydrolog.estimation.filters import FirstOrderFilter, foh_coeffs, lowpass_array
 from hydrolog.estimation.regressor import BodyTerms
 from hydrolog.estimation.rls import RLS
+from hydrolog.model.kernel import THETA
 
-#: indices of eq. 6's parameter groups among the 17 columns of Arm.regressor
-GROUPS = {"m_t": [0], "m": [1, 2, 3, 4], "Fc": [5, 6, 7, 8], "Fv": [9, 10, 11, 12],
-          "off": [13, 14, 15, 16]}
+#: indices of eq. 6's parameter groups among the 17 columns of Arm.regressor (model.kernel.THETA)
+GROUPS = {g: THETA.indices(g) for g in ("m_t", "m", "Fc", "Fv", "off")}
 N_CH = 56  # filtered channels: tau (4), p_b (5x4), G_b - k_b (5x4), tanh (4), qd (4), ones (4)
 Z95 = 1.959963984540054
 
@@ -99,13 +99,13 @@ def filtered_regressor(x, xf, sigma: float):
     """
     N = x.shape[0]
     body = ((x[:, 4:24] - xf[:, 4:24]) / sigma + xf[:, 24:44]).reshape(N, 5, 4)  # eq. 32
-    Phi = np.zeros((N, 4, 17))
-    Phi[:, :, 0] = body[:, 4]  # payload m_t
-    Phi[:, :, 1:5] = np.swapaxes(body[:, :4], 1, 2)  # link masses
-    d = np.arange(4)
-    Phi[:, d, 5 + d] = xf[:, 44:48]
-    Phi[:, d, 9 + d] = xf[:, 48:52]
-    Phi[:, d, 13 + d] = xf[:, 52:56]
+    L = THETA
+    Phi = np.zeros((N, 4, L.size))
+    Phi[:, :, L.payload] = body[:, 4]  # payload m_t
+    Phi[:, :, L.link_masses] = np.swapaxes(body[:, :4], 1, 2)  # link masses
+    Phi[(slice(None),) + L.diagonal(L.coulomb)] = xf[:, 44:48]
+    Phi[(slice(None),) + L.diagonal(L.viscous)] = xf[:, 48:52]
+    Phi[(slice(None),) + L.diagonal(L.offsets)] = xf[:, 52:56]
     return xf[:, 0:4], Phi
 
 
@@ -149,21 +149,22 @@ class PayloadEstimator:
         self.theta_rig = self.arm.theta(0.0)
         est = sorted(i for g in ESTIMATE_SETS[cfg.estimate] for i in GROUPS[g])
         self.E = np.array(est, int)
-        self.X = np.array([i for i in range(17) if i not in est], int)
+        self.X = np.array([i for i in range(THETA.size) if i not in est], int)
         m_max = rig.payload_max if cfg.payload_max is None else cfg.payload_max
         self.m_max = float(m_max)
-        p0 = np.empty(17)
+        p0 = np.empty(THETA.size)
         p0[GROUPS["m_t"]] = cfg.p0_mass
         p0[GROUPS["m"]] = cfg.p0_link
         p0[GROUPS["Fc"]] = cfg.p0_coulomb
         p0[GROUPS["Fv"]] = cfg.p0_viscous
         p0[GROUPS["off"]] = cfg.p0_offset
-        lo = np.full(17, -np.inf)
-        hi = np.full(17, np.inf)
-        lo[0], hi[0] = 0.0, self.m_max  # eq. 36: payload in [0, m_max]
-        lo[1:13] = 0.0  # link masses and friction are not negative
+        lo = np.full(THETA.size, -np.inf)
+        hi = np.full(THETA.size, np.inf)
+        lo[THETA.payload], hi[THETA.payload] = 0.0, self.m_max  # eq. 36: payload in [0, m_max]
+        for g in (THETA.link_masses, THETA.coulomb, THETA.viscous):
+            lo[g] = 0.0  # link masses and friction are not negative
         theta0 = self.theta_rig.copy()
-        theta0[0] = 0.0  # the paper starts every estimate at 0
+        theta0[THETA.payload] = 0.0  # the paper starts every estimate at 0
         self.theta0 = theta0
         self.w = 1.0 / np.asarray(cfg.torque_scale, float)  # eq. 34's nu: row weights
         self.rls = RLS(theta0[self.E], p0[self.E], bound=cfg.bound_factor * p0[self.E],
@@ -173,7 +174,7 @@ class PayloadEstimator:
         self._block = max(2, int(round(cfg.ci_block / self.ts)))
         self._k = int(cfg.rls_block)
         self._fixed = self.theta_rig[self.X]
-        self._d = np.arange(4)
+        self._vcol = THETA.diagonal(THETA.viscous)  # the viscous columns: the filtered qd
         self._lam_cache = (None, 1.0)
         self.reset()
 
@@ -194,7 +195,7 @@ class PayloadEstimator:
         self.dropped = 0  # samples missing from the time axis (gaps in t)
         self.gaps = 0
         self.n_updates = 0
-        self.m_hat = float(self.theta0[0])
+        self.m_hat = float(self.theta0[THETA.payload])
         self.theta_hat = self.theta0.copy()
         self.ci95 = (0.0, self.m_max)
         self.excitation = 0.0
@@ -333,7 +334,7 @@ class PayloadEstimator:
         cfg = self.cfg
         w = self.w[None, :]
         if cfg.v_min > 0:
-            w = w * np.where(np.abs(Ph[:, self._d, 9 + self._d]) >= cfg.v_min, 1.0, cfg.rest_weight)
+            w = w * np.where(np.abs(Ph[(slice(None),) + self._vcol]) >= cfg.v_min, 1.0, cfg.rest_weight)
         yE = w * (Y - Ph[:, :, self.X] @ self._fixed)  # (k, 4)
         PhiE = Ph[:, :, self.E] * w[:, :, None]  # (k, 4, n)
         phi0 = PhiE[:, :, 0]
@@ -483,7 +484,7 @@ def run_per_sample(est: PayloadEstimator, t, q, pa, pb):
 
 def _alloc(N):
     return {"m_hat": np.empty(N), "m_lo": np.empty(N), "m_hi": np.empty(N),
-            "theta": np.empty((N, 17)), "excitation": np.empty(N), "learnt": np.zeros(N, bool)}
+            "theta": np.empty((N, THETA.size)), "excitation": np.empty(N), "learnt": np.zeros(N, bool)}
 
 
 def _record(out, i, est, learnt):
@@ -543,7 +544,7 @@ def log_regressors(est: PayloadEstimator, t, q, pa, pb):
     good = (np.isfinite(t) & np.all(np.isfinite(q), 1) & np.all(np.isfinite(pa), 1)
             & np.all(np.isfinite(pb), 1))
     y = np.empty((N, 4))
-    Phi = np.empty((N, 4, 17))
+    Phi = np.empty((N, 4, THETA.size))
     y[~good] = np.nan
     Phi[~good] = np.nan
     start = np.zeros(N, bool)
@@ -619,7 +620,7 @@ def run_vectorised(est: PayloadEstimator, t, q, pa, pb, keep_regressor=False):
         est._gap = True
     est.finish()
     # the state only changes where it was recorded: carry it forward, the initial state before
-    init = {"m_hat": est.theta0[0], "m_lo": 0.0, "m_hi": est.m_max, "excitation": 0.0}
+    init = {"m_hat": est.theta0[THETA.payload], "m_lo": 0.0, "m_hi": est.m_max, "excitation": 0.0}
     idx = np.where(changed, np.arange(N), -1)
     np.maximum.accumulate(idx, out=idx)
     for key in ("m_hat", "m_lo", "m_hi", "excitation", "theta"):

@@ -176,7 +176,9 @@ class Kernel:
         """Joint-space vector Tf^T v from x-space parts (..., ) and (..., 3)."""
         out = np.empty(vphi.shape[:-1] + (4,))
         out[..., 0] = vx0
-        out[..., 1:] = np.flip(np.cumsum(np.flip(vphi, -1), -1), -1)  # T^T v: suffix sums
+        out[..., 3] = vphi[..., 2]  # T^T v: suffix sums
+        out[..., 2] = vphi[..., 1] + vphi[..., 2]
+        out[..., 1] = vphi[..., 0] + out[..., 2]
         return out
 
     # ------------------------------------------------------------ eq. 1, 3
