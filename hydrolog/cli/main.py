@@ -1,7 +1,9 @@
 """The ``hydrolog`` entry point: a lazy click group, so ``hydrolog --help`` answers at once.
 
 Each command lives in its own module and is imported only when it runs (evo's lazy entry
-points).  Every :class:`hydrolog.errors.HydrologError` becomes one ``Error: ...`` line and
+points).  The global ``--recipes DIR`` puts DIR in front of ``HYDROLOG_RECIPES`` while the
+command runs (:func:`hydrolog.recipes.prepended`): every recipe name the command, the library
+and its worker processes look up is found there first.  Every :class:`hydrolog.errors.HydrologError` becomes one ``Error: ...`` line and
 exit code 1; ``--debug`` shows the traceback instead.
 """
 
@@ -27,6 +29,7 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "calibrate": ("hydrolog.cli.calibrate", "calibrate", "Identify link masses, friction and offsets from an empty-arm log."),
     "study": ("hydrolog.cli.study", "study", "Run a paper experiment (recipes/studies/*.toml)."),
     "replay": ("hydrolog.cli.replay", "replay", "Open-loop replay: what a controller and the estimator would have done."),
+    "recipes": ("hydrolog.cli.recipes", "recipes", "List the known recipes and where each comes from; copy one out to edit."),
 }
 
 
@@ -47,9 +50,11 @@ class LazyGroup(click.Group):
 
     def invoke(self, ctx):
         from hydrolog.errors import HydrologError
+        from hydrolog.recipes import prepended
 
         try:
-            return super().invoke(ctx)
+            with prepended(ctx.params.get("recipes") or ()):
+                return super().invoke(ctx)
         except HydrologError as err:
             if ctx.obj and ctx.obj.get("debug"):
                 raise
@@ -63,9 +68,13 @@ def _one_line(err: Exception) -> str:
 
 @click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.option("--debug", is_flag=True, help="Show tracebacks instead of one-line errors.")
+@click.option("--recipes", "recipes", multiple=True, metavar="DIR",
+              type=click.Path(exists=True, file_okay=False),
+              help="A folder of your own recipes (rigs/, scenarios/, maps/, ...), searched by name before "
+                   "HYDROLOG_RECIPES and the packaged ones; repeatable.")
 @click.version_option(package_name="hydrolog")
 @click.pass_context
-def cli(ctx, debug):
+def cli(ctx, debug, recipes):
     """hydrolog: payload mass and tracking from hydraulic-manipulator logs."""
     ctx.ensure_object(dict)
     ctx.obj["debug"] = debug

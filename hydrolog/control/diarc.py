@@ -55,13 +55,14 @@ from pathlib import Path
 
 import numpy as np
 
+from hydrolog import recipes
 from hydrolog.control.base import Sample
 from hydrolog.control.filters import FadingMemoryFilter, ReferenceDifferentiator
 from hydrolog.errors import ConfigError, ControlError
 from hydrolog.model import hydraulics as hyd
 
-RECIPES = Path(__file__).resolve().parents[2] / "recipes"
-DEFAULT_CONFIG = RECIPES / "controllers" / "diarc.toml"
+#: the packaged gains file (``load_diarc_config()`` looks the name ``diarc`` up on the recipe path)
+DEFAULT_CONFIG = recipes.default("controllers", "diarc")
 N = 4
 
 
@@ -141,9 +142,7 @@ def load_diarc_config(path=None) -> DiarcConfig:
     ConfigError
         Missing file, bad TOML, a missing or malformed key (named in the message).
     """
-    from hydrolog.recipes import read_toml
-
-    data, p = read_toml(path if path is not None else DEFAULT_CONFIG, "controllers", "controller config")
+    data, p = recipes.read_toml(path if path is not None else "diarc", "controllers", "controller config")
     name = data.get("gains", "retuned")
     sets = []
     for key, tab in data.items():

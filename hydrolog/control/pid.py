@@ -36,7 +36,7 @@ from dataclasses import dataclass, fields, replace
 import numpy as np
 
 from hydrolog.errors import ConfigError
-from hydrolog.recipes import RECIPES, read_toml
+from hydrolog.recipes import default, read_toml
 
 
 @dataclass(frozen=True)
@@ -59,7 +59,7 @@ class PIDGains:
 PAPER_GAINS = PIDGains(kp=(10.0, 14.0, 44.0, 6.0), ki=(2.0, 2.5, 1.5, 4.0), kd=(0.5, 0.3, 0.5, 1.0))
 
 #: where the retuned gains live
-PID_TOML = RECIPES / "controllers" / "pid.toml"
+PID_TOML = default("controllers", "pid")
 
 
 def gains_from_dict(d: dict, path: str = "pid gains") -> PIDGains:
@@ -89,7 +89,7 @@ def gains_from_dict(d: dict, path: str = "pid gains") -> PIDGains:
 
 def load_pid_gains(path=None, table: str = "retuned") -> PIDGains:
     """Read gain set ``table`` (``retuned`` or ``paper``) from a pid TOML file."""
-    data, p = read_toml(path if path else PID_TOML, "controllers", "PID gains file")
+    data, p = read_toml(path if path else "pid", "controllers", "PID gains file")
     if table not in data or not isinstance(data[table], dict):
         raise ConfigError(f"{p}: no table [{table}] (have: {', '.join(k for k in data if isinstance(data[k], dict))})")
     return gains_from_dict(data[table], f"{p} [{table}]")

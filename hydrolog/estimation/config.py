@@ -11,8 +11,6 @@ from dataclasses import dataclass
 from hydrolog import recipes
 from hydrolog.errors import ConfigError
 
-RECIPES = recipes.RECIPES / "estimators"
-
 #: what can be estimated (the rest of the 17 columns of eq. 6 is taken from the rig file)
 ESTIMATE_SETS = {
     "payload": ("m_t",),
@@ -115,8 +113,8 @@ def load_estimator_config(path_or_name=None) -> EstimatorConfig:
     Unknown keys and bad values raise :class:`ConfigError` naming the key and the file.
     """
     if path_or_name is None:
-        path_or_name = RECIPES / "default.toml"
-        if not path_or_name.exists():
+        path_or_name = "default"
+        if not recipes.resolve(path_or_name, "estimators").is_file():
             return EstimatorConfig().validate()
     data, p = recipes.read_toml(path_or_name, "estimators", "estimator settings file")
     return config_from_dict(data, str(p))

@@ -434,6 +434,32 @@ class EstimationResult:
     Phi: np.ndarray | None = field(default=None, repr=False)
     learnt: np.ndarray | None = field(default=None, repr=False)
 
+    # the ``estimate --json`` figures by name (``hydrolog.EstimateResult`` is this class)
+    @property
+    def mass_kg(self) -> float:
+        """The payload estimate at the log's end, kg."""
+        return self.stats["mass_kg"]
+
+    @property
+    def ci95_kg(self) -> tuple[float, float]:
+        """Its 95 % interval (low, high), kg."""
+        lo, hi = self.stats["ci95_kg"]
+        return (lo, hi)
+
+    @property
+    def converged_at_s(self) -> float | None:
+        """When the estimate settled (docs/design.md, "Figures"), s; None if it never did."""
+        return self.stats["converged_at_s"]
+
+    @property
+    def segments(self) -> list[dict]:
+        """One entry per constant-load stretch (t_start, t_end, mass_kg, ci95_kg, ...)."""
+        return self.stats["segments"]
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``hydrolog estimate --json`` object."""
+        return dict(self.stats)
+
     def to_frame(self) -> pd.DataFrame:
         """t, m_hat, m_lo, m_hi, theta_<name> for every parameter, excitation."""
         d = {"t": self.t, "m_hat": self.m_hat, "m_lo": self.m_lo, "m_hi": self.m_hi}

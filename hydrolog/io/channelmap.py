@@ -23,10 +23,12 @@ import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+from hydrolog import recipes
 from hydrolog.errors import ConfigError
 
-MAPS_DIR = Path(__file__).resolve().parent.parent.parent / "recipes" / "maps"
-DBC_DIR = MAPS_DIR.parent / "dbc"
+#: the packaged maps and DBC files (names are looked up on the whole recipe search path)
+MAPS_DIR = recipes.RECIPES / "maps"
+DBC_DIR = recipes.RECIPES / "dbc"
 
 #: unit -> (SI unit, factor): value_SI = value * factor
 UNITS: dict[str, tuple[str, float]] = {
@@ -192,12 +194,16 @@ class ChannelMap:
         if not self.dbc:
             return None
         p = Path(self.dbc)
-        for cand in (p, Path(self.source).parent / p if self.source else p, DBC_DIR / p,
-                     DBC_DIR / f"{p}.dbc"):
+        for cand in (p, Path(self.source).parent / p if self.source else p):
             if cand.is_file():
                 return cand
+        name = p.stem if p.suffix == ".dbc" and len(p.parts) == 1 else p
+        cand = recipes.resolve(name, "dbc")
+        if cand.is_file():
+            return cand
+        where = ", ".join(str(d / "dbc") for d, _ in recipes.search_path())
         raise ConfigError(f"{self.source or self.name}: dbc '{self.dbc}' not found "
-                          f"(looked beside the map and in {DBC_DIR})")
+                          f"(looked beside the map and in {where})")
 
     def with_dbc(self, dbc) -> "ChannelMap":
         return replace(self, dbc=str(dbc))
@@ -304,12 +310,8 @@ def load_channel_map(path_or_name) -> ChannelMap:
         return path_or_name
     p = Path(path_or_name)
     if not p.is_file():
-        cand = MAPS_DIR / (p.name if p.suffix == ".toml" else f"{p.name}.toml")
-        if p.parent == Path(".") and cand.is_file():
-            p = cand
-        else:
-            known = ", ".join(sorted(x.stem for x in MAPS_DIR.glob("*.toml")))
-            raise ConfigError(f"{path_or_name}: no such channel map (file, or name among: {known})")
+        name = p.stem if p.suffix == ".toml" and len(p.parts) == 1 else path_or_name
+        p = recipes.find(name, "maps", "channel map")
     try:
         data = tomllib.loads(p.read_text())
     except (tomllib.TOMLDecodeError, UnicodeDecodeError, OSError) as err:
@@ -318,8 +320,8 @@ def load_channel_map(path_or_name) -> ChannelMap:
 
 
 def map_label(cmap: ChannelMap) -> str:
-    """The map's name when it is one of recipes/maps/, else its path (for LogMeta)."""
-    if not cmap.source or Path(cmap.source).resolve().parent == MAPS_DIR:
+    """The map's name when it is a packaged one, else its path (for LogMeta)."""
+    if not cmap.source or recipes.is_packaged(cmap.source):
         return cmap.name
     return cmap.source
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from hydrolog.errors import ConfigError
-from hydrolog.recipes import RECIPES, read_toml
+from hydrolog.recipes import find, read_toml
 from hydrolog.rig import _build
 
 
@@ -103,8 +103,4 @@ def dbc_path(name_or_path: str | Path) -> Path:
     p = Path(name_or_path)
     if p.exists():
         return p
-    if not p.suffix:
-        q = RECIPES / "dbc" / f"{name_or_path}.dbc"
-        if q.exists():
-            return q
-    raise ConfigError(f"{name_or_path}: no such DBC file (give a path or a name in {RECIPES / 'dbc'})")
+    return find(name_or_path, "dbc", "DBC file")

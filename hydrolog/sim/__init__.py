@@ -181,15 +181,10 @@ def simulate(scenario, rig=None, controller="pid", load_mass=None, load_schedule
 
 
 def _short_path(path: str) -> str:
-    """A recipe's path relative to the repository (so logs do not carry the machine's layout)."""
-    from pathlib import Path
+    """A packaged recipe as ``recipes/<kind>/<file>`` (so logs do not carry the machine's layout)."""
+    from hydrolog.recipes import label
 
-    from hydrolog.rig import RECIPES
-
-    try:
-        return str(Path(path).resolve().relative_to(RECIPES.parent))
-    except (ValueError, OSError):
-        return str(path)
+    return label(path)
 
 
 def _jsonable(v):

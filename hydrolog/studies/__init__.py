@@ -17,8 +17,6 @@ from pathlib import Path
 from hydrolog import recipes
 from hydrolog.errors import ConfigError
 
-RECIPES = recipes.RECIPES / "studies"
-
 #: kind -> "module:function"
 KINDS: dict[str, str] = {
     "table3": "hydrolog.studies.estimation:run_table3",
