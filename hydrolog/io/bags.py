@@ -16,7 +16,8 @@ from pathlib import Path
 from hydrolog.errors import HydrologError, LogReadError, LogWriteError
 from hydrolog.io.channelmap import resolve_map
 from hydrolog.io.log import Log
-from hydrolog.io.rosmsg import STRING, TopicInfo, log_from_messages, messages_from_log, meta_for_file
+from hydrolog.io.rosmsg import (STRING, TopicInfo, log_from_messages, messages_from_log, meta_for_file,
+                                wanted_topics)
 
 
 def _kind(path: Path) -> str:
@@ -84,13 +85,13 @@ def read_bag_log(path, channel_map=None) -> Log:
     """Read a ROS 1 bag, ROS 2 bag folder or .db3 into the canonical Log."""
     path = Path(path)
     cmap = resolve_map(channel_map, "ros_default")
-    want = set(cmap.topics()) | ({cmap.extra_topic, cmap.meta_topic} - {None})
     by_topic: dict[str, list] = {}
     meta_json = None
     issues: list[str] = []
     try:
         with _reader(path) as r:
             topics = _topics(r)
+            want = wanted_topics(cmap, topics)
             conns = [c for c in r.connections if c.topic in want]
             for conn, stamp, raw in (r.messages(connections=conns) if conns else ()):
                 try:

@@ -157,7 +157,10 @@ class TimeConfig:
 class ChannelMap:
     """A whole map: joints, the time rule, the channels, and format-specific extras.
 
+    column_topics : ROS/MCAP topic prefix under which every column the map does not place is one
+        named std_msgs/Float64 topic, and events are on ``<prefix>/events`` (hydrolog/io/tracetopics.py)
     extra_topic : ROS/MCAP topic of Float64MultiArray whose layout labels name further columns
+        (read only: how files written by earlier hydrolog versions carry those columns)
     meta_topic : ROS topic of std_msgs/String holding the LogMeta JSON (bags)
     dbc : DBC file (CAN maps), absolute or relative to recipes/dbc/ or to the map
     variable : MAT variable holding the QUARC matrix (None: the only 2-D numeric one)
@@ -169,6 +172,7 @@ class ChannelMap:
     time: TimeConfig = field(default_factory=TimeConfig)
     source: str = ""
     extra_topic: str | None = None
+    column_topics: str | None = None
     meta_topic: str | None = None
     dbc: str | None = None
     variable: str | None = None
@@ -213,7 +217,7 @@ _SPEC_KEYS = {"channel", "unit", "topic", "field", "row", "column", "message", "
               "offset", "required", "min", "max"}
 _TIME_KEYS = {"source", "reference", "max_gap", "row", "column", "unit"}
 _TOP_KEYS = {"name", "description", "joints", "time", "channels", "extra_topic", "meta_topic", "dbc",
-             "variable"}
+             "variable", "column_topics"}
 
 
 def _expand(template, i: int, joint: str):
@@ -301,6 +305,7 @@ def parse_channel_map(data: dict, source: str = "") -> ChannelMap:
     return ChannelMap(name=str(data.get("name", Path(source).stem if source else "map")),
                       joints=tuple(joints), channels=tuple(specs), time=tcfg, source=source,
                       extra_topic=data.get("extra_topic"), meta_topic=data.get("meta_topic"),
+                      column_topics=data.get("column_topics"),
                       dbc=data.get("dbc"), variable=data.get("variable"))
 
 

@@ -3,9 +3,11 @@
 Reading streams the file once with CRC validation on (chunk CRCs, and the data-section CRC
 when the file has no usable summary), decodes CDR with ``mcap_ros2``'s decoder and JSON with
 ``json``; the LogMeta comes back from the ``hydrolog`` metadata record.  Writing produces ROS 2
-messages per the default map (recipes/maps/ros_default.toml), serialised with a rosbags
-typestore and written with ``mcap``'s Writer (zstd chunks with CRCs), so that Foxglove,
-``mcap`` and ``rosbags`` open it.
+messages per the default map (recipes/maps/ros_default.toml), every other column (m_hat, its
+interval, theta_*, excitation, m_true...) as a named std_msgs/Float64 topic and the events on
+``/hydrolog/events`` (hydrolog/io/tracetopics.py), stamped on the log's own time base, serialised
+with a rosbags typestore and written with ``mcap``'s Writer (zstd chunks with CRCs), so that
+Foxglove, PlotJuggler, ``mcap`` and ``rosbags`` open it.
 """
 
 from __future__ import annotations
@@ -16,7 +18,8 @@ from pathlib import Path
 from hydrolog.errors import HydrologError, LogReadError
 from hydrolog.io.channelmap import resolve_map
 from hydrolog.io.log import Log
-from hydrolog.io.rosmsg import TopicInfo, log_from_messages, messages_from_log, meta_for_file
+from hydrolog.io.rosmsg import (TopicInfo, log_from_messages, messages_from_log, meta_for_file,
+                                wanted_topics)
 from hydrolog.io.atomic import atomic_file
 
 META_RECORD = "hydrolog"
@@ -97,7 +100,7 @@ def read_mcap_log(path, channel_map=None) -> Log:
     path = Path(path)
     cmap = resolve_map(channel_map, "ros_default")
     topics = mcap_topics(path)
-    want = set(cmap.topics()) | {cmap.extra_topic} - {None}
+    want = wanted_topics(cmap, topics) - ({cmap.meta_topic} - {None})
     by_topic: dict[str, list] = {}
     meta_json = None
     issues: list[str] = []

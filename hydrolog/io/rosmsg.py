@@ -15,10 +15,11 @@ from typing import Any, Iterable
 
 import numpy as np
 
-from hydrolog.errors import LogReadError
+from hydrolog.errors import LogReadError, LogWriteError
 from hydrolog.io.align import Stream, assemble
 from hydrolog.io.channelmap import DEFAULT_RANGES, ChannelMap, ChannelSpec, channel_kind, map_label
 from hydrolog.io.log import MissingChannelsError, Log, LogMeta
+from hydrolog.io.tracetopics import FLOAT64, column_of, events_topic, topic_of
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
 FLUID_PRESSURE = "sensor_msgs/msg/FluidPressure"
@@ -121,6 +122,22 @@ def _value(msg, spec: ChannelSpec) -> float:
         return np.nan
 
 
+def wanted_topics(cmap: ChannelMap, topics: Iterable[TopicInfo]) -> set[str]:
+    """The topics of a file that a reader decodes for ``cmap``: the map's, its extra and meta
+    topics, and every column topic under its ``column_topics`` prefix (hydrolog/io/tracetopics.py)."""
+    want = set(cmap.topics()) | ({cmap.extra_topic, cmap.meta_topic} - {None})
+    if cmap.column_topics:
+        want |= {t.name for t in topics if column_of(t.name, cmap.column_topics) is not None}
+    return want
+
+
+def _float_or_nan(msg) -> float:
+    try:
+        return float(get_field(msg, "data"))
+    except (AttributeError, KeyError, TypeError, ValueError):
+        return np.nan
+
+
 def extra_labels(msg) -> list[str]:
     """Column names carried by a /hydrolog/extra Float64MultiArray (layout.dim[0].label)."""
     try:
@@ -201,6 +218,16 @@ def log_from_messages(by_topic: dict[str, list[tuple[int, Any]]], topics: list[T
                 lo, hi = DEFAULT_RANGES.get(channel_kind(name), (-np.inf, np.inf))
                 streams[name] = Stream(name, ts, data[:, c], lo, hi,
                                        where=f"{cmap.extra_topic} '{name}'")
+    for topic, msgs in (by_topic.items() if cmap.column_topics else ()):
+        name = column_of(topic, cmap.column_topics)
+        if name is None or not msgs:
+            continue
+        vals = np.fromiter((_float_or_nan(m) for _, m in msgs), float, len(msgs))
+        if name == "t":
+            exact_t = (stamps(topic), vals)
+        elif name not in streams:
+            lo, hi = DEFAULT_RANGES.get(channel_kind(name), (-np.inf, np.inf))
+            streams[name] = Stream(name, stamps(topic), vals, lo, hi, where=f"{topic} 'data'")
     frame, t0 = assemble(streams, cmap.time.reference, cmap.time.max_gap, ns=True, issues=issues,
                          source=str(path))
     if exact_t is not None:
@@ -254,16 +281,23 @@ def stamps_ns(log: Log) -> tuple[np.ndarray, int]:
 def messages_from_log(log: Log, cmap: ChannelMap, typestore):
     """Yield (topic, msgtype, stamp_ns, message) for every row, in time order.
 
-    Topics and fields follow ``cmap`` (the ROS default map); columns it does not place (m_true,
-    trace columns) and the exact float64 t go in ``cmap.extra_topic`` with their names in
-    layout.dim[0].label.
+    Topics and fields follow ``cmap`` (the ROS default map); the columns it does not place
+    (m_true, the estimator's m_hat, m_lo, m_hi, theta_*, excitation, replay's ucmd...) and the
+    exact float64 t are one std_msgs/Float64 topic each under ``cmap.column_topics``, and the
+    trace's events are std_msgs/String JSON on ``<prefix>/events`` at their own time
+    (hydrolog/io/tracetopics.py).  Stamps are the log's own time base, ``start_time + t``.
     """
     T = typestore.types
     frame = log.frame
     groups = _groups(cmap, frame.columns)
     placed = {s.channel for g in groups.values() for s in g}
-    extra_cols = ["t"] + [c for c in frame.columns if c not in placed and c != "t"]
-    ns, _ = stamps_ns(log)
+    prefix = cmap.column_topics
+    extra_cols = ["t"] + [c for c in frame.columns if c not in placed and c != "t"] if prefix else []
+    try:
+        col_topics = [topic_of(c, prefix) for c in extra_cols]
+    except ValueError as err:
+        raise LogWriteError(f"map {cmap.name}: {err}") from err
+    ns, start = stamps_ns(log)
     Header, Time = T["std_msgs/msg/Header"], T["builtin_interfaces/msg/Time"]
     ros1 = "seq" in Header.__dataclass_fields__
     plans = []
@@ -274,15 +308,18 @@ def messages_from_log(log: Log, cmap: ChannelMap, typestore):
         kind = kinds.pop()
         vals = np.column_stack([s.from_si(frame[s.channel].to_numpy(float)) for s in specs])
         plans.append((topic, kind, specs, vals))
-    xvals = frame[extra_cols].to_numpy(float) if cmap.extra_topic else None
+    xvals = frame[extra_cols].to_numpy(float) if extra_cols else None
+    events = sorted((e for e in (log.meta.extra.get("events") or []) if isinstance(e, dict) and "t" in e),
+                    key=lambda e: float(e["t"])) if prefix else []
+    ev_topic = events_topic(prefix) if prefix else None
+    ev_ns = [start + int(round(float(e["t"]) * 1e9)) for e in events]   # as the rows': start + t
+    next_ev = 0
     empty = np.empty(0, float)
-    if cmap.extra_topic:
-        layout = T["std_msgs/msg/MultiArrayLayout"](
-            dim=[T["std_msgs/msg/MultiArrayDimension"](label=",".join(extra_cols),
-                                                       size=len(extra_cols), stride=len(extra_cols))],
-            data_offset=0)
     for k in range(len(frame)):
         st = int(ns[k])
+        while next_ev < len(events) and ev_ns[next_ev] <= st:
+            yield ev_topic, STRING, ev_ns[next_ev], T[STRING](data=json.dumps(events[next_ev], default=str))
+            next_ev += 1
         hkw = {"stamp": Time(sec=st // 1_000_000_000, nanosec=st % 1_000_000_000), "frame_id": ""}
         if ros1:
             hkw["seq"] = k
@@ -298,5 +335,7 @@ def messages_from_log(log: Log, cmap: ChannelMap, typestore):
                                        data=vals[k].copy())
             yield topic, kind, st, msg
         if xvals is not None:
-            yield cmap.extra_topic, FLOAT64_ARRAY, st, T[FLOAT64_ARRAY](layout=layout,
-                                                                        data=xvals[k].copy())
+            for c, topic in enumerate(col_topics):
+                yield topic, FLOAT64, st, T[FLOAT64](data=float(xvals[k, c]))
+    for e, at in zip(events[next_ev:], ev_ns[next_ev:]):
+        yield ev_topic, STRING, at, T[STRING](data=json.dumps(e, default=str))

@@ -60,6 +60,12 @@ def saturation_stats(u, u_max, dt: float) -> dict:
     return {"saturation_fraction": sat.mean(0).tolist(), "longest_saturation_s": longest.tolist()}
 
 
+#: s since the Unix epoch: every simulated log starts at 2000-01-01 00:00:00 UTC, a fixed, visibly
+#: synthetic date, so its MCAP and bag stamps (start_time + t) are reproducible and not 1970
+#: (docs/design.md, "Traces")
+SIM_EPOCH = 946_684_800.0
+
+
 def simulate(scenario, rig=None, controller="pid", load_mass=None, load_schedule=None, duration=None,
              rig_seed=None, seed=0, ideal=False, controller_options=None, dt: float = DEFAULT_DT) -> Log:
     """Run a closed-loop simulation and return its log.
@@ -167,7 +173,7 @@ def simulate(scenario, rig=None, controller="pid", load_mass=None, load_schedule
         "dropouts": int(drop.sum()),
     }
     meta = LogMeta(
-        start_time=None, source=f"simulate:{sc.name}", format="sim", rig=rig.name, sample_period=Ts,
+        start_time=SIM_EPOCH, source=f"simulate:{sc.name}", format="sim", rig=rig.name, sample_period=Ts,
         extra={
             "kind": "simulation", "scenario": sc.name, "scenario_source": _short_path(sc.source),
             "controller": controller, "controller_options": {k: _jsonable(v) for k, v in

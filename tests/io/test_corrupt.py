@@ -84,8 +84,14 @@ def test_truncated_file(tmp_path, good_files, name, cut):
 
 
 def test_mcap_flipped_byte_fails_crc(tmp_path, good_files):
+    import io
+
+    from mcap.reader import make_reader
+
     data = bytearray(good_files["log.mcap"])
-    data[len(data) // 2] ^= 0xFF   # inside a zstd chunk: caught by decompression or the chunk CRC
+    chunk = make_reader(io.BytesIO(bytes(data))).get_summary().chunk_indexes[0]
+    # inside the zstd chunk: caught by decompression or the chunk CRC
+    data[chunk.chunk_start_offset + chunk.chunk_length // 2] ^= 0xFF
     p = tmp_path / "flip.mcap"
     p.write_bytes(bytes(data))
     _one_error_line(_cli("inspect", str(p)), str(p))

@@ -99,7 +99,7 @@ def test_can_writers_round_trip_within_dbc_scaling(tmp_path, log, suffix):
 
 
 def test_mcap_is_readable_by_the_mcap_library_alone(tmp_path):
-    """Issue 2: joint states at the log's rate, the pressure topics, the payload truth, the meta."""
+    """Joint states at the log's rate, the pressure topics, the payload truth by name, the meta."""
     import json
 
     from mcap.reader import make_reader
@@ -116,9 +116,8 @@ def test_mcap_is_readable_by_the_mcap_library_alone(tmp_path):
             if ch.topic == "/joint_states":
                 stamps.append(msg.log_time)
                 assert list(dec.name) == ["j1", "j2", "j3", "j4"]
-            if ch.topic == "/hydrolog/extra":
-                labels = dec.layout.dim[0].label.split(",")
-                masses.append(dec.data[labels.index("m_true")])
+            if ch.topic == "/hydrolog/payload/true_mass":
+                masses.append(dec.data)
         meta = {m.name: m.metadata for m in r.iter_metadata()}
     rate = 1e9 / np.median(np.diff(stamps))
     np.testing.assert_allclose(rate, 1 / 0.025, rtol=1e-9)
