@@ -247,8 +247,10 @@ def _where(kind: str, what: str) -> str:
     hops: dict[tuple[str, str], Import] = {}
     for i in IMPORTS:
         for d in [i.dst] + _ancestors(i.dst):
+            if d == "hydrolog" or d in _ancestors(i.src) or d not in MODULES:
+                continue  # as module_edges: the parents being imported, and the top package
             a, b = key(i.src), key(d)
-            if a != b and a in members and b in members and d in MODULES:
+            if a != b and a in members and b in members:
                 hops.setdefault((a, b), i)
     # one shortest way round, from the first member back to it
     start, prev, todo = members[0], {}, [members[0]]
