@@ -12,7 +12,6 @@ reference (:func:`hydrolog.replay.replay_log`, for ``ucmd1..n``), and takes the 
 from __future__ import annotations
 
 import json
-import re
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
@@ -28,6 +27,7 @@ from hydrolog.metrics.summary import BASE_KEYS, Comparison, RunSummary, compare_
 from hydrolog.metrics.tracking import log_tracking
 from hydrolog.replay import replay_log
 from hydrolog.rig import load_rig
+from hydrolog.trace import block_columns
 
 
 # ------------------------------------------------------------------ one run: log or trace -> summary
@@ -67,7 +67,7 @@ def _with_replay(trace, log, rig, controller: str):
         return trace
     rep = replay_log(log, rig, controller=controller)
     rf = rep.trace.frame
-    cols = [c for c in rf.columns if re.fullmatch(r"ucmd\d+", c)]
+    cols = [c for c in block_columns("ucmd", n) if c in rf.columns]
     frame = trace.frame.copy()
     for c in cols:
         frame[c] = rf[c].to_numpy()

@@ -31,6 +31,7 @@ from hydrolog.io.log import Log, joint_columns
 from hydrolog.metrics.segments import estimate_summary
 from hydrolog.metrics.tracking import tracking_figures
 from hydrolog.step import Estimator, Sample
+from hydrolog.trace import ESTIMATE_BLOCKS, TraceRecorder, trace_log
 
 #: channels each controller needs from a log (estimation needs pa, pb in any case for DIARC)
 NEEDS = {"pid": ("q", "qref"), "diarc": ("q", "pa", "pb", "qref"), "diarc-noload": ("q", "pa", "pb", "qref")}
@@ -129,42 +130,24 @@ def replay_log(log: Log, rig, controller: str = "diarc", controller_options=None
     pb = log.block("pb") if log.has(*joint_columns("pb", n)) else nanblk
     ps = fr["ps"].to_numpy(float) if "ps" in fr.columns else None
 
-    ucmd = np.empty((N, n))
-    m_hat = np.full(N, np.nan)
-    m_lo = np.full(N, np.nan)
-    m_hi = np.full(N, np.nan)
-    theta = np.full((N, len(rig.arm.param_names)), np.nan)
-    excitation = np.full(N, np.nan)
+    rec = TraceRecorder(("ucmd",) + (ESTIMATE_BLOCKS if est is not None else ()), n, rig.arm.param_names,
+                        capacity=N)
     wall0 = time.perf_counter()
     for k in range(N):
         s = Sample(t=float(t[k]), q=q[k], pa=pa[k], pb=pb[k], qref=qref[k],
                    ps=None if ps is None else float(ps[k]))
-        ucmd[k] = ctrl.step(s)
+        row = rec.row(k)
+        rec.put(row, "ucmd", ctrl.step(s))
         if est is not None:
             if separate:
                 est.update(s)
-            m_hat[k] = est.m_hat
-            m_lo[k], m_hi[k] = est.ci95
-            theta[k] = est.theta_hat
-            excitation[k] = est.excitation
+            rec.put_estimate(row, est)
     if est is not None and N:
         est.finish()  # the estimator learns from a partly filled block at a log's end, as estimate_log does
-        m_hat[-1] = est.m_hat
-        m_lo[-1], m_hi[-1] = est.ci95
-        theta[-1] = est.theta_hat
-        excitation[-1] = est.excitation
+        rec.put_estimate(rec.row(N - 1), est)
     wall = time.perf_counter() - wall0
-
-    cols = {f"ucmd{i + 1}": ucmd[:, i] for i in range(n)}
-    names = rig.arm.param_names
+    ucmd = rec.block("ucmd")
     events = list(est.events) if est is not None else []
-    if est is not None:
-        cols.update({"m_hat": m_hat, "m_lo": m_lo, "m_hi": m_hi})
-        cols.update({f"theta_{nm}": theta[:, i] for i, nm in enumerate(names)})
-        cols["excitation"] = excitation
-    add = pd.DataFrame(cols)
-    base = fr.drop(columns=[c for c in add.columns if c in fr.columns]).reset_index(drop=True)
-    frame = pd.concat([base, add], axis=1)
 
     tracking = None
     if log.has(*joint_columns("qref", n)):
@@ -175,9 +158,9 @@ def replay_log(log: Log, rig, controller: str = "diarc", controller_options=None
     estimate = None
     if est is not None:
         m_true = fr["m_true"].to_numpy(float) if "m_true" in fr.columns else None
-        estimate = estimate_summary(t, m_hat, m_lo, m_hi, m_true, events)
+        estimate = estimate_summary(t, rec.block("m_hat"), rec.block("m_lo"), rec.block("m_hi"), m_true, events)
         estimate["events"] = events
-        estimate["excitation"] = float(excitation[-1])
+        estimate["excitation"] = float(rec.block("excitation")[-1])
     stats = {
         "controller": controller,
         "samples": N,
@@ -188,8 +171,6 @@ def replay_log(log: Log, rig, controller: str = "diarc", controller_options=None
         "samples_per_s": N / wall if wall > 0 else math.inf,
         "log_s_per_s": log.duration / wall if wall > 0 else math.inf,
     }
-    extra = dict(log.meta.extra)
-    extra.update({"kind": "trace", "events": events, "replay": {"controller": controller,
-                                                              "command": command}})
-    trace = Log(frame, log.meta).with_meta(extra=extra)
+    trace = trace_log(log, rec.frame(), {"kind": "trace", "events": events,
+                                         "replay": {"controller": controller, "command": command}})
     return ReplayResult(trace=trace, ucmd=ucmd, tracking=tracking, stats=stats)

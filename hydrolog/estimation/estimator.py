@@ -48,6 +48,7 @@ from hydrolog.estimation.rls import RLS
 from hydrolog.metrics.segments import estimate_summary
 from hydrolog.model.kernel import THETA
 from hydrolog.step import Sample
+from hydrolog.trace import ESTIMATE_BLOCKS, TraceRecorder, block_columns, trace_log
 
 #: indices of eq. 6's parameter groups among the 17 columns of Arm.regressor (model.kernel.THETA)
 GROUPS = {g: THETA.indices(g) for g in ("m_t", "m", "Fc", "Fv", "off")}
@@ -466,22 +467,15 @@ class EstimationResult:
     def to_frame(self) -> pd.DataFrame:
         """t, m_hat, m_lo, m_hi, theta_<name> for every parameter, excitation."""
         d = {"t": self.t, "m_hat": self.m_hat, "m_lo": self.m_lo, "m_hi": self.m_hi}
-        for i, n in enumerate(self.param_names):
-            d[f"theta_{n}"] = self.theta[:, i]
+        d.update(zip(block_columns("theta", 4, self.param_names), self.theta.T))
         d["excitation"] = self.excitation
         return pd.DataFrame(d)
 
     def to_trace(self):
-        """A Log with the input columns plus the estimator's (interfaces.md "Trace")."""
-        from hydrolog.io.log import Log
-
-        fr = self.to_frame().drop(columns="t")
-        base = self.log.frame.drop(columns=[c for c in fr.columns if c in self.log.frame.columns])
-        frame = pd.concat([base.reset_index(drop=True), fr], axis=1)
-        extra = dict(self.log.meta.extra)
-        extra.update({"kind": "trace", "events": list(self.events),
-                      "estimation": {k: v for k, v in self.stats.items() if k != "events"}})
-        return Log(frame, self.log.meta).with_meta(extra=extra)
+        """A Log with the input columns plus the estimator's (:func:`hydrolog.trace.trace_log`)."""
+        return trace_log(self.log, self.to_frame().drop(columns="t"),
+                         {"kind": "trace", "events": list(self.events),
+                          "estimation": {k: v for k, v in self.stats.items() if k != "events"}})
 
 
 def _log_arrays(log):
@@ -498,7 +492,7 @@ def _log_arrays(log):
 def run_per_sample(est: PayloadEstimator, t, q, pa, pb):
     """Feed every sample to ``est.update``; returns trace arrays (reference path)."""
     N = len(t)
-    out = _alloc(N)
+    out = _alloc(N, est.param_names)
     for i in range(N):
         s = est.update(Sample(t=t[i], q=q[i], pa=pa[i], pb=pb[i], qref=q[i]))
         _record(out, i, est, s.updated)
@@ -508,16 +502,17 @@ def run_per_sample(est: PayloadEstimator, t, q, pa, pb):
     return out
 
 
-def _alloc(N):
-    return {"m_hat": np.empty(N), "m_lo": np.empty(N), "m_hi": np.empty(N),
-            "theta": np.empty((N, THETA.size)), "excitation": np.empty(N), "learnt": np.zeros(N, bool)}
+def _alloc(N, param_names):
+    """The estimator's trace columns (hydrolog.trace) for N samples: ``rec`` and a view of
+    each block (``m_hat``, ``m_lo``, ``m_hi``, ``theta``, ``excitation``), and ``learnt``."""
+    rec = TraceRecorder(ESTIMATE_BLOCKS, 4, param_names, capacity=N)
+    out = {b: rec.block(b) for b in ESTIMATE_BLOCKS}
+    out.update(rec=rec, learnt=np.zeros(N, bool))
+    return out
 
 
 def _record(out, i, est, learnt):
-    out["m_hat"][i] = est.m_hat
-    out["m_lo"][i], out["m_hi"][i] = est.ci95
-    out["theta"][i] = est.theta_hat
-    out["excitation"][i] = est.excitation
+    out["rec"].put_estimate(out["rec"].row(i), est)
     out["learnt"][i] = learnt
 
 
@@ -595,7 +590,7 @@ def run_vectorised(est: PayloadEstimator, t, q, pa, pb, keep_regressor=False):
     """The same trace as :func:`run_per_sample`: filters and regressors computed per run of
     good samples at once (scipy.signal.lfilter), RLS stepping per block of samples."""
     N = len(t)
-    out = _alloc(N)
+    out = _alloc(N, est.param_names)
     y, Phi, good, start, learnable = log_regressors(est, t, q, pa, pb)
     for key in ("m_hat", "m_lo", "m_hi", "theta", "excitation"):
         out[key][:] = np.nan

@@ -35,6 +35,7 @@ import pandas as pd
 
 from hydrolog.errors import ConfigError
 from hydrolog.live.adapter import CanCodec, channel_kind
+from hydrolog.trace import block_columns
 
 FAULT_KINDS = ("silence", "bad_length", "angle_range", "error_frame")
 
@@ -93,8 +94,8 @@ class EmulatorResult:
     def to_frame(self) -> pd.DataFrame:
         n = self.u.shape[1] if self.u.ndim == 2 else 0
         d = {"t": self.t}
-        d.update({f"q{i + 1}": self.q[:, i] for i in range(n)})
-        d.update({f"u{i + 1}": self.u[:, i] for i in range(n)})
+        d.update(zip(block_columns("q", n), self.q.T))
+        d.update(zip(block_columns("u", n), self.u.T))
         d["m_true"] = self.m_true
         return pd.DataFrame(d)
 

@@ -37,6 +37,7 @@ from hydrolog.live.adapter import CanCodec, SampleAssembler
 from hydrolog.live.safety import Safety
 from hydrolog.live.watchdog import Watchdog
 from hydrolog.step import Estimator, Sample
+from hydrolog.trace import TraceRecorder
 
 
 class StopRequested(KeyboardInterrupt):
@@ -83,40 +84,6 @@ def estimator_for(controller, rig, observe_only: bool) -> tuple[Estimator, bool]
     if isinstance(own, Estimator):
         return own, True
     return PayloadEstimator(rig), False
-
-
-# ====================================================================== recording
-
-
-class _Recorder:
-    """Rows of fixed width in growing numpy chunks (no per-sample dicts)."""
-
-    def __init__(self, columns: list[str], chunk: int = 4096):
-        self.columns = list(columns)
-        self.index = {c: i for i, c in enumerate(self.columns)}
-        self._chunks: list[np.ndarray] = []
-        self._chunk = chunk
-        self._cur = np.full((chunk, len(columns)), np.nan)
-        self._n = 0  # rows in _cur
-
-    def new_row(self) -> np.ndarray:
-        if self._n == self._chunk:
-            self._chunks.append(self._cur)
-            self._cur = np.full((self._chunk, len(self.columns)), np.nan)
-            self._n = 0
-        self._n += 1
-        return self._cur[self._n - 1]
-
-    def last_row(self) -> np.ndarray | None:
-        if self._n:
-            return self._cur[self._n - 1]
-        return self._chunks[-1][-1] if self._chunks else None
-
-    def table(self) -> np.ndarray:
-        return np.vstack(self._chunks + [self._cur[: self._n]])
-
-    def __len__(self) -> int:
-        return len(self._chunks) * self._chunk + self._n
 
 
 # ====================================================================== result
@@ -199,14 +166,10 @@ class LiveLoop:
                                          require_reference=not observe_only)
         self.estimator, self._est_inside = estimator_for(self.controller, rig, observe_only)
         n = rig.n
-        cols = ["t"] + [f"{k}{i}" for k in ("q", "pa", "pb") for i in range(1, n + 1)]
-        if codec.has_ps:
-            cols.append("ps")
-        if codec.has_qref:
-            cols += [f"qref{i}" for i in range(1, n + 1)]
-        cols += [f"u{i}" for i in range(1, n + 1)] + [f"usent{i}" for i in range(1, n + 1)]
-        cols += ["m_hat", "m_lo", "m_hi", "loop_ms"]
-        self._columns = cols
+        #: the recorded columns (hydrolog.trace): what the controller saw, commanded and sent
+        self._blocks = (("t", "q", "pa", "pb") + (("ps",) if codec.has_ps else ())
+                        + (("qref",) if codec.has_qref else ())
+                        + ("u", "usent", "m_hat", "m_lo", "m_hi", "loop_ms"))
         self.n = n
 
     # ------------------------------------------------------------------ bus helpers
@@ -254,9 +217,7 @@ class LiveLoop:
             self.estimator.reset()
         self.safety.reset()
         self.assembler.reset()
-        rec = _Recorder(self._columns)
-        ix = rec.index
-        n = self.n
+        rec = TraceRecorder(self._blocks, self.n)
         self.frames_sent = 0
         self.zeroed = None
         frames_in = 0
@@ -302,7 +263,7 @@ class LiveLoop:
                         u_seen = self.codec.decode_command(bytes(msg.data))
                         row = rec.last_row()
                         if self.observe_only and row is not None:
-                            row[ix["u1"]: ix["u1"] + n] = u_seen
+                            rec.put(row, "u", u_seen)
                         continue
                     values = self.codec.decode(msg.arbitration_id, bytes(msg.data))
                 except LiveError as err:
@@ -320,7 +281,7 @@ class LiveLoop:
                                                observe_only=self.observe_only,
                                                estimator_in_controller=self._est_inside)
                 if why is not None:
-                    self._record(rec, ix, sample, None, None, np.nan)
+                    self._record(rec, sample, None, None, np.nan)
                     stop_for(why)
                     break
                 u_sent = None
@@ -328,16 +289,16 @@ class LiveLoop:
                     try:
                         u_sent = self._send(u_want)
                     except LiveError as err:
-                        self._record(rec, ix, sample, u_cmd, None, np.nan)
+                        self._record(rec, sample, u_cmd, None, np.nan)
                         stop_for(str(err))
                         break
                     except (can.CanError, OSError) as err:
-                        self._record(rec, ix, sample, u_cmd, None, np.nan)
+                        self._record(rec, sample, u_cmd, None, np.nan)
                         stop_for(f"bus error on send: {err}")
                         break
                 elapsed = self.clock() - t0
                 compute.append(elapsed)
-                self._record(rec, ix, sample, u_cmd, u_sent, elapsed)
+                self._record(rec, sample, u_cmd, u_sent, elapsed)
                 self.watchdog.feed(self.clock())
                 if not self.lockstep and self.watchdog.overran(elapsed):
                     stop_for(f"period overrun: decode + step + encode took {elapsed * 1e3:.1f} ms, "
@@ -356,9 +317,7 @@ class LiveLoop:
         # estimate_log do at a log's end, so the record's last estimate is theirs
         if len(rec):
             self.estimator.finish()
-            m, (lo, hi), _ = self._estimate()
-            last = rec.last_row()
-            last[ix["m_hat"]], last[ix["m_lo"]], last[ix["m_hi"]] = m, lo, hi
+            rec.put_estimate(rec.last_row(), self.estimator)
         wall = self.clock() - wall0
         table = rec.table()
         log_s = float(table[-1, 0] + self.period) if len(table) else 0.0
@@ -375,7 +334,7 @@ class LiveLoop:
             "period": self.period, "rig": self.rig.name, "start_time": start_time,
             "controller": getattr(self.controller, "name", None),
         }
-        return LiveResult(table=table, columns=tuple(self._columns), stats=stats)
+        return LiveResult(table=table, columns=tuple(rec.columns), stats=stats)
 
     # ------------------------------------------------------------------ helpers
     def _estimate(self):
@@ -383,24 +342,15 @@ class LiveLoop:
         lo, hi = e.ci95
         return float(e.m_hat), (float(lo), float(hi)), list(e.events)
 
-    def _record(self, rec, ix, sample: Sample, u_cmd, u_sent, elapsed):
-        n = self.n
+    def _record(self, rec: TraceRecorder, sample: Sample, u_cmd, u_sent, elapsed):
         row = rec.new_row()
-        row[0] = sample.t
-        row[ix["q1"]: ix["q1"] + n] = sample.q
-        row[ix["pa1"]: ix["pa1"] + n] = sample.pa
-        row[ix["pb1"]: ix["pb1"] + n] = sample.pb
-        if "ps" in ix and sample.ps is not None:
-            row[ix["ps"]] = sample.ps
-        if "qref1" in ix:
-            row[ix["qref1"]: ix["qref1"] + n] = sample.qref
+        rec.put_sample(row, sample)
         if u_cmd is not None:
-            row[ix["u1"]: ix["u1"] + n] = u_cmd
+            rec.put(row, "u", u_cmd)
         if u_sent is not None:
-            row[ix["usent1"]: ix["usent1"] + n] = u_sent
-        m, (lo, hi), _ = self._estimate()
-        row[ix["m_hat"]], row[ix["m_lo"]], row[ix["m_hi"]] = m, lo, hi
-        row[ix["loop_ms"]] = elapsed * 1e3
+            rec.put(row, "usent", u_sent)
+        rec.put_estimate(row, self.estimator)
+        rec.put(row, "loop_ms", elapsed * 1e3)
 
     def _status(self, rec, compute, wall) -> dict:
         m, ci, events = self._estimate()

@@ -15,17 +15,17 @@ period) while the plant is still sampled every period.  Neither applies with ``i
 from __future__ import annotations
 
 import numpy as np
-import pandas as pd
 
 from hydrolog.control.base import make_controller
 from hydrolog.errors import ConfigError
-from hydrolog.io.log import Log, LogMeta, joint_columns
+from hydrolog.io.log import Log, LogMeta
 from hydrolog.rig import Rig, load_rig
 from hydrolog.sim.perturb import LAB_RIG_SEED, PhysicalRig, nominal_rig, perturb_rig
 from hydrolog.sim.plant import DEFAULT_DT, Plant
 from hydrolog.sim.scenario import Scenario, load_scenario, parse_schedule, validate_scenario
 from hydrolog.sim.trajectory import LoadSchedule
 from hydrolog.step import Sample
+from hydrolog.trace import TraceRecorder
 
 __all__ = ["simulate", "load_scenario", "Scenario", "Plant", "LAB_RIG_SEED", "perturb_rig",
            "nominal_rig", "PhysicalRig", "resolve_schedule", "saturation_stats"]
@@ -128,11 +128,9 @@ def simulate(scenario, rig=None, controller="pid", load_mass=None, load_schedule
             jit[0] = 0.0
             t_log = t_nom + jit
 
-    Q = np.empty((N, n))
-    PA = np.empty((N, n))
-    PB = np.empty((N, n))
-    PS = np.empty(N)
-    U = np.empty((N, n))
+    # the log's columns (hydrolog.trace): exactly the Sample the controller saw, its command
+    # and the true payload
+    rec = TraceRecorder(("t", "q", "pa", "pb", "ps", "u", "qref", "m_true"), n, capacity=N)
     for k in range(N):
         plant.set_load(m_true[k])
         meas = plant.measure(rng)
@@ -143,18 +141,15 @@ def simulate(scenario, rig=None, controller="pid", load_mass=None, load_schedule
             q, pa, pb, ps = meas.q, meas.pa, meas.pb, meas.ps
         sample = Sample(t=float(t_log[k]), q=q, pa=pa, pb=pb, qref=qref[k].copy(), ps=ps)
         u = np.asarray(ctrl.step(sample), float)
-        Q[k], PA[k], PB[k], PS[k], U[k] = q, pa, pb, ps, u
+        row = rec.row(k)
+        rec.put_sample(row, sample)
+        rec.put(row, "u", u)
         if k < N - 1:
             plant.step(u, Ts)
 
-    cols = {"t": t_log}
-    for name, block in (("q", Q), ("pa", PA), ("pb", PB)):
-        cols.update(dict(zip(joint_columns(name, n), block.T)))
-    cols["ps"] = PS
-    cols.update(dict(zip(joint_columns("u", n), U.T)))
-    cols.update(dict(zip(joint_columns("qref", n), qref.T)))
-    cols["m_true"] = m_true
-    frame = pd.DataFrame(cols)
+    rec.block("m_true")[:] = m_true
+    frame = rec.frame()
+    U = rec.block("u")
 
     d = plant.diag
     standing = plant.params.p_crack + plant.params.pump_flow / plant.params.relief_gain  # no draw
