@@ -62,6 +62,7 @@ from hydrolog.errors import ConfigError, ControlError
 from hydrolog.model import hydraulics as hyd
 from hydrolog.model.kernel import THETA
 
+_COULOMB = THETA.diagonal(THETA.coulomb)  # (joint, column) of the Coulomb columns of Y
 #: the packaged gains file (``load_diarc_config()`` looks the name ``diarc`` up on the recipe path)
 DEFAULT_CONFIG = recipes.default("controllers", "diarc")
 N = 4
@@ -213,8 +214,7 @@ def phi_1m(arm, q, qd, qd_eq, qdd_eq, coulomb_velocity):
     Coulomb columns use tanh(qd_eq / coulomb_velocity) for s(qd) (see module notes).
     """
     Y = arm.regressor(q, qd, qdd_eq, qd_c=qd_eq)
-    d, col = THETA.diagonal(THETA.coulomb)
-    Y[..., d, col] = np.tanh(qd_eq / coulomb_velocity)  # eq. 13: Fc s(qd)
+    Y[(Ellipsis,) + _COULOMB] = np.tanh(qd_eq / coulomb_velocity)  # eq. 13: Fc s(qd)
     return Y
 
 
@@ -434,14 +434,14 @@ class DiarcController:
 
     def _force(self, q, qd, qref, qd_d, qdd_d, theta):
         """F_Ld at (state, reference) pairs, shape (4,) or a batch (N, 4), with the current
-        d1_hat; and its pieces (the dynamics kernel evaluates the batch at once)."""
+        d1_hat; its pieces and mu(q) (the dynamics kernel evaluates the batch at once)."""
         c = self.config
         Z1, qd_eq, Z2, qdd_eq = step_one(q, qref, qd, qd_d, qdd_d, self.k1)
         Y = phi_1m(self.arm, q, qd, qd_eq, qdd_eq, c.coulomb_velocity)
         mu = self.acts.mu(q)
         k2s1 = robust_gain(c.d1_max, self.theta_m_norm, np.linalg.norm(Y, axis=-1), c.nu1, c.eta1)
         F_Ld, parts = virtual_force(Y, theta, mu, Z2, self.d1_hat, self.k2, k2s1)
-        return F_Ld, Z1, Z2, qd_eq, k2s1, parts
+        return F_Ld, Z1, Z2, qd_eq, k2s1, parts, mu
 
     def step(self, sample: Sample) -> np.ndarray:
         """Valve voltages for this sample, shape (4,), V (held through non-finite samples)."""
@@ -471,8 +471,8 @@ class DiarcController:
         rs = qref + s * qd_d + s * s / 2 * qdd_d + s**3 / 6 * qddd_d
         rds = qd_d + s * qdd_d + s * s / 2 * qddd_d
         rdds = qdd_d + s * qddd_d
-        F_all, Z1, Z2, qd_eq, k2s1, parts = self._force(qs, qds, rs, rds, rdds, theta)
-        F_Ld, Z1, Z2, qd_eq, k2s1 = F_all[0], Z1[0], Z2[0], qd_eq[0], k2s1[0]
+        F_all, Z1, Z2, qd_eq, k2s1, parts, mu = self._force(qs, qds, rs, rds, rdds, theta)
+        F_Ld, Z1, Z2, qd_eq, k2s1, mu = F_all[0], Z1[0], Z2[0], qd_eq[0], k2s1[0], mu[0]
         parts = tuple(x[0] for x in parts)
         dF_Ldc = (F_all[1] - F_all[2]) / (2 * h)  # eq. 19
 
@@ -480,7 +480,6 @@ class DiarcController:
         acts = self.acts
         F_L = acts.force(pa, pb)  # eq. 2
         Z3 = F_L - F_Ld  # eq. 16
-        mu = acts.mu(q)
         Va, Vb = acts.chamber_volumes(acts.piston_position(q))
         A_O = hyd.a_o(Va, Vb, acts.area_a, acts.area_b)  # eq. 4
         leak_col = -(acts.area_a / Va + acts.area_b / Vb) * (pa - pb)

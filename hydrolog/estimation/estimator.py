@@ -49,6 +49,11 @@ from hydrolog.model.kernel import THETA
 
 #: indices of eq. 6's parameter groups among the 17 columns of Arm.regressor (model.kernel.THETA)
 GROUPS = {g: THETA.indices(g) for g in ("m_t", "m", "Fc", "Fv", "off")}
+#: the (sample, joint, column) index of the per-joint diagonal groups of Phi
+_ALL = (slice(None),)
+_COULOMB = _ALL + THETA.diagonal(THETA.coulomb)
+_VISCOUS = _ALL + THETA.diagonal(THETA.viscous)
+_OFFSETS = _ALL + THETA.diagonal(THETA.offsets)
 N_CH = 56  # filtered channels: tau (4), p_b (5x4), G_b - k_b (5x4), tanh (4), qd (4), ones (4)
 Z95 = 1.959963984540054
 
@@ -103,9 +108,9 @@ def filtered_regressor(x, xf, sigma: float):
     Phi = np.zeros((N, 4, L.size))
     Phi[:, :, L.payload] = body[:, 4]  # payload m_t
     Phi[:, :, L.link_masses] = np.swapaxes(body[:, :4], 1, 2)  # link masses
-    Phi[(slice(None),) + L.diagonal(L.coulomb)] = xf[:, 44:48]
-    Phi[(slice(None),) + L.diagonal(L.viscous)] = xf[:, 48:52]
-    Phi[(slice(None),) + L.diagonal(L.offsets)] = xf[:, 52:56]
+    Phi[_COULOMB] = xf[:, 44:48]
+    Phi[_VISCOUS] = xf[:, 48:52]
+    Phi[_OFFSETS] = xf[:, 52:56]
     return xf[:, 0:4], Phi
 
 
@@ -174,7 +179,6 @@ class PayloadEstimator:
         self._block = max(2, int(round(cfg.ci_block / self.ts)))
         self._k = int(cfg.rls_block)
         self._fixed = self.theta_rig[self.X]
-        self._vcol = THETA.diagonal(THETA.viscous)  # the viscous columns: the filtered qd
         self._lam_cache = (None, 1.0)
         self.reset()
 
@@ -334,7 +338,7 @@ class PayloadEstimator:
         cfg = self.cfg
         w = self.w[None, :]
         if cfg.v_min > 0:
-            w = w * np.where(np.abs(Ph[(slice(None),) + self._vcol]) >= cfg.v_min, 1.0, cfg.rest_weight)
+            w = w * np.where(np.abs(Ph[_VISCOUS]) >= cfg.v_min, 1.0, cfg.rest_weight)  # filtered qd
         yE = w * (Y - Ph[:, :, self.X] @ self._fixed)  # (k, 4)
         PhiE = Ph[:, :, self.E] * w[:, :, None]  # (k, 4, n)
         phi0 = PhiE[:, :, 0]
