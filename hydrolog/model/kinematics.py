@@ -7,7 +7,8 @@ are first expressed in the turning basis (e_r, e_t, e_z) = (radial, tangential, 
 world frame has z up and x along e_r at q1 = 0.
 
 Bodies are indexed b = 0..3 for links 1..4 and b = 4 for the payload point.
-Everything here accepts a leading batch axis and complex input (complex-step derivatives).
+Everything here accepts a leading batch axis and complex input (the complex-step oracle of the
+dynamics kernel, tests/model/complex_step.py, differentiates these Jacobians).
 """
 
 from __future__ import annotations

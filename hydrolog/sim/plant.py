@@ -380,11 +380,12 @@ class Plant:
     ideal : bool: the model's friction, no deadband (see :func:`plant_params`)
     q0 : ndarray, shape (4,), rad: start at rest here with holding pressures (default: mid-range)
     dt : float, s: integration step (<= 1 ms)
-    fast : bool: kept for callers; there is one substep (:func:`hydrolog.sim.fast.run_substeps`)
+
+    Every substep is :func:`hydrolog.sim.fast.run_substeps`.
     """
 
     def __init__(self, physical: PhysicalRig | Rig, load_mass: float = 0.0, *, payload_radius: float = 0.0,
-                 ideal: bool = False, q0=None, dt: float = DEFAULT_DT, fast: bool = True):
+                 ideal: bool = False, q0=None, dt: float = DEFAULT_DT):
         if isinstance(physical, Rig):
             physical = nominal_rig(physical)
         self.physical = physical

@@ -25,7 +25,7 @@ def test_mass_matrix_symmetric_positive_definite(rig, q, m):
 @given(q=angles, qd=rates, m=masses)
 def test_mdot_minus_2c_is_skew(rig, q, qd, m):
     arm = rig.arm
-    h = 1e-6  # central difference of M along the motion, independent of the complex step inside C
+    h = 1e-6  # central difference of M along the motion, independent of the closed form of C
     Mdot = (arm.mass_matrix(q + h * qd, m) - arm.mass_matrix(q - h * qd, m)) / (2 * h)
     N = Mdot - 2 * arm.coriolis(q, qd, m)
     np.testing.assert_allclose(N + N.T, 0, atol=1e-6 * max(1.0, np.abs(Mdot).max()))
