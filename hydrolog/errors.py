@@ -29,6 +29,11 @@ class EstimationError(HydrologError):
     """The estimator cannot run on the given data."""
 
 
+class VerdictError(EstimationError):
+    """An estimate's verdict does not allow its figure: ``unusable``, or ``doubtful`` under
+    ``--strict`` (docs/verdicts.md)."""
+
+
 class LiveError(HydrologError):
     """Live mode stopped for a safety reason (watchdog, out-of-range value, bus error)."""
 

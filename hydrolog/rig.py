@@ -127,6 +127,35 @@ class Plant:
 
 
 @dataclass(frozen=True)
+class Tolerances:
+    """How far the physical machine may lie from this file's values (``[tolerances]``).
+
+    Relative half-widths of a uniform spread (0.1 = the true value is within +-10 % of the
+    file's): what the estimator cannot take from the file as exact.  An uncalibrated file's
+    payload interval includes the payload error these imply (docs/verdicts.md), and the model
+    fit check allows the torque error they imply.  A calibrated file (``calibration`` set)
+    has had the link masses and friction identified on the machine; its tolerances are then
+    not propagated.  The defaults are DESIGN.md's spread of a lab arm around its drawings
+    (the simulator draws its physical rig from the same figures: hydrolog.sim.perturb).
+
+    link_mass : link masses (and so their gravity and inertia columns)
+    link_inertia : link rotational inertias about their centroids
+    friction : Coulomb and viscous friction
+    bulk_modulus : oil bulk modulus
+    valve_flow : valve flow gains (rated flow)
+    offset : N m, absolute half-width of the constant torque offsets D1c (0: the file's
+        offsets are exact; pressure sensors with an uncalibrated zero need a figure here)
+    """
+
+    link_mass: float = 0.10
+    link_inertia: float = 0.10
+    friction: float = 0.30
+    bulk_modulus: float = 0.20
+    valve_flow: float = 0.10
+    offset: float = 0.0
+
+
+@dataclass(frozen=True)
 class Rig:
     name: str
     sample_time: float  # s
@@ -141,6 +170,8 @@ class Rig:
     source: str = ""
     #: the log this rig file was calibrated on (``hydrolog calibrate``); "" for a nominal file
     calibration: str = ""
+    #: how far the machine may lie from the values above (absent table: the defaults)
+    tolerances: Tolerances = Tolerances()
 
     @property
     def n(self) -> int:
@@ -255,6 +286,10 @@ def _validate(rig: Rig, path: str) -> None:
         for k in ("rated_flow", "rated_dp", "u_max", "time_constant"):
             if getattr(j.valve, k) <= 0:
                 bad(f"{w}.valve.{k}", "must be positive")
+    for k in ("link_mass", "link_inertia", "friction", "bulk_modulus", "valve_flow", "offset"):
+        v = getattr(rig.tolerances, k)
+        if not (0 <= v < (float("inf") if k == "offset" else 1.0)):
+            bad(f"tolerances.{k}", "must be >= 0" + ("" if k == "offset" else " and below 1 (a relative half-width)"))
     h = rig.hydraulics
     for k in ("bulk_modulus", "supply_pressure", "pump_flow", "relief_gain", "line_volume"):
         if getattr(h, k) <= 0:
@@ -299,8 +334,13 @@ def load_rig(path: str | Path) -> Rig:
     return rig
 
 
-def rig_to_toml(rig: Rig, header: str = "") -> str:
-    """Serialise a rig back to TOML (used by ``hydrolog calibrate``)."""
+def rig_to_toml(rig: Rig, header: str = "", notes: dict[str, str] | None = None) -> str:
+    """Serialise a rig back to TOML (used by ``hydrolog calibrate``).
+
+    notes : comments put after values, keyed by the value's path (``"joints[1].link.mass"``),
+        e.g. whether a calibration determined it
+    """
+    notes = notes or {}
     lines = [f"# {ln}" for ln in header.splitlines()] if header else []
     d = dataclasses.asdict(rig)
     d.pop("source", None)
@@ -322,11 +362,13 @@ def rig_to_toml(rig: Rig, header: str = "") -> str:
     for k, v in tables.items():
         lines.append(f"\n[{k}]")
         lines += [f"{kk} = {val(vv)}" for kk, vv in v.items()]
-    for j in joints:
+    for i, j in enumerate(joints):
         lines.append("\n[[joints]]")
         subs = {k: v for k, v in j.items() if isinstance(v, dict)}
         lines += [f"{k} = {val(v)}" for k, v in j.items() if not isinstance(v, dict)]
         for k, v in subs.items():
             lines.append(f"[joints.{k}]")
-            lines += [f"{kk} = {val(vv)}" for kk, vv in v.items()]
+            for kk, vv in v.items():
+                note = notes.get(f"joints[{i}].{k}.{kk}")
+                lines.append(f"{kk} = {val(vv)}" + (f"  # {note}" if note else ""))
     return "\n".join(lines) + "\n"

@@ -15,7 +15,9 @@ def _line(item, done, total) -> str:
         if r.get("mass_kg") is not None:
             bits.append(f"mass {r['mass_kg']:.3f} kg")
         if r.get("error_pct") is not None:
-            bits.append(f"error {r['error_pct']:.2f} %")
+            bits.append(f"error {r['error_pct']:+.2f} %")
+        if r.get("verdict"):
+            bits.append(f"verdict {r['verdict']}")
         if r.get("max_error_deg") is not None:
             bits.append(f"max error {r['max_error_deg']:.3f} deg")
         return f"[{done}/{total}] ok      {item.path}" + (f"  ({', '.join(bits)})" if bits else "")
@@ -60,7 +62,7 @@ class _Progress:
 @click.option("-j", "--jobs", type=click.IntRange(min=1), default=1, show_default=True,
               help="Parallel worker processes.")
 @click.option("--fail-if", "fail_if", multiple=True, metavar="EXPR",
-              help="Exit 1 when EXPR holds for any log, e.g. 'error_pct>5', 'convergence_s>10', "
+              help="Exit 1 when EXPR holds for any log, e.g. 'abs_error_pct>5', 'convergence_s>10', 'verdict!=ok', "
                    "'max_error_deg>0.7'. Repeatable.")
 @click.option("--dask", "dask_address", default=None, metavar="ADDRESS",
               help="Run on a Dask distributed scheduler (tcp://host:8786) instead of local processes; "

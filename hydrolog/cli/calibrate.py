@@ -15,14 +15,25 @@ import click
 @click.option("--offsets/--no-offsets", default=False, show_default=True,
               help="Also identify constant torque offsets (nearly collinear with gravity over P2P motion).")
 @click.option("--json", "as_json", is_flag=True, help="Print the identified values as JSON.")
-def calibrate(log_file, rig_file, map_file, config_file, output, offsets, as_json):
+@click.option("--force", is_flag=True,
+              help="Write the rig file even when the starting rig file cannot explain the log (the warning "
+                   "goes into its header).")
+def calibrate(log_file, rig_file, map_file, config_file, output, offsets, as_json, force):
     """Identify link masses, friction and torque offsets from an empty-arm LOG (no payload)
-    by batch least squares on the estimator's filtered regressors, and write a rig file."""
+    by batch least squares on the estimator's filtered regressors, and write a rig file.
+
+    The rig file written marks each identified value: determined by the log, poorly
+    determined, at its bound or kept from the starting file.  When the fitted model still
+    leaves a joint's torque residual beyond what the rig file's noise and tolerances allow,
+    the log is not of the machine the starting rig file describes: nothing is written and
+    the command exits 1 (--force writes it, with the warning in its header)."""
     import datetime
 
     from hydrolog.cli.common import dumps, rig_option_value, write_text_atomic
+    from hydrolog.errors import VerdictError
     from hydrolog.estimation import load_estimator_config
-    from hydrolog.estimation.batch import calibrate as identify
+    from hydrolog.estimation.batch import calibrate as identify, calibration_notes
+    from hydrolog.estimation.verdict import misfit_text
     from hydrolog.io import read_log
     from hydrolog.rig import rig_to_toml
 
@@ -30,18 +41,32 @@ def calibrate(log_file, rig_file, map_file, config_file, output, offsets, as_jso
     rig = rig_option_value(rig_file)
     rig_out, rep = identify(log, rig, load_estimator_config(config_file), offsets=offsets)
     rms = ", ".join(f"{v:.2f}" for v in rep["residual_rms_Nm"])
+    fit = rep["model_fit"]
+    misfit = "" if fit["fits"] else (
+        f"the starting rig file {rig.source or rig.name} cannot explain {log_file}: after the fit, "
+        f"{misfit_text(fit, rig)}")
+    if misfit and not force:
+        raise VerdictError(f"{misfit}; nothing written: use the rig file of the machine that recorded the log "
+                           f"(or --force to write it anyway)")
     header = (f"Calibrated by `hydrolog calibrate` on {datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC\n"
               f"from the empty-arm log {log_file} ({rep['samples']} samples), starting from rig "
               f"{rig.source or rig.name}.\n"
               f"Identified (batch LS on the filtered regressors, m_t = 0): link masses, Coulomb and "
               f"viscous friction{', torque offsets' if offsets else ''}.\nEverything else is copied from the starting rig. "
-              f"Residual RMS per joint: {rms} N m.")
-    write_text_atomic(output, rig_to_toml(rig_out, header))
+              f"Residual RMS per joint: {rms} N m.\n"
+              f"Each identified value says after it whether the log determined it (docs/verdicts.md).")
+    if misfit:
+        header += f"\nWARNING (written with --force): {misfit}. Do not trust the values below."
+    write_text_atomic(output, rig_to_toml(rig_out, header, calibration_notes(rep)))
+    if misfit:
+        click.echo(f"Warning: {misfit}; written anyway (--force)", err=True)
     if as_json:
         click.echo(dumps({**rep, "output": str(output)}))
     else:
         click.echo(f"{output}: calibrated from {log_file} ({rep['samples']} samples)")
         for k, v in rep["identified"].items():
-            flag = "   at its bound: this log does not tell it" if k in rep["at_bound"] else ""
+            flag = {"at_bound": "   at its bound: this log does not tell it",
+                    "poorly_determined": "   poorly determined by this log",
+                    "kept": "   kept from the starting rig file"}.get(rep["status"][k], "")
             click.echo(f"  {k:6s} {v:10.3f}   (was {rep['nominal'][k]:.3f}){flag}")
         click.echo(f"  residual RMS per joint: {rms} N m")

@@ -17,7 +17,7 @@ def render_summary(stats: dict, source: str) -> str:
     conv = stats["converged_at_s"]
     lines.append(f"  converged at {_fmt(conv, '.2f')} s" if conv is not None else "  never converged")
     for i, s in enumerate(stats["segments"], 1):
-        row = (f"  segment {i}: {s['t_start']:.2f}-{s['t_end']:.2f} s  {s['mass_kg']:.3f} kg"
+        row = (f"  segment {i}: {s['t_start_s']:.2f}-{s['t_end_s']:.2f} s  {s['mass_kg']:.3f} kg"
                f" [{s['ci95_kg'][0]:.3f}, {s['ci95_kg'][1]:.3f}]")
         if "true_mass_kg" in s:
             err = "n/a" if s["error_pct"] is None else f"{s['error_pct']:+.2f} %"
@@ -35,8 +35,9 @@ def render_summary(stats: dict, source: str) -> str:
                      f"{stats['dropped_samples']} missing from the time axis ({stats['gaps']} gaps); "
                      f"the estimate was held through them")
     if not stats.get("rig_calibrated", True):
-        lines.append("  rig file not calibrated: the interval covers measurement noise, not the rig file's own "
-                     "error (run `hydrolog calibrate` on an empty-arm log of this machine)")
+        lines.append(f"  rig file not calibrated: the interval includes +-{stats.get('ci95_tolerance_kg', 0.0):.3f} kg "
+                     f"for its tolerances (calibrate on an empty-arm log of this machine to tighten it)")
+    lines.append(f"  verdict: {stats.get('verdict', 'ok')}")
     lines.append(f"  {stats['samples_per_s']:.0f} samples/s, {stats['log_seconds_per_s']:.0f} x real time")
     return "\n".join(lines)
 
@@ -54,11 +55,18 @@ def render_summary(stats: dict, source: str) -> str:
 @click.option("-o", "--output", default=None, type=click.Path(dir_okay=False),
               help="Write the trace (m_hat, interval, theta_hat, excitation, events): .csv or .mcap.")
 @click.option("--json", "as_json", is_flag=True, help="Print the figures as one JSON object.")
-def estimate(log_file, rig_file, map_file, config_file, what, output, as_json):
-    """Estimate the payload mass online over LOG, as the rig's controller would see it."""
+@click.option("--strict", is_flag=True,
+              help="Exit 1 when the verdict is doubtful too (for CI); unusable always exits 1.")
+def estimate(log_file, rig_file, map_file, config_file, what, output, as_json, strict):
+    """Estimate the payload mass online over LOG, as the rig's controller would see it.
+
+    Every estimate carries a verdict (docs/verdicts.md): ok; doubtful (each warning printed
+    as a 'Warning:' line on stderr, exit 0, or 1 with --strict); unusable (an 'Error:' line,
+    exit 1)."""
     import dataclasses
 
     from hydrolog.cli.common import dumps, rig_option_value
+    from hydrolog.errors import VerdictError
     from hydrolog.estimation import estimate_log, load_estimator_config
     from hydrolog.io import read_log, write_log
 
@@ -68,9 +76,19 @@ def estimate(log_file, rig_file, map_file, config_file, what, output, as_json):
     if what:
         cfg = dataclasses.replace(cfg, estimate=what)
     res = estimate_log(log, rig, cfg)
+    stats = res.stats
+    if stats["verdict"] == "unusable":
+        if as_json:
+            click.echo(dumps(stats))
+        raise VerdictError(f"{log_file}: no payload figure from this log: {stats['warnings'][0]}")
     if output:
         write_log(res.to_trace(), output)
     if as_json:
-        click.echo(dumps(res.stats))
+        click.echo(dumps(stats))
     else:
-        click.echo(render_summary(res.stats, str(log_file)))
+        click.echo(render_summary(stats, str(log_file)))
+    for w in stats["warnings"]:
+        click.echo(f"Warning: {w}", err=True)
+    if strict and stats["verdict"] != "ok":
+        raise VerdictError(f"{log_file}: verdict {stats['verdict']} ({len(stats['warnings'])} warning(s)) "
+                           f"and --strict was given")

@@ -38,8 +38,14 @@ def render_inspect(res) -> str:
         lines.append(f"  not usable: {res.error}")
     for use, miss in res.needs.items():
         lines.append(f"  {use} needs: " + "; ".join(miss))
+    if res.plausibility is not None:
+        found = res.plausibility.findings
+        lines.append(f"  against rig {res.rig}: " + ("plausible" if not found else f"{len(found)} finding(s)"))
+        lines += [f"    - {f.level}: {f.message}" for f in found]
     if res.usable and not res.needs:
-        lines.append("  usable for estimation and tracking")
+        lines.append({"ok": "  usable for estimation and tracking",
+                      "doubtful": "  usable for estimation and tracking, with the doubts above",
+                      "unusable": "  not usable for estimation: see the findings above"}[res.verdict])
     return "\n".join(lines)
 
 
@@ -47,15 +53,18 @@ def render_inspect(res) -> str:
 @click.argument("log", type=click.Path(exists=False))
 @click.option("--map", "channel_map", metavar="MAP",
               help="Channel map: a file or a name in recipes/maps (default: the format's).")
+@click.option("--rig", "rig_file", default=None, metavar="RIG",
+              help="Rig file or name (default lab4dof) to check the log against, as estimate does.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
-def inspect(log, channel_map, as_json):
+def inspect(log, channel_map, rig_file, as_json):
     """List what LOG holds: format, duration, topics with types and counts, canonical channels
-    with rate, count, range and gaps, what the reader found wrong, and what a map would need.
+    with rate, count, range and gaps, what the reader found wrong, what a map would need, and
+    what a check against the rig file finds (the same checks as estimate's, docs/verdicts.md).
     Works on logs hydrolog cannot use too: it still lists their contents."""
-    from hydrolog.cli.common import echo_json
+    from hydrolog.cli.common import echo_json, rig_option_value
     from hydrolog.io.inspect import inspect_log
 
-    res = inspect_log(log, channel_map)
+    res = inspect_log(log, channel_map, rig_option_value(rig_file))
     if as_json:
         echo_json(res.to_dict())
     else:

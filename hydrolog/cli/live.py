@@ -129,7 +129,7 @@ def live(use_can, interface, channel, bitrate, dbc, channel_map, controller, rig
     for seg in (estimation or {}).get("segments", []):
         conv = "never settled" if seg["convergence_s"] is None else f"settled after {seg['convergence_s']:.2f} s"
         err = "" if seg.get("error_pct") is None else f" ({seg['error_pct']:+.1f} %)"
-        click.echo(f"segment {seg['t_start']:7.2f}-{seg['t_end']:7.2f} s: true {seg['true_mass_kg']:.2f} kg, "
+        click.echo(f"segment {seg['t_start_s']:7.2f}-{seg['t_end_s']:7.2f} s: true {seg['true_mass_kg']:.2f} kg, "
                    f"estimate {seg['mass_kg']:.3f} kg{err}, {conv}")
     if written:
         click.echo(f"record: {written}")

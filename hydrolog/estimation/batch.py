@@ -165,6 +165,8 @@ def calibrate(log, rig, config=None, offsets: bool = False):
         lo[12:], hi[12:] = nominal[12:] - 1e-12, nominal[12:] + 1e-12
     res = lsq_linear(A / sc, b, bounds=(lo * sc, hi * sc), method="bvls")
     theta = res.x / sc
+    free = hi > lo + 1e-9
+    theta[~free] = nominal[~free]  # kept: exactly the starting rig file's values
     r = (b - A @ theta).reshape(-1, 4) / np.where(w > 0, w, np.inf)
     names = rig.arm.param_names[1:]
     joints = []
@@ -176,15 +178,62 @@ def calibrate(log, rig, config=None, offsets: bool = False):
     src = str(log.meta.source or "a log")
     rig_out = dataclasses.replace(rig, joints=tuple(joints), calibration=src)
     # a value on its bound was not told by this log (e.g. a light link's gravity under seal friction)
-    free = hi > lo + 1e-9
 
     def near(bound):
         return np.isfinite(bound) & (np.abs(theta - bound) <= 1e-9 * np.maximum(1.0, np.abs(bound)))
 
     on_bound = free & (near(lo) | near(hi))
+    # standard errors of the values the log determined (inside their bounds), s^2 (A^T A)^-1
+    inner = free & ~on_bound
+    se = np.full(len(theta), np.nan)
+    if inner.any():
+        Ai = A[:, inner]
+        dof = max(A.shape[0] - int(inner.sum()), 1)
+        s2 = float(np.sum((b - A @ theta) ** 2)) / dof
+        try:
+            se[inner] = np.sqrt(np.diag(np.linalg.inv(Ai.T @ Ai)) * s2)
+        except np.linalg.LinAlgError:
+            pass
+    status = {}
+    for k, nm in enumerate(names):
+        if not free[k]:
+            status[nm] = "kept"  # not identified: the starting rig file's value
+        elif on_bound[k]:
+            status[nm] = "at_bound"
+        elif np.isfinite(se[k]) and se[k] > 0.5 * max(abs(theta[k]), 1e-12):
+            status[nm] = "poorly_determined"
+        else:
+            status[nm] = "determined"
+    from hydrolog.estimation.verdict import fit_allowance, fit_figures
+
+    rms = np.sqrt(np.mean(r**2, 0))
+    fit = fit_figures(rms, fit_allowance(est, q[learnable]))
     report = {"identified": dict(zip(names, map(float, theta))),
               "at_bound": [nm for nm, hit in zip(names, on_bound) if hit],
+              "status": status,
+              "standard_error": {nm: (float(v) if np.isfinite(v) else None) for nm, v in zip(names, se)},
               "nominal": dict(zip(names, map(float, nominal))),
-              "residual_rms_Nm": [float(v) for v in np.sqrt(np.mean(r**2, 0))],
+              "residual_rms_Nm": [float(v) for v in rms],
+              "model_fit": fit,
               "samples": int(learnable.sum()), "log": str(log.meta.source or "")}
     return rig_out, report
+
+
+#: parameter name prefix -> (joint sub-table, key) in the rig file
+_RIG_KEYS = {"m": ("link", "mass"), "Fc": ("friction", "coulomb"), "Fv": ("friction", "viscous"),
+             "off": ("friction", "offset")}
+
+
+def calibration_notes(report: dict) -> dict[str, str]:
+    """Comments for :func:`hydrolog.rig.rig_to_toml`: what the log told of each identified value."""
+    notes = {}
+    for nm, st in report["status"].items():
+        prefix, i = nm.rsplit("_", 1)
+        table, key = _RIG_KEYS[prefix]
+        se = report["standard_error"].get(nm)
+        text = {"determined": "determined by the log" + (f" (+- {se:.3g})" if se else ""),
+                "poorly_determined": "poorly determined by the log" + (f" (+- {se:.3g})" if se else ""),
+                "at_bound": "NOT determined: the fit left it at its bound",
+                "kept": "NOT identified: the starting rig file's value"}[st]
+        notes[f"joints[{int(i) - 1}].{table}.{key}"] = text
+    return notes

@@ -23,6 +23,17 @@ integrated autocorrelation time of the payload score ``phi_t^T e`` estimated by 
 (Flegal and Jones 2010; the effective-sample-size correction), and an optional systematic
 part is added in quadrature (``ci_floor_kg``, ``ci_floor_rel``).
 
+Rig-file tolerances: the parameters taken from the rig file (theta_X, not estimated) are
+known only within the file's ``[tolerances]`` (:class:`hydrolog.rig.Tolerances`).  An error
+d theta_X moves the least-squares payload by ``s^T d theta_X`` with the sensitivity
+
+    s = -[P S_X]_0,    S_X = sum_k lambda^k Phi_E,k^T Phi_X,k
+
+(P the RLS gain, the inverse weighted information of the estimated columns; S_X their
+weighted cross information with the fixed columns, forgotten alike).  With theta_X,i uniform
+within +-h_i, the payload's tolerance variance is ``sum_i (s_i h_i)^2 / 3``; it is added to
+the interval's variance unless the rig file is calibrated (docs/verdicts.md).
+
 Excitation: ``1 / (R_11 P_11)`` with R_11 the payload's own weighted information: the share
 of the payload's information that the other estimated parameters do not explain (one over
 the variance inflation factor).  1 is perfect; near 0 the payload is collinear with the
@@ -51,6 +62,22 @@ GROUPS = {"m_t": [0], "m": [1, 2, 3, 4], "Fc": [5, 6, 7, 8], "Fv": [9, 10, 11, 1
           "off": [13, 14, 15, 16]}
 N_CH = 56  # filtered channels: tau (4), p_b (5x4), G_b - k_b (5x4), tanh (4), qd (4), ones (4)
 Z95 = 1.959963984540054
+
+
+def parameter_tolerances(rig) -> np.ndarray:
+    """Half-widths of the rig file's parameters in Arm.param_names order, shape (17,).
+
+    From ``rig.tolerances``: link masses and friction relative to the file's values, offsets
+    absolute (N m); the payload (index 0) has none.
+    """
+    tol = rig.tolerances
+    h = np.zeros(17)
+    for i, j in enumerate(rig.joints):
+        h[GROUPS["m"][i]] = tol.link_mass * abs(j.link.mass)
+        h[GROUPS["Fc"][i]] = tol.friction * abs(j.friction.coulomb)
+        h[GROUPS["Fv"][i]] = tol.friction * abs(j.friction.viscous)
+        h[GROUPS["off"][i]] = tol.offset
+    return h
 
 
 def coulomb_sign(qd, eps: float, hold: float = 0.0, s0=None):
@@ -173,6 +200,7 @@ class PayloadEstimator:
         self._block = max(2, int(round(cfg.ci_block / self.ts)))
         self._k = int(cfg.rls_block)
         self._fixed = self.theta_rig[self.X]
+        self.tol_X = np.zeros(len(self.X)) if rig.calibration else parameter_tolerances(rig)[self.X]
         self._d = np.arange(4)
         self._lam_cache = (None, 1.0)
         self.reset()
@@ -208,6 +236,8 @@ class PayloadEstimator:
         self.last_dm = 0.0
         self._buf = []
         self._buf_event = None
+        self._SX = np.zeros((len(self.E), len(self.X)))  # cross information S_X (module notes)
+        self.ci_tol_kg = 0.0  # the rig-file tolerances' part of the 95 % half-width
 
     # ---------------------------------------------------------------- one sample
     def update(self, sample) -> EstimatorStep:
@@ -325,8 +355,8 @@ class PayloadEstimator:
     def rows(self, Y, Ph):
         """The weighted rows RLS learns from: torques minus the fixed parameters' part.
 
-        Y : (k, 4) N m; Ph : (k, 4, 17).  Returns yE (k, 4), PhiE (k, 4, n) and the payload
-        column's squared norm g (k,).  Rows of joints inside the stiction band weigh
+        Y : (k, 4) N m; Ph : (k, 4, 17).  Returns yE (k, 4), PhiE (k, 4, n), the payload
+        column's squared norm g (k,) and the weighted fixed columns PhiX (k, 4, 17 - n).  Rows of joints inside the stiction band weigh
         ``rest_weight``: at rest a seal holds an unknown, history-dependent part of the load
         (static friction the model lacks).
         """
@@ -337,9 +367,9 @@ class PayloadEstimator:
         yE = w * (Y - Ph[:, :, self.X] @ self._fixed)  # (k, 4)
         PhiE = Ph[:, :, self.E] * w[:, :, None]  # (k, 4, n)
         phi0 = PhiE[:, :, 0]
-        return yE, PhiE, np.einsum("ki,ki->k", phi0, phi0)
+        return yE, PhiE, np.einsum("ki,ki->k", phi0, phi0), Ph[:, :, self.X] * w[:, :, None]
 
-    def _learn_rows(self, ts, dts, yE, PhiE, g):
+    def _learn_rows(self, ts, dts, yE, PhiE, g, PhiX):
         cfg = self.cfg
         rls = self.rls
         k = len(ts)
@@ -383,16 +413,24 @@ class PayloadEstimator:
             self.events.append(event)
             rls.reset_gain(0)  # eq. 38: Gamma_1 <- Gamma_bar_1
             self._R00 = 1.0 / rls.P0[0]
+            self._SX[0] = 0.0  # the payload's past cross information goes with its gain
         lam0 = 1.0 if (rls.bound is not None and rls.P[0, 0] > rls.bound[0]) else lam_b  # payload's
         rls.update(PhiE.reshape(-1, PhiE.shape[-1]), yE.reshape(-1), lam_b)
         self.n_updates += k
         self._R00 = lam0 * self._R00 + float(g.sum())
+        self._SX *= lam_b
+        self._SX += np.einsum("kin,kim->nm", PhiE, PhiX)
         P00 = float(rls.P[0, 0])
         lam = float(lams[-1])
         var = self.kappa * self._s2 * P00 / (1.0 + lam)
         m_hat = float(rls.theta[0])
         sysm = cfg.ci_floor_kg + cfg.ci_floor_rel * m_hat
-        half = Z95 * math.sqrt(var + sysm * sysm)
+        var_tol = 0.0
+        if self.tol_X.any():
+            sens = -(rls.P[0] @ self._SX)  # kg per unit of each fixed parameter (module notes)
+            var_tol = float(np.sum((sens * self.tol_X) ** 2)) / 3.0  # uniform within +-h
+        self.ci_tol_kg = Z95 * math.sqrt(var_tol)
+        half = Z95 * math.sqrt(var + sysm * sysm + var_tol)
         self.m_hat = m_hat
         self.ci95 = (max(m_hat - half, 0.0), min(m_hat + half, self.m_max))
         self.theta_hat[self.E] = rls.theta
@@ -583,8 +621,9 @@ def run_vectorised(est: PayloadEstimator, t, q, pa, pb, keep_regressor=False):
     yE = np.zeros((N, 4))
     PhiE = np.zeros((N, 4, len(est.E)))
     gE = np.zeros(N)
+    PhiX = np.zeros((N, 4, len(est.X)))
     if learnable.any():
-        yE[learnable], PhiE[learnable], gE[learnable] = est.rows(y[learnable], Phi[learnable])
+        yE[learnable], PhiE[learnable], gE[learnable], PhiX[learnable] = est.rows(y[learnable], Phi[learnable])
     prev_end = 0
     for i, j in _runs(est, t, good):
         bad = np.arange(prev_end, i)
@@ -605,7 +644,7 @@ def run_vectorised(est: PayloadEstimator, t, q, pa, pb, keep_regressor=False):
                 sl = slice(b0, b0 + k)
                 idx = lrn[sl]
                 if len(idx) == k:
-                    est._learn_rows(t[idx], dts[sl], yE[idx], PhiE[idx], gE[idx])
+                    est._learn_rows(t[idx], dts[sl], yE[idx], PhiE[idx], gE[idx], PhiX[idx])
                     rec(int(idx[-1]))
                 else:  # a partial block waits for the next restart or the end, as per sample
                     est._buf = [(float(t[m]), float(dts[b0 + n]), y[m], Phi[m]) for n, m in enumerate(idx)]
@@ -651,29 +690,43 @@ def estimate_log(log, rig, config: EstimatorConfig | None = None, vectorised: bo
     from hydrolog.estimation.batch import excitation_report
     from hydrolog.report.segments import estimate_summary
 
+    from hydrolog.estimation.verdict import judge, model_fit
+    from hydrolog.plausibility import check_log
+
     t, q, pa, pb = _log_arrays(log)
+    plaus = check_log(log, rig)  # before estimating: implausible samples are left out
+    finite = np.isfinite(t) & np.all(np.isfinite(q), 1) & np.all(np.isfinite(pa), 1) & np.all(np.isfinite(pb), 1)
+    rejected = int(np.sum(plaus.bad & finite))
+    qe = q
+    if plaus.bad.any():
+        qe = q.copy()
+        qe[plaus.bad] = np.nan  # the estimator skips these and restarts its filters after them
     est = PayloadEstimator(rig, config)
     vec = est.cfg.vectorised if vectorised is None else vectorised
     t0 = time.perf_counter()
     if vec:
-        out = run_vectorised(est, t, q, pa, pb, keep_regressor=True)
+        out = run_vectorised(est, t, qe, pa, pb, keep_regressor=True)
     else:
-        out = run_per_sample(est, t, q, pa, pb)
+        out = run_per_sample(est, t, qe, pa, pb)
     wall = max(time.perf_counter() - t0, 1e-9)
     m_true = log.frame["m_true"].to_numpy(float) if "m_true" in log.frame.columns else None
     stats = estimate_summary(t, out["m_hat"], out["m_lo"], out["m_hi"], m_true, est.events)
     n = len(t)
     dur = float(t[-1] - t[0]) if n > 1 else 0.0
+    counts = est.summary_counts()
+    counts["skipped_samples"] -= rejected
     stats.update({
         "samples_per_s": n / wall,
         "log_seconds_per_s": dur / wall,
         "samples": n,
-        **est.summary_counts(),
+        **counts,
+        "rejected_samples": rejected,
         "estimate": est.cfg.estimate,
         "config": est.cfg.name,
         "rig": rig.name,
         "rig_source": rig.source,
         "rig_calibrated": bool(rig.calibration),
+        "ci95_tolerance_kg": est.ci_tol_kg,
         "theta_final": {nm: float(v) for nm, v in zip(est.param_names, out["theta"][-1])},
     })
     if vec:
@@ -683,6 +736,16 @@ def estimate_log(log, rig, config: EstimatorConfig | None = None, vectorised: bo
     else:
         stats["excitation"] = float(out["excitation"][-1])
     stats["events"] = list(est.events)
+    if vec:
+        y, Phi = out["y"], out["Phi"]
+    else:
+        y, Phi = log_regressors(est, t, qe, pa, pb)[:2]
+    fit = model_fit(est, t, qe, y, Phi, out["theta"], out["learnt"], est.events)
+    stats["model_fit"] = fit or None
+    verdict, findings = judge(plaus, stats, fit, rig)
+    stats["verdict"] = verdict
+    stats["warnings"] = [f.message for f in findings]
+    stats["findings"] = [f.to_dict() for f in findings]
     return EstimationResult(t=t, m_hat=out["m_hat"], m_lo=out["m_lo"], m_hi=out["m_hi"],
                             theta=out["theta"], excitation=out["excitation"], events=list(est.events),
                             stats=stats, log=log, param_names=est.param_names,

@@ -4,7 +4,14 @@ Readers hand over one :class:`Stream` per canonical channel (its own stamps, its
 SI).  :func:`assemble` puts them on the reference channel's clock (the joint angles' by
 default) and returns the canonical table plus the list of issues.  The policy, stated once:
 
-- out-of-order stamps: the stream is sorted by stamp (stable); reported with the count;
+- a clock that went back (a stretch of at least :data:`CLOCK_JUMP_SAMPLES` stamps behind the
+  latest one already seen, as after a clock reset): that stretch is dropped (the first sample
+  at each time is kept, as for repeated stamps) and the value where the stream resumes is set
+  to NaN, so that the data on either side are never joined as if continuous (the estimator
+  restarts its filters after a NaN); reported with the jump, where and how many samples;
+  sorting would interleave the two stretches into a trajectory the arm never took;
+- out-of-order stamps (a few, as from reordered messages): the stream is sorted by stamp
+  (stable); reported with the count;
 - repeated stamps: the first sample at a stamp is kept, the others dropped; reported;
 - NaN values: kept as NaN (the estimator holds through them); reported with the count;
 - out-of-range values (outside the map entry's or the channel kind's plausible range): set
@@ -27,7 +34,10 @@ import numpy as np
 import pandas as pd
 
 from hydrolog.errors import LogReadError
-from hydrolog.io.log import canonical_order
+from hydrolog.io.log import TIME_WENT_BACK, canonical_order
+
+#: stamps behind the latest one seen, in a row, that make a clock jump rather than reordering
+CLOCK_JUMP_SAMPLES = 3
 
 
 @dataclass
@@ -56,6 +66,7 @@ def clean_stream(s: Stream, issues: list[str]) -> Stream:
     if len(t) != len(v):
         raise LogReadError(f"{s.channel}: {len(t)} stamps but {len(v)} values")
     if len(t) > 1:
+        t, v = _drop_clock_jumps(s.channel, t, v, issues)
         d = np.diff(t)
         n_back = int(np.count_nonzero(d < 0))
         if n_back:
@@ -81,6 +92,35 @@ def clean_stream(s: Stream, issues: list[str]) -> Stream:
         v = v.copy()
         v[out] = np.nan
     return Stream(s.channel, t, v, s.lo, s.hi, s.where)
+
+
+def _drop_clock_jumps(channel, t, v, issues):
+    """Drop each stretch of stamps behind the latest seen that is a clock jump (module notes)."""
+    run_max = np.maximum.accumulate(t)
+    behind = np.zeros(len(t), bool)
+    behind[1:] = t[1:] <= run_max[:-1]
+    if not behind.any():
+        return t, v
+    edges = np.flatnonzero(np.diff(np.r_[0, behind.astype(np.int8), 0]))
+    drop = np.zeros(len(t), bool)
+    mark = []
+    unit = 1e-9 if np.issubdtype(t.dtype, np.integer) else 1.0
+    for a, b in zip(edges[::2], edges[1::2]):
+        if b - a < CLOCK_JUMP_SAMPLES:
+            continue  # a few reordered stamps: sorted below
+        drop[a:b] = True
+        back = float(run_max[a - 1] - t[a]) * unit
+        at = float(run_max[a - 1] - t[0]) * unit
+        issues.append(f"{channel}: {TIME_WENT_BACK} {back:.4g} s after {at:.4g} s; the {b - a} sample(s) until "
+                      f"it passed that time again were dropped and the value where it resumed set to NaN "
+                      f"(a break, not a motion)")
+        if b < len(t):
+            mark.append(b)
+    if not drop.any():
+        return t, v
+    v = v.copy()
+    v[mark] = np.nan
+    return t[~drop], v[~drop]
 
 
 def onto_clock(ts: np.ndarray, vs: np.ndarray, tr: np.ndarray, max_gap) -> tuple[np.ndarray, int]:

@@ -3,7 +3,9 @@
 :func:`inspect_log` never needs the log to be usable: it lists the container's topics (or
 CAN frames, MAT variables, CSV columns) with their types and counts first, then tries the
 channel map; when that fails the reason is kept and shown next to the listing, together with
-what the map looks for.
+what the map looks for.  Given a rig, the log is also checked against it by
+:func:`hydrolog.plausibility.check_log`, the same checks ``hydrolog estimate`` makes first, so
+both commands report the same findings (docs/verdicts.md).
 """
 
 from __future__ import annotations
@@ -50,6 +52,8 @@ class InspectResult:
     error : why the log cannot be read as a canonical log (None when it can)
     needs : use -> channels missing for it (estimation, tracking), each with where the map looks
     stats : format, duration_s, rows, sample_period_s, start_time, map
+    plausibility : :class:`hydrolog.plausibility.Plausibility` against ``rig`` (None without
+        a rig or a readable log); rig : the rig's name
     """
 
     path: str
@@ -60,10 +64,20 @@ class InspectResult:
     needs: Mapping[str, tuple[str, ...]]
     error: str | None
     stats: Mapping[str, Any] = field(default_factory=dict)
+    plausibility: Any = None
+    rig: str | None = None
 
     @property
     def usable(self) -> bool:
+        """Readable as a canonical log (whether its values make sense: :attr:`verdict`)."""
         return self.error is None
+
+    @property
+    def verdict(self) -> str:
+        """"unusable" when unreadable or implausible throughout, "doubtful", or "ok"."""
+        if self.error is not None:
+            return "unusable"
+        return self.plausibility.verdict if self.plausibility is not None else "ok"
 
     def to_frame(self) -> pd.DataFrame:
         """One row per canonical channel."""
@@ -72,7 +86,9 @@ class InspectResult:
 
     def to_dict(self) -> dict[str, Any]:
         return {"path": self.path, "format": self.format, **dict(self.stats),
-                "usable": self.usable, "error": self.error,
+                "usable": self.usable, "error": self.error, "verdict": self.verdict,
+                "rig": self.rig,
+                "findings": [f.to_dict() for f in self.plausibility.findings] if self.plausibility else [],
                 "topics": [t.to_dict() for t in self.topics],
                 "channels": [vars(c) for c in self.channels],
                 "issues": list(self.issues), "needs": {k: list(v) for k, v in self.needs.items()}}
@@ -162,8 +178,9 @@ def _needs(log: Log | None, cmap) -> dict[str, tuple[str, ...]]:
     return out
 
 
-def inspect_log(path, channel_map=None) -> InspectResult:
-    """List what ``path`` holds and how far it is usable (see the module docstring)."""
+def inspect_log(path, channel_map=None, rig=None) -> InspectResult:
+    """List what ``path`` holds and how far it is usable (see the module docstring); with a
+    ``rig`` (hydrolog.rig.Rig), check it against the rig file as ``estimate`` does."""
     p = Path(path)
     fmt = detect_format(p)
     topics = container_topics(p, fmt, channel_map)   # LogReadError here: the file itself is bad
@@ -184,7 +201,13 @@ def inspect_log(path, channel_map=None) -> InspectResult:
     if log is not None:
         stats.update(duration_s=log.duration, rows=len(log), sample_period_s=log.meta.sample_period,
                      start_time=log.meta.start_time, rig=log.meta.rig)
+    plaus = None
+    if rig is not None and log is not None:
+        from hydrolog.plausibility import check_log
+
+        plaus = check_log(log, rig)
     return InspectResult(path=str(p), format=fmt, topics=tuple(topics),
                          channels=tuple(channel_stats(log)) if log is not None else (),
                          issues=tuple(log.meta.issues) if log is not None else (),
-                         needs=_needs(log, cmap), error=error, stats=stats)
+                         needs=_needs(log, cmap), error=error, stats=stats, plausibility=plaus,
+                         rig=None if rig is None else rig.name)

@@ -18,6 +18,10 @@ from hydrolog.errors import LogReadError
 
 _PER_JOINT = ("q", "pa", "pb", "u", "qref")
 
+#: how a reader's issue about a clock that went back begins after the channel name
+#: (hydrolog.io.align drops the stretch and marks the break; hydrolog.plausibility reports it)
+TIME_WENT_BACK = "time went back"
+
 
 class MissingChannelsError(LogReadError):
     """The file reads, but lacks channels a command or a map requires (not a corrupt file)."""

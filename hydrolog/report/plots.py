@@ -368,11 +368,11 @@ def transitions_from_segments(segments: Sequence[Mapping]) -> list[tuple[float, 
         conv = s.get("convergence_s")
         if k == 0 or conv is None:
             continue
-        t0, t1 = float(s["t_start"]), float(s["t_end"])
+        t0, t1 = float(s["t_start_s"]), float(s["t_end_s"])
         out.append((t0, min(t1, t0 + float(conv))))
     return out
 
 
 def unsettled_from_segments(segments: Sequence[Mapping]) -> list[tuple[float, float]]:
     """(t_start, t_end) of each segment whose estimate never settled."""
-    return [(float(s["t_start"]), float(s["t_end"])) for s in segments if s.get("convergence_s") is None]
+    return [(float(s["t_start_s"]), float(s["t_end_s"])) for s in segments if s.get("convergence_s") is None]

@@ -350,9 +350,9 @@ def table3(summary) -> pd.DataFrame:
     for s in segs:
         st = s.get("settled_stats") or {}
         errs = [st.get("error_avg_pct"), st.get("error_max_pct"), st.get("error_min_pct")]
-        err = "/".join("–" if e is None else f"{e:.1f}" for e in errs) if st else "–"
+        err = "/".join("–" if e is None else f"{e:+.1f}" for e in errs) if st else "–"
         rows.append({
-            "Segment (s)": f"{s['t_start']:.1f}–{s['t_end']:.1f}",
+            "Segment (s)": f"{s['t_start_s']:.1f}–{s['t_end_s']:.1f}",
             "Mass kg": s.get("true_mass_kg"),
             "Avg. kg": st.get("avg_kg"), "Max. kg": st.get("max_kg"), "Min. kg": st.get("min_kg"),
             "RMSE kg": st.get("rmse_kg"), "SD kg": st.get("sd_kg"),
@@ -365,8 +365,8 @@ def table3(summary) -> pd.DataFrame:
 
 _OVERVIEW = (("name", "Run"), ("kind", "Input"), ("duration_s", "Duration (s)"), ("mass_kg", "Payload (kg)"),
              ("ci95_lo_kg", "95 % low (kg)"), ("ci95_hi_kg", "95 % high (kg)"), ("true_mass_kg", "True (kg)"),
-             ("error_pct", "Worst segment error (%)"), ("convergence_s", "Worst convergence (s)"),
-             ("excitation", "Excitation"),
+             ("error_pct", "Worst segment error (%, signed)"), ("convergence_s", "Worst convergence (s)"),
+             ("excitation", "Excitation"), ("verdict", "Verdict"),
              ("n_events", "Load changes"), ("max_error_deg", "Max joint error (deg)"),
              ("cart_max_error_cm", "Max load-point error (cm)"))
 

@@ -3,7 +3,8 @@
 Convergence time: the first time after the segment's start from which
 ``|m_hat - m| <= max(5 % of m, 0.1 kg)`` holds to the segment's end.  Over the settled part
 (convergence to end): average, max, min, RMSE and SD of m_hat, and the error % of the
-average, the max and the min (paper Table 3).  A segment that never settles is reported as
+average, the max and the min (paper Table 3).  Every ``error_*pct`` key is signed (estimate
+minus truth); its absolute value is the same key with ``abs_`` in front.  A segment that never settles is reported as
 such (``settled: false``), never dropped.
 
 Segments are the stretches between changes of ``m_true`` when the log has it (reporting
@@ -59,10 +60,11 @@ def settled_stats(m_hat, m: float, m_lo=None, m_hi=None) -> dict:
     """Table 3 figures of the settled samples ``m_hat`` (kg) against the reference ``m``."""
     x = np.asarray(m_hat, float)
     avg, mx, mn = float(x.mean()), float(x.max()), float(x.min())
-    pct = (lambda v: abs(v - m) / m * 100.0) if m > 0 else (lambda v: None)
+    pct = (lambda v: (v - m) / m * 100.0) if m > 0 else (lambda v: None)  # signed
     d = {"n": int(len(x)), "avg_kg": avg, "max_kg": mx, "min_kg": mn,
          "rmse_kg": float(np.sqrt(np.mean((x - m) ** 2))), "sd_kg": float(x.std()),
-         "error_avg_pct": pct(avg), "error_max_pct": pct(mx), "error_min_pct": pct(mn)}
+         "error_avg_pct": pct(avg), "error_max_pct": pct(mx), "error_min_pct": pct(mn),
+         "abs_error_avg_pct": None if pct(avg) is None else abs(pct(avg))}
     if m_lo is not None:
         d["coverage"] = float(np.mean((np.asarray(m_lo) <= m) & (m <= np.asarray(m_hi))))
     return d
@@ -74,13 +76,14 @@ def segment_figures(t, m_hat, m_lo, m_hi, m_true=None, events=()) -> list[dict]:
     out = []
     truth = m_true is not None and np.any(np.isfinite(m_true))
     for i0, i1 in segment_bounds(t, m_true if truth else None, events):
-        seg = {"t_start": float(t[i0]), "t_end": float(t[i1 - 1]),
+        seg = {"t_start_s": float(t[i0]), "t_end_s": float(t[i1 - 1]),
                "mass_kg": float(m_hat[i1 - 1]), "ci95_kg": [float(m_lo[i1 - 1]), float(m_hi[i1 - 1])]}
         if truth:
             mt = np.asarray(m_true[i0:i1], float)
             m = float(np.nanmedian(mt))
             seg["true_mass_kg"] = m
-            seg["error_pct"] = (seg["mass_kg"] - m) / m * 100.0 if m > 0 else None
+            seg["error_pct"] = (seg["mass_kg"] - m) / m * 100.0 if m > 0 else None  # signed
+            seg["abs_error_pct"] = None if seg["error_pct"] is None else abs(seg["error_pct"])
             seg["error_kg"] = seg["mass_kg"] - m
             seg["convergence_basis"] = "m_true"
         else:
@@ -99,6 +102,6 @@ def estimate_summary(t, m_hat, m_lo, m_hi, m_true=None, events=()) -> dict:
     """The figure keys of ``estimate --json`` (mass_kg, ci95_kg, converged_at_s, segments)."""
     segs = segment_figures(t, m_hat, m_lo, m_hi, m_true, events)
     last = segs[-1]
-    conv = None if last["convergence_s"] is None else last["t_start"] + last["convergence_s"]
+    conv = None if last["convergence_s"] is None else last["t_start_s"] + last["convergence_s"]
     return {"mass_kg": float(m_hat[-1]), "ci95_kg": [float(m_lo[-1]), float(m_hi[-1])],
             "converged_at_s": conv, "segments": segs}

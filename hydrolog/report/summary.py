@@ -11,9 +11,13 @@ mass_kg                kg    final payload estimate
 ci95_lo_kg, ci95_hi_kg kg    its 95 % interval
 converged_at_s         s     when the estimate converged (``estimate --json``), None: never
 true_mass_kg           kg    true payload of the last segment, where the log has ``m_true``
-error_pct              %     worst |error %| of a segment's final estimate against truth
-                             (the ``error_pct`` of ``estimate --json`` segments; settled or not)
-error_avg_pct          %     worst error % of a segment's settled average (Table 3 "Avg.")
+error_pct              %     signed error % (estimate - truth) of the segment whose final
+                             estimate is worst (the ``error_pct`` of ``estimate --json`` segments)
+abs_error_pct          %     its absolute value: the worst |error %| (settled or not)
+error_avg_pct          %     signed error % of the worst segment's settled average (Table 3 "Avg.")
+abs_error_avg_pct      %     its absolute value
+verdict                -     the estimate's verdict: ok, doubtful or unusable (docs/verdicts.md)
+n_warnings             -     how many warnings it carries
 convergence_s          s     worst segment convergence time (None: a segment never settled);
                              against truth where the log has it, else against the segment's
                              final estimate (hydrolog.report.segments)
@@ -34,7 +38,8 @@ the same row on any machine, in any process (``batch -j 2`` and ``--dask`` give 
 ``--fail-if`` expressions: ``KEY OP VALUE`` with OP one of ``> >= < <=``.  An unsigned VALUE
 (``error_pct>5``) tests the figure itself (in ``compare``: the figure of run B); a signed VALUE
 (``error_pct>+1``, ``rmse_deg<-0.1``) tests the change B - A in ``compare``; a signed VALUE with
-``%`` (``rmse_deg>+10%``) tests the relative change (B - A) / |A| in percent.
+``%`` (``rmse_deg>+10%``) tests the relative change (B - A) / |A| in percent.  A text figure
+is tested with ``==`` or ``!=``: ``verdict!=ok`` (in ``compare``: the verdict of run B).
 """
 
 from __future__ import annotations
@@ -51,14 +56,14 @@ from hydrolog.errors import ConfigError
 
 #: keys every summary row has (per-joint keys are added for each joint found)
 BASE_KEYS = ("mass_kg", "ci95_lo_kg", "ci95_hi_kg", "converged_at_s", "true_mass_kg", "error_pct",
-             "error_avg_pct", "convergence_s", "n_segments", "unsettled_segments", "n_events", "excitation",
+             "abs_error_pct", "error_avg_pct", "abs_error_avg_pct", "verdict", "n_warnings", "convergence_s", "n_segments", "unsettled_segments", "n_events", "excitation",
              "max_error_deg", "rmse_deg", "iae_deg_s", "p95_deg", "cart_max_error_cm", "cart_rmse_cm",
              "cart_p95_cm", "ucmd_max_diff_v", "duration_s", "n_samples")
 PER_JOINT_KEYS = ("max_error_deg", "rmse_deg", "iae_deg_s", "p95_deg")
 #: keys for which a missing value (None) means "never": compared as +infinity
 NEVER_KEYS = ("converged_at_s", "convergence_s")
 #: text columns of a row (not figures)
-LABEL_KEYS = ("name", "source", "kind", "error")
+LABEL_KEYS = ("name", "source", "kind", "error", "verdict")
 
 
 def known_keys(n_joints: int = 4) -> tuple[str, ...]:
@@ -140,14 +145,17 @@ def estimate_stats(est: Mapping[str, Any]) -> dict[str, float | None]:
     """Summary figures from an ``estimate --json`` object (DESIGN.md keys)."""
     if not est:
         return {k: None for k in ("mass_kg", "ci95_lo_kg", "ci95_hi_kg", "converged_at_s", "true_mass_kg",
-                                  "error_pct", "error_avg_pct", "convergence_s", "n_segments", "unsettled_segments",
+                                  "error_pct", "abs_error_pct", "error_avg_pct", "abs_error_avg_pct", "verdict",
+                                  "n_warnings", "convergence_s", "n_segments", "unsettled_segments",
                                   "n_events", "excitation")}
     ci = est.get("ci95_kg") or [None, None]
     segs = list(est.get("segments") or [])
     truth = [s for s in segs if _num(s.get("true_mass_kg")) is not None]
-    errs = [abs(e) for e in (_num(s.get("error_pct")) for s in truth) if e is not None]
-    avg_errs = [abs(e) for e in (_num((s.get("settled_stats") or {}).get("error_avg_pct")) for s in truth)
+    errs = [e for e in (_num(s.get("error_pct")) for s in truth) if e is not None]
+    avg_errs = [e for e in (_num((s.get("settled_stats") or {}).get("error_avg_pct")) for s in truth)
                 if e is not None]
+    worst = max(errs, key=abs) if errs else None  # signed, the largest in size
+    worst_avg = max(avg_errs, key=abs) if avg_errs else None
     conv = [_num(s.get("convergence_s")) for s in (truth or segs)]
     unsettled = sum(1 for s in segs if _num(s.get("convergence_s")) is None)
     exc = est.get("excitation")
@@ -159,8 +167,12 @@ def estimate_stats(est: Mapping[str, Any]) -> dict[str, float | None]:
         "converged_at_s": _num(est.get("converged_at_s")),
         "true_mass_kg": _num(truth[-1].get("true_mass_kg")) if truth else None,
         # a segment without a settled average has no error %: it counts in unsettled_segments
-        "error_pct": max(errs) if errs else None,
-        "error_avg_pct": max(avg_errs) if avg_errs else None,
+        "error_pct": worst,
+        "abs_error_pct": None if worst is None else abs(worst),
+        "error_avg_pct": worst_avg,
+        "abs_error_avg_pct": None if worst_avg is None else abs(worst_avg),
+        "verdict": est.get("verdict"),
+        "n_warnings": len(est.get("warnings") or []) if "verdict" in est else None,
         "convergence_s": (None if (not conv or any(c is None for c in conv)) else max(conv)),
         "n_segments": len(segs),
         "unsettled_segments": unsettled,
@@ -246,6 +258,9 @@ def compare_rows(a: Mapping[str, Any], b: Mapping[str, Any], name_a: str = "A", 
 _OPS = {">": lambda x, y: x > y, ">=": lambda x, y: x >= y, "<": lambda x, y: x < y, "<=": lambda x, y: x <= y}
 _EXPR = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*(>=|<=|>|<)\s*([+-])?\s*"
                    r"((?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?)\s*(%)?\s*$")
+_TEXT_EXPR = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*(==|!=)\s*([A-Za-z_]+)\s*$")
+#: text figures a --fail-if can test with == or !=, and their values
+TEXT_KEYS = {"verdict": ("ok", "doubtful", "unusable")}
 
 
 @dataclass(frozen=True)
@@ -260,12 +275,14 @@ class FailIf:
 
     key: str
     op: str
-    value: float
+    value: float | str
     delta: bool = False
     relative: bool = False
     text: str = ""
 
-    def test(self, x: float) -> bool:
+    def test(self, x) -> bool:
+        if self.op in ("==", "!="):
+            return (x == self.value) is (self.op == "==")
         return bool(_OPS[self.op](x, self.value))
 
 
@@ -292,6 +309,13 @@ def parse_fail_if(text: str, keys: Iterable[str] | None = None) -> FailIf:
     ConfigError
         Not of that form, or KEY is not among ``keys`` (when given; the message lists them).
     """
+    mt = _TEXT_EXPR.match(text or "")
+    if mt:
+        key, op, word = mt.groups()
+        if key not in TEXT_KEYS or word not in TEXT_KEYS[key]:
+            known = "; ".join(f"{k}: {', '.join(v)}" for k, v in TEXT_KEYS.items())
+            raise ConfigError(f"--fail-if '{text}': == and != test a text figure ({known})")
+        return FailIf(key, op, word, text=text.strip())
     m = _EXPR.match(text or "")
     if not m:
         raise ConfigError(f"--fail-if '{text}': expected KEY OP VALUE such as 'error_pct>5', "
@@ -306,7 +330,10 @@ def parse_fail_if(text: str, keys: Iterable[str] | None = None) -> FailIf:
     return FailIf(key, op, value, delta=sign is not None, relative=pct is not None, text=text.strip())
 
 
-def _observed(row: Mapping[str, Any], key: str) -> float | None:
+def _observed(row: Mapping[str, Any], key: str) -> float | str | None:
+    if key in TEXT_KEYS:
+        v = row.get(key)
+        return v if isinstance(v, str) else None
     v = _num(row.get(key))
     if v is None and key in NEVER_KEYS and _num(row.get("n_segments")):
         return math.inf  # estimated, but never converged
@@ -336,6 +363,9 @@ def check_comparison(exprs: Sequence[FailIf], comp: Comparison) -> list[Trigger]
     out = []
     run = f"{comp.name_a} -> {comp.name_b}"
     for e in exprs:
+        if e.key in TEXT_KEYS:
+            raise ConfigError(f"--fail-if '{e.text}': {e.key} is a text figure; test it on each run with "
+                              f"'hydrolog batch --fail-if'")
         a, b = comp.value(e.key, "a"), comp.value(e.key, "b")
         if e.key in NEVER_KEYS:  # estimated but never converged: +infinity
             a = math.inf if a is None and comp.value("n_segments", "a") else a
@@ -365,6 +395,8 @@ def check_comparison(exprs: Sequence[FailIf], comp: Comparison) -> list[Trigger]
 def _fmt(x) -> str:
     if x is None:
         return "n/a"
+    if isinstance(x, str):
+        return x
     if math.isinf(x):
         return "never" if x > 0 else "-inf"
     return f"{x:.4g}"

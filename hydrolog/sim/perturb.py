@@ -2,7 +2,8 @@
 
 DESIGN.md ("The reference rig and the honest simulator"): link masses and inertias +-10 %,
 friction +-30 %, bulk modulus +-20 %, valve gains +-10 %, drawn deterministically from a rig
-seed.  :data:`LAB_RIG_SEED` stands for "the lab's rig": every run without ``--rig-seed``
+seed.  The spreads are the rig file's own ``[tolerances]`` (:class:`hydrolog.rig.Tolerances`,
+whose defaults are those figures): the machine lies where its file says it may.  :data:`LAB_RIG_SEED` stands for "the lab's rig": every run without ``--rig-seed``
 comes from this one machine, as in a lab.
 """
 
@@ -17,13 +18,6 @@ from hydrolog.rig import Rig
 
 #: the rig seed of "the lab's rig" (the machine every default run is made on)
 LAB_RIG_SEED = 7
-
-#: relative half-widths of the uniform perturbations (DESIGN.md)
-MASS_SPREAD = 0.10  # link masses
-INERTIA_SPREAD = 0.10  # link rotational inertias about their centroids
-FRICTION_SPREAD = 0.30  # Coulomb and viscous friction
-BULK_SPREAD = 0.20  # bulk modulus
-VALVE_SPREAD = 0.10  # valve flow gains (rated flow)
 
 
 @dataclass(frozen=True)
@@ -64,10 +58,11 @@ def perturb_rig(rig: Rig, seed: int = LAB_RIG_SEED) -> PhysicalRig:
         return 1.0 + spread * rng.uniform(-1.0, 1.0, size)
 
     n = rig.n
-    f_mass, f_inertia = draw(MASS_SPREAD, n), draw(INERTIA_SPREAD, n)
-    f_coulomb, f_viscous = draw(FRICTION_SPREAD, n), draw(FRICTION_SPREAD, n)
-    f_valve = draw(VALVE_SPREAD, n)
-    f_bulk = draw(BULK_SPREAD)
+    tol = rig.tolerances  # relative half-widths of the uniform perturbations
+    f_mass, f_inertia = draw(tol.link_mass, n), draw(tol.link_inertia, n)
+    f_coulomb, f_viscous = draw(tol.friction, n), draw(tol.friction, n)
+    f_valve = draw(tol.valve_flow, n)
+    f_bulk = draw(tol.bulk_modulus)
     joints = []
     for i, j in enumerate(rig.joints):
         joints.append(dataclasses.replace(

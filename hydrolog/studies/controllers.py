@@ -334,7 +334,7 @@ def run_handling_tracking(recipe: dict, out: Path, jobs: int = 2) -> dict:
         if e and str(tp) in e["probes"]:
             p = e["probes"][str(tp)]
             row["m_hat_at_probe"] = p["m_hat"]
-            row["estimate_error_pct_at_probe"] = 100 * abs(p["m_hat"] - r["mass"]) / r["mass"]
+            row["estimate_abs_error_pct_at_probe"] = 100 * abs(p["m_hat"] - r["mass"]) / r["mass"]
             row["final_kg"] = e["final_kg"]
         rows.append(row)
     acc = handling_acceptance(rows)
@@ -352,7 +352,7 @@ def run_handling_tracking(recipe: dict, out: Path, jobs: int = 2) -> dict:
                  [[_f(r["mass_kg"], ".1f"), r["seed"], ", ".join(_f(x) for x in r["max_error_deg"]),
                    ", ".join(_f(x) for x in r["p95_deg"]), _f(r["cart_max_cm"]), _f(r["cart_p95_cm"]),
                    "/".join(_f(x, ".2f") for x in r["cart_max_axis_cm"]), _f(r.get("m_hat_at_probe")),
-                   _f(r.get("estimate_error_pct_at_probe"), ".1f")] for r in rows])
+                   _f(r.get("estimate_abs_error_pct_at_probe"), ".1f")] for r in rows])
     verdict = ("Acceptance (issue 5): joints <= 0.7 deg and 95 % <= 0.2 deg: "
                + ("yes" if acc["joint_within_limits"] else "NO")
                + "; load point <= 1 cm and 95 % <= 0.5 cm: " + ("yes" if acc["cartesian_within_limits"] else "NO")

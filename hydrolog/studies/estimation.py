@@ -10,8 +10,10 @@ with that file as C2's model (:func:`closed_loop`); the column is then what C2 i
 kinds
 -----
 table3 : paper Set 1 (Table 3): payloads x seeds on a scenario; per payload the average,
-    max, min, RMSE and SD of the settled estimate, the error % of avg / max / min, the
-    convergence time, the worst single run, and the coverage of the 95 % interval.
+    max, min, RMSE and SD of the settled estimate, the error % of avg / max / min (signed,
+    estimate minus truth; ``abs_`` keys hold sizes), the convergence time, the worst single
+    run, and the coverage of the 95 % interval: over the settled samples, and over every
+    sample from :data:`COVERAGE_FROM_S` on, settled or not (a run that never settles counts).
 load_changes : scenario-1 / scenario-2 (load_steps, load_switch): per load change the
     detection delay of the event and the re-convergence time of the new segment.
 handling : Set 2: the estimate's error at 40 s (and from 40 s on) per payload and seed.
@@ -39,6 +41,9 @@ from hydrolog.studies.output import fmt as _f
 
 
 _get = recipe_value
+
+#: the second coverage figure counts every sample from this time on (the 10 s convergence target)
+COVERAGE_FROM_S = 10.0
 
 
 def _common(recipe):
@@ -158,12 +163,16 @@ def run_job(job: dict) -> dict:
         out["masses"] = [float(mt[0])] + [float(mt[np.searchsorted(log.t, c)]) for c in changes]
         res = estimate_log(log, load_rig(path), cfg)
         segs = res.stats["segments"]
-        settled = []
+        settled, late = [], []
         for s in segs:
-            i0 = int(np.searchsorted(res.t, s["t_start"]))
-            i1 = int(np.searchsorted(res.t, s["t_end"])) + 1
+            i0 = int(np.searchsorted(res.t, s["t_start_s"]))
+            i1 = int(np.searchsorted(res.t, s["t_end_s"])) + 1
+            k1 = int(np.searchsorted(res.t, s["t_start_s"] + COVERAGE_FROM_S - 1e-9))
+            m = s.get("true_mass_kg")
+            late.append(None if m is None or k1 >= i1 else {
+                "n": i1 - k1, "covered": int(np.sum((res.m_lo[k1:i1] <= m + 1e-12) & (m - 1e-12 <= res.m_hi[k1:i1])))})
             if s["settled"]:
-                k0 = int(np.searchsorted(res.t, s["t_start"] + s["convergence_s"] - 1e-9))
+                k0 = int(np.searchsorted(res.t, s["t_start_s"] + s["convergence_s"] - 1e-9))
                 settled.append({"m_hat": res.m_hat[k0:i1].tolist(),
                                 "covered": int(np.sum((res.m_lo[k0:i1] <= s["true_mass_kg"] + 1e-12)
                                                       & (s["true_mass_kg"] - 1e-12 <= res.m_hi[k0:i1])))})
@@ -176,7 +185,8 @@ def run_job(job: dict) -> dict:
                 probes[str(tp)] = {"m_hat": float(res.m_hat[k]),
                                    "max_abs_err_after": float(np.max(np.abs(res.m_hat[k:] - mt[k:])))}
         out["by_rig"][label] = {
-            "segments": segs, "settled": settled, "events": res.events, "probes": probes,
+            "segments": segs, "settled": settled, "late": late, "events": res.events, "probes": probes,
+            "verdict": res.stats["verdict"], "warnings": res.stats["warnings"],
             "excitation": res.stats["excitation"], "final_kg": res.stats["mass_kg"],
             "samples_per_s": res.stats["samples_per_s"],
             "skipped": res.stats["skipped_samples"] + res.stats["dropped_samples"],
@@ -227,11 +237,18 @@ def table3_rows(results, label: str, payloads):
     for m in payloads:
         runs = [r for r in results if abs(r["mass"] - m) < 1e-9]
         avgs, conv, pooled = [], [], []
-        covered = n_settled = never = 0
+        covered = n_settled = never = late_cov = late_n = 0
+        verdicts: dict[str, int] = {}
         for r in runs:
             d = r["by_rig"][label]
             seg = d["segments"][0]
             st = d["settled"][0]
+            lt = (d.get("late") or [None])[0]
+            if lt is not None:
+                late_cov += lt["covered"]
+                late_n += lt["n"]
+            if d.get("verdict"):
+                verdicts[d["verdict"]] = verdicts.get(d["verdict"], 0) + 1
             if st is None:
                 never += 1
                 continue
@@ -244,19 +261,23 @@ def table3_rows(results, label: str, payloads):
         finals = [r["by_rig"][label]["final_kg"] for r in runs]
         row = {"mass_kg": m, "runs": len(runs), "never_settled": never,
                "final_mean_kg": float(np.mean(finals)) if finals else None,
-               "final_worst_kg": max(finals, key=lambda f: abs(f - m)) if finals else None}
+               "final_worst_kg": max(finals, key=lambda f: abs(f - m)) if finals else None,
+               "coverage_from_10s": late_cov / late_n if late_n else None, "samples_from_10s": late_n,
+               "verdicts": verdicts}
         if pooled:
             x = np.concatenate(pooled)
             avg, mx, mn = float(np.mean(avgs)), float(x.max()), float(x.min())
-            pct = (lambda v: abs(v - m) / m * 100.0) if m > 0 else (lambda v: None)
+            pct = (lambda v: (v - m) / m * 100.0) if m > 0 else (lambda v: None)  # signed
             worst = max(avgs, key=lambda a: abs(a - m))
             row.update({
                 "avg_kg": avg, "max_kg": mx, "min_kg": mn,
                 "rmse_kg": float(np.sqrt(np.mean((x - m) ** 2))), "sd_kg": float(x.std()),
                 "error_avg_pct": pct(avg), "error_max_pct": pct(mx), "error_min_pct": pct(mn),
+                "abs_error_avg_pct": None if m <= 0 else abs(pct(avg)),
                 "convergence_mean_s": float(np.mean(conv)), "convergence_max_s": float(np.max(conv)),
                 "worst_run_avg_kg": worst, "worst_run_error_pct": pct(worst),
-                "worst_run_error_kg": abs(worst - m), "coverage": covered / n_settled,
+                "worst_run_abs_error_pct": None if m <= 0 else abs(pct(worst)),
+                "worst_run_abs_error_kg": abs(worst - m), "coverage": covered / n_settled,
                 "settled_samples": n_settled,
             })
         rows.append(row)
@@ -264,30 +285,73 @@ def table3_rows(results, label: str, payloads):
 
 
 def table3_acceptance(rows) -> dict:
-    """The issue's Table 3 targets, checked on the rows of one rig file."""
+    """The issue's Table 3 targets, checked on the rows of one rig file.
+
+    Each ``<point>`` has a ``<point>_why``: the sentence that says why it holds or not (a
+    point can fail on runs that never settled while every settled figure is inside it).
+    """
     ok = {r["mass_kg"]: r for r in rows}
     empty = [r for r in rows if r["mass_kg"] == 0]
     loaded = [r for r in rows if r["mass_kg"] > 0 and "avg_kg" in r]
     never = sum(r["never_settled"] for r in rows)
+    never_loaded = sum(r["never_settled"] for r in rows if r["mass_kg"] > 0)
     cov_n = sum(r.get("settled_samples", 0) for r in rows)
     cov = (sum(r["coverage"] * r["settled_samples"] for r in rows if "coverage" in r) / cov_n) if cov_n else None
-    return {
-        "avg_error_le_2pct": bool(loaded) and all(r["error_avg_pct"] <= 2.0 for r in loaded),
-        "worst_avg_error_pct": max((r["error_avg_pct"] for r in loaded), default=None),
-        "no_run_off_by_gt_5pct": bool(loaded) and all(r["worst_run_error_pct"] <= 5.0 for r in loaded)
-        and not any(r["never_settled"] for r in rows if r["mass_kg"] > 0),  # a run that never settles is off
-        "worst_run_error_pct": max((r["worst_run_error_pct"] for r in loaded), default=None),
-        "empty_within_0p1kg": bool(empty) and all(abs(r["avg_kg"]) <= 0.1 and r["worst_run_error_kg"] <= 0.1
+    late_n = sum(r.get("samples_from_10s") or 0 for r in rows)
+    late = (sum((r["coverage_from_10s"] or 0.0) * r["samples_from_10s"] for r in rows if r.get("samples_from_10s"))
+            / late_n) if late_n else None
+    worst_avg = max((r["abs_error_avg_pct"] for r in loaded), default=None)
+    worst_run = max((r["worst_run_abs_error_pct"] for r in loaded), default=None)
+    conv_max = max((r["convergence_max_s"] for r in rows if "avg_kg" in r), default=None)
+    unsettled = f"{never_loaded} loaded run(s) never settled within 5 % of the truth"
+    acc = {
+        "avg_error_le_2pct": bool(loaded) and worst_avg <= 2.0,
+        "worst_abs_error_avg_pct": worst_avg,
+        # a run that never settles is off
+        "no_run_off_by_gt_5pct": bool(loaded) and worst_run <= 5.0 and not never_loaded,
+        "worst_run_abs_error_pct": worst_run,
+        "empty_within_0p1kg": bool(empty) and all(abs(r["avg_kg"]) <= 0.1 and r["worst_run_abs_error_kg"] <= 0.1
                                                    and r["never_settled"] == 0 for r in empty),
         "empty_avg_kg": empty[0].get("avg_kg") if empty else None,
         "empty_final_worst_kg": empty[0].get("final_worst_kg") if empty else None,
-        "convergence_le_10s": never == 0 and all(r["convergence_max_s"] <= 10.0 for r in rows if "avg_kg" in r),
-        "convergence_max_s": max((r["convergence_max_s"] for r in rows if "avg_kg" in r), default=None),
+        "convergence_le_10s": never == 0 and conv_max is not None and conv_max <= 10.0,
+        "convergence_max_s": conv_max,
         "never_settled_runs": never,
         "coverage": cov,
         "coverage_ge_90pct": cov is not None and cov >= 0.9,
+        "coverage_from_10s": late,
         "_masses": list(ok),
     }
+    why = {}
+    if not loaded:
+        why["avg_error_le_2pct"] = "no loaded payload settled in any run"
+    else:
+        why["avg_error_le_2pct"] = f"worst error of the average {worst_avg:.2f} %" + (
+            f" ({unsettled}; not counted)" if never_loaded else "")
+    if not loaded:
+        why["no_run_off_by_gt_5pct"] = "no loaded payload settled in any run"
+    elif worst_run > 5.0:
+        why["no_run_off_by_gt_5pct"] = f"the worst settled run is {worst_run:.2f} % off"
+    elif never_loaded:
+        why["no_run_off_by_gt_5pct"] = (f"every settled run is within 5 % (worst {worst_run:.2f} %), but "
+                                        f"{unsettled}, so it stayed more than 5 % off")
+    else:
+        why["no_run_off_by_gt_5pct"] = f"worst settled run {worst_run:.2f} %"
+    why["empty_within_0p1kg"] = (f"settled average {_f(acc['empty_avg_kg'])} kg, worst final "
+                                 f"{_f(acc['empty_final_worst_kg'])} kg"
+                                 + (f", {empty[0]['never_settled']} empty run(s) never settled"
+                                    if empty and empty[0]["never_settled"] else ""))
+    why["convergence_le_10s"] = (f"max {_f(conv_max, '.2f')} s over the settled runs"
+                                 + (f"; {never} run(s) never settled" if never else ""))
+    why["coverage_ge_90pct"] = (f"{_f(cov * 100 if cov is not None else None, '.1f')} % of the settled samples; "
+                                f"{_f(late * 100 if late is not None else None, '.1f')} % of every sample from "
+                                f"{COVERAGE_FROM_S:g} s on, settled or not")
+    acc.update({f"{k}_why": v for k, v in why.items()})
+    return acc
+
+
+def _pct(x):
+    return None if x is None else 100.0 * x
 
 
 def run_table3(recipe: dict, out: Path, jobs: int = 2) -> dict:
@@ -307,7 +371,8 @@ def run_table3(recipe: dict, out: Path, jobs: int = 2) -> dict:
                         f"controller {c['controller']}; calibration run seed {c['calibration_seed']} -> "
                         f"`{Path(cal['path']).name}`.")]
     headers = ["Mass kg", "Avg. kg", "Max. kg", "Min. kg", "RMSE kg", "SD kg", "Error % (Avg./Max./Min.)",
-               "Conv. s (mean/max)", "Worst run kg (err %)", "95 % coverage", "Never settled",
+               "Conv. s (mean/max)", "Worst run kg (err %)",
+               f"95 % coverage (settled / from {COVERAGE_FROM_S:g} s)", "Never settled",
                "Final kg (mean/worst)"]
     for label in rigs:
         rows = table3_rows(results, label, payloads)
@@ -317,24 +382,25 @@ def run_table3(recipe: dict, out: Path, jobs: int = 2) -> dict:
         for r in rows:
             fin = f"{_f(r['final_mean_kg'])}/{_f(r['final_worst_kg'])}"
             if "avg_kg" not in r:
-                trs.append([_f(r["mass_kg"], ".1f")] + ["-"] * 9 + [r["never_settled"], fin])
+                trs.append([_f(r["mass_kg"], ".1f")] + ["-"] * 8
+                           + [f"- / {_f(_pct(r['coverage_from_10s']), '.1f')} %", r["never_settled"], fin])
                 continue
-            err = "/".join(_f(r[k], ".2f") if r[k] is not None else "-" for k in
+            err = "/".join(_f(r[k], "+.2f") if r[k] is not None else "-" for k in
                            ("error_avg_pct", "error_max_pct", "error_min_pct"))
             trs.append([_f(r["mass_kg"], ".1f"), _f(r["avg_kg"]), _f(r["max_kg"]), _f(r["min_kg"]),
                         _f(r["rmse_kg"]), _f(r["sd_kg"]), err,
                         f"{_f(r['convergence_mean_s'], '.2f')}/{_f(r['convergence_max_s'], '.2f')}",
-                        f"{_f(r['worst_run_avg_kg'])} ({_f(r['worst_run_error_pct'], '.2f')})",
-                        f"{r['coverage'] * 100:.1f} %", r["never_settled"], fin])
+                        f"{_f(r['worst_run_avg_kg'])} ({_f(r['worst_run_error_pct'], '+.2f')})",
+                        f"{r['coverage'] * 100:.1f} % / {_f(_pct(r['coverage_from_10s']), '.1f')} %",
+                        r["never_settled"], fin])
         sections.append(Section(f"{label} rig file", tables=[table(f"Table 3's form, {label} rig file", headers, trs)]))
-        sections.append(Section(f"Acceptance, {label} rig file", level=3, text="\n\n".join([  # one paragraph per point (html too)
-               f"- error of the average <= 2 %: {acc['avg_error_le_2pct']} (worst {_f(acc['worst_avg_error_pct'], '.2f')} %)",
-               f"- no run's settled average off by > 5 %: {acc['no_run_off_by_gt_5pct']} (worst {_f(acc['worst_run_error_pct'], '.2f')} %)",
-               f"- empty arm within 0.1 kg: {acc['empty_within_0p1kg']} (settled avg {_f(acc['empty_avg_kg'])} kg, "
-               f"worst final {_f(acc['empty_final_worst_kg'])} kg)",
-               f"- convergence <= 10 s: {acc['convergence_le_10s']} (max {_f(acc['convergence_max_s'], '.2f')} s, "
-               f"{acc['never_settled_runs']} runs never settled)",
-               f"- 95 % interval coverage of settled samples: {_f(acc['coverage'] * 100 if acc['coverage'] is not None else None, '.1f')} %"])))
+        points = (("avg_error_le_2pct", "error of the average <= 2 %"),
+                  ("no_run_off_by_gt_5pct", "no run's settled average off by > 5 %"),
+                  ("empty_within_0p1kg", "empty arm within 0.1 kg"),
+                  ("convergence_le_10s", "convergence <= 10 s"),
+                  ("coverage_ge_90pct", "95 % interval holds the truth in >= 90 % of settled samples"))
+        sections.append(Section(f"Acceptance, {label} rig file", level=3, text="\n\n".join(  # one paragraph each
+            f"- {text}: {'yes' if acc[key] else 'no'}, {acc[key + '_why']}" for key, text in points)))
     groups = {}
     for label in rigs:
         settled = [(r["mass"], float(np.mean(r["by_rig"][label]["settled"][0]["m_hat"]))) for r in results
@@ -459,21 +525,24 @@ def run_handling(recipe: dict, out: Path, jobs: int = 2) -> dict:
             if p is None:
                 raise ConfigError(f"{recipe.get('_source')}: the runs are shorter than probe_time {tp} s")
             m = r["mass"]
-            e = abs(p["m_hat"] - m) / m * 100.0
+            e = (p["m_hat"] - m) / m * 100.0  # signed
             emax = p["max_abs_err_after"] / m * 100.0
             rows.append({"mass_kg": m, "seed": r["seed"], "m_hat_at_probe": p["m_hat"], "error_pct": e,
-                         "max_error_after_pct": emax, "final_kg": r["by_rig"][label]["final_kg"]})
+                         "abs_error_pct": abs(e), "max_abs_error_after_pct": emax,
+                         "final_kg": r["by_rig"][label]["final_kg"]})
             trs.append([_f(m, ".1f"), r["seed"], _f(p["m_hat"]), _f(e, ".2f"), _f(emax, ".2f"),
                         _f(r["by_rig"][label]["final_kg"])])
-        acc = {"within_5pct_at_probe": all(x["error_pct"] <= 5.0 for x in rows),
-               "within_5pct_from_probe_on": all(x["max_error_after_pct"] <= 5.0 for x in rows),
-               "worst_error_pct": max(x["error_pct"] for x in rows),
-               "worst_error_after_pct": max(x["max_error_after_pct"] for x in rows)}
+        acc = {"within_5pct_at_probe": all(x["abs_error_pct"] <= 5.0 for x in rows),
+               "within_5pct_from_probe_on": all(x["max_abs_error_after_pct"] <= 5.0 for x in rows),
+               "worst_abs_error_pct": max(x["abs_error_pct"] for x in rows),
+               "worst_abs_error_after_pct": max(x["max_abs_error_after_pct"] for x in rows)}
         data["rigs"][label] = {"rows": rows, "acceptance": acc}
         sections.append(Section(f"{label} rig file", tables=[table(f"Handling, {label} rig file", headers, trs)]))
         sections.append(Section(f"Acceptance, {label} rig file", level=3, text=
-               f"- within 5 % at {tp:g} s: {acc['within_5pct_at_probe']} (worst {acc['worst_error_pct']:.2f} %); "
-               f"from then on: {acc['within_5pct_from_probe_on']} (worst {acc['worst_error_after_pct']:.2f} %)"))
+               f"- within 5 % at {tp:g} s: {'yes' if acc['within_5pct_at_probe'] else 'no'}, the worst run is "
+               f"{acc['worst_abs_error_pct']:.2f} % off there; from then on: "
+               f"{'yes' if acc['within_5pct_from_probe_on'] else 'no'}, at worst {acc['worst_abs_error_after_pct']:.2f} % "
+               f"off at some sample"))
     kept = {f"{r['mass']:g} kg, seed {r['seed']}, {first} rig file": r["series"] for r in results if "series" in r}
     figures = {"payload_estimates": figure_payload_runs(kept, f"Payload estimate per payload ({scenario}, "
                                                               f"picked at {pick:g} s)")}

@@ -44,7 +44,7 @@ def test_calibration_recovers_link_masses_and_helps_the_estimate(tmp_path, rig):
     for label, rf in (("cal", str(out)), ("nominal", "lab4dof")):
         r = CliRunner().invoke(cli, ["estimate", str(loaded), "--rig", rf, "--json"])
         assert r.exit_code == 0, r.output
-        errs[label] = abs(json.loads(r.output)["mass_kg"] - 2.5)
+        errs[label] = abs(json.loads(r.stdout)["mass_kg"] - 2.5)
     assert errs["cal"] < 0.05 < errs["nominal"] and errs["cal"] < errs["nominal"] / 3
     assert cal.joints[1].link.mass == pytest.approx(got[0])
     assert cal.calibration.endswith("empty.csv") and load_rig("lab4dof").calibration == ""
@@ -55,7 +55,7 @@ def test_calibration_recovers_link_masses_and_helps_the_estimate(tmp_path, rig):
         r = CliRunner().invoke(cli, ["estimate", str(loaded), "--rig", rf])
         assert r.exit_code == 0 and ("rig file not calibrated" in r.output) is warned, r.output
         r = CliRunner().invoke(cli, ["estimate", str(loaded), "--rig", rf, "--json"])
-        assert json.loads(r.output)["rig_calibrated"] is not warned
+        assert json.loads(r.stdout)["rig_calibrated"] is not warned
 
 
 def test_calibrate_names_parameters_on_their_bounds(tmp_path, rig):

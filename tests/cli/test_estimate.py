@@ -32,7 +32,7 @@ def test_json_has_every_design_key_and_consistent_error(p2p_log):
     d = json.loads(r.output)
     assert KEYS <= set(d)
     seg = d["segments"][0]
-    for k in ("t_start", "t_end", "mass_kg", "ci95_kg", "convergence_s", "true_mass_kg", "error_pct"):
+    for k in ("t_start_s", "t_end_s", "mass_kg", "ci95_kg", "convergence_s", "true_mass_kg", "error_pct"):
         assert k in seg
     assert seg["error_pct"] == pytest.approx((seg["mass_kg"] - seg["true_mass_kg"]) / seg["true_mass_kg"] * 100)
     assert d["ci95_kg"][0] <= d["mass_kg"] <= d["ci95_kg"][1]

@@ -62,7 +62,8 @@ def test_table3_aggregation_and_acceptance():
     rows = table3_rows(runs, "x", [0.0, 5.0])
     five = rows[1]
     assert five["avg_kg"] == pytest.approx((5.05 + 4.8) / 2) and five["max_kg"] == 5.1 and five["min_kg"] == 4.7
-    assert five["worst_run_error_pct"] == pytest.approx(4.0) and five["coverage"] == pytest.approx(0.75)
+    assert five["worst_run_error_pct"] == pytest.approx(-4.0) and five["worst_run_abs_error_pct"] == pytest.approx(4.0)
+    assert five["coverage"] == pytest.approx(0.75)
     acc = table3_acceptance(rows)
     assert acc["avg_error_le_2pct"] and acc["no_run_off_by_gt_5pct"] and acc["empty_within_0p1kg"]
     assert acc["coverage"] == pytest.approx(5 / 6) and not acc["coverage_ge_90pct"]

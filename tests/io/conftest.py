@@ -29,8 +29,9 @@ def make_log(n: int = 200, seed: int = 0, extra: bool = True, nan_at: int | None
     rng = np.random.default_rng(seed)
     t = np.arange(n) * dt
     d = {"t": t}
+    mid = {3: -0.9}  # inside each joint's reach on lab4dof (the elbow folds downwards)
     for i in range(1, 5):
-        d[f"q{i}"] = 0.5 * np.sin(0.7 * i * t) + rng.normal(0, 1e-3, n)
+        d[f"q{i}"] = mid.get(i, 0.0) + 0.5 * np.sin(0.7 * i * t) + rng.normal(0, 1e-3, n)
     for p, mean in (("pa", 5e6), ("pb", 3e6)):
         for i in range(1, 5):
             d[f"{p}{i}"] = mean + rng.normal(0, 2e5, n)
@@ -38,7 +39,7 @@ def make_log(n: int = 200, seed: int = 0, extra: bool = True, nan_at: int | None
     for i in range(1, 5):
         d[f"u{i}"] = rng.uniform(-10, 10, n)
     for i in range(1, 5):
-        d[f"qref{i}"] = 0.5 * np.sin(0.7 * i * t)
+        d[f"qref{i}"] = mid.get(i, 0.0) + 0.5 * np.sin(0.7 * i * t)
     d["m_true"] = np.where(t < t[n // 2], 0.0, 2.5)
     if extra:
         d["m_hat"] = rng.normal(2.0, 0.5, n)

@@ -86,7 +86,7 @@ def test_emulated_record_carries_the_truth_and_its_segment_figures(rig, codec, l
     np.testing.assert_array_equal(m_true, np.where(np.arange(80) * 0.025 < 1.0 - 1e-9, 0.0, 5.0))
     segs = run.estimation()["segments"]
     assert [s["true_mass_kg"] for s in segs] == [0.0, 5.0]
-    assert segs[1]["t_start"] == pytest.approx(1.0)
+    assert segs[1]["t_start_s"] == pytest.approx(1.0)
 
 
 def test_status_line_names_estimate_interval_and_timing(diarc_run):

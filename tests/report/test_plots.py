@@ -161,9 +161,9 @@ def test_trace_figures_skip_what_the_trace_lacks(trace):
 
 
 def test_transitions_run_to_convergence_and_unsettled_segments_are_apart():
-    segs = [{"t_start": 0.0, "t_end": 10.0, "convergence_s": 2.0},
-            {"t_start": 10.0, "t_end": 20.0, "convergence_s": 3.5},
-            {"t_start": 20.0, "t_end": 30.0, "convergence_s": None}]
+    segs = [{"t_start_s": 0.0, "t_end_s": 10.0, "convergence_s": 2.0},
+            {"t_start_s": 10.0, "t_end_s": 20.0, "convergence_s": 3.5},
+            {"t_start_s": 20.0, "t_end_s": 30.0, "convergence_s": None}]
     assert plots.transitions_from_segments(segs) == [(10.0, 13.5)]
     assert plots.unsettled_from_segments(segs) == [(20.0, 30.0)]
 

@@ -49,7 +49,7 @@ def test_segments_follow_m_true_and_report_a_segment_that_never_settles():
     m_hat = np.where(t < 10, 0.02, 3.0)
     m_hat[-5:] = 4.0  # never within 0.25 kg of 5
     segs = segment_figures(t, m_hat, m_hat - 0.1, m_hat + 0.1, m_true)
-    assert [(s["t_start"], s["t_end"]) for s in segs] == [(0.0, 9.5), (10.0, 19.5)]
+    assert [(s["t_start_s"], s["t_end_s"]) for s in segs] == [(0.0, 9.5), (10.0, 19.5)]
     assert segs[0]["settled"] and segs[0]["convergence_s"] == 0.0 and segs[0]["error_pct"] is None
     assert not segs[1]["settled"] and segs[1]["convergence_s"] is None and segs[1]["settled_stats"] is None
     assert segs[1]["error_pct"] == pytest.approx((4.0 - 5.0) / 5.0 * 100)

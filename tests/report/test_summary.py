@@ -12,7 +12,7 @@ from hydrolog.report import summary as S
 
 
 def _estimate(mass=5.1, errs=(2.0, -4.0), conv=(3.0, 6.5)):
-    segs = [{"t_start": 10.0 * k, "t_end": 10.0 * (k + 1), "mass_kg": mass, "ci95_kg": [mass - .1, mass + .1],
+    segs = [{"t_start_s": 10.0 * k, "t_end_s": 10.0 * (k + 1), "mass_kg": mass, "ci95_kg": [mass - .1, mass + .1],
              "convergence_s": c, "true_mass_kg": 5.0, "error_pct": e} for k, (e, c) in enumerate(zip(errs, conv))]
     return {"mass_kg": mass, "ci95_kg": [mass - 0.2, mass + 0.3], "converged_at_s": 3.0, "segments": segs,
             "events": [{"t": 10.2, "kind": "load_change"}], "excitation": 0.8, "samples_per_s": 12345.0}

@@ -42,8 +42,8 @@ def test_write_study_writes_md_html_json_and_pngs(tmp_path, self_contained_html)
     runs = {"C1": series(t, q=q + 0.001, qref=q), "C2": series(t, q=q - 0.0005, qref=q)}
     m = np.where(t < 1, 0.0, 2.5)
     pay = {"run": {**series(t, m_hat=m + 0.05, m_lo=m - 0.1, m_hi=m + 0.2, m_true=m), "events": [1.2],
-                   "segments": [{"t_start": 0.0, "t_end": 1.0, "convergence_s": 0.1},
-                                {"t_start": 1.0, "t_end": 2.0, "convergence_s": 0.5}]}}
+                   "segments": [{"t_start_s": 0.0, "t_end_s": 1.0, "convergence_s": 0.1},
+                                {"t_start_s": 1.0, "t_end_s": 2.0, "convergence_s": 0.5}]}}
     figs = {"errors": figure_joint_errors_compare(runs, "e"),
             "estimates": figure_estimate_errors({"a": (np.array([0.0, 5.0]), np.array([0.02, 5.1]))}, "m"),
             "payload": figure_payload_runs(pay, "p")}

@@ -1,0 +1,154 @@
+"""The verdict on an estimate: ``ok``, ``doubtful`` or ``unusable``, with one sentence per warning.
+
+What fires (docs/verdicts.md has the table):
+
+- everything :func:`hydrolog.plausibility.check_log` found before estimating;
+- no update: the estimator learnt from no sample (``unusable``);
+- the model does not fit (:func:`model_fit`): a joint's torque residual, measured
+  ``mu (pa A_a - pb A_b)`` minus the model with the estimated parameters, beyond
+  :data:`FIT_FACTOR` times what the rig file's sensor noise and tolerances allow
+  (``doubtful``: the rig file does not describe this machine);
+- poor excitation (the payload nearly collinear with the other estimated parameters);
+- the last constant-load stretch never settled.
+
+``ok`` means none of these fired.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from hydrolog.plausibility import Finding, worst_level
+
+#: a joint's residual RMS above this multiple of its allowance (an RMS, one sigma) does not fit
+FIT_FACTOR = 3.0
+#: excitation (1 / variance inflation of the payload) below this is poor
+POOR_EXCITATION = 0.1
+
+
+def noise_gain(sigmas, ts: float, n: int = 4000) -> float:
+    """Variance gain of white noise through the cascade of first-order filters ``1/(sigma s+1)``
+    (eq. 31) at the sample step ``ts``: the sum of the squared impulse response."""
+    from hydrolog.estimation.filters import lowpass_array
+
+    x = np.zeros(n)
+    x[0] = 1.0
+    for s in sigmas:
+        x = lowpass_array(x, float(s), float(ts), x0=0.0)
+    return float(np.sum(x**2))
+
+
+def fit_allowance(est, q, PhiX=None) -> np.ndarray:
+    """What each joint's filtered torque residual may be (RMS, N m, shape (4,)) on a rig that
+    its file describes.
+
+    In quadrature: the pressure sensors' noise and resolution through ``mu sqrt(A_a^2 + A_b^2)``
+    and the filters (eq. 31); the rig file's friction tolerance on its Coulomb friction (the
+    friction model's own inexactness, estimated or not); and, for an uncalibrated file, the
+    tolerances of the parameters taken from it (link masses, offsets) through their columns.
+
+    q : (K, 4) rad of the samples judged; PhiX : (K, 4, nX) their unweighted fixed columns
+    (None: every parameter but the geometry was identified from this log, as in calibration).
+    """
+    rig = est.rig
+    s = rig.sensors
+    acts = est.acts
+    lsb = s.pressure_max / 2.0**s.pressure_bits
+    sig_p = math.sqrt(s.pressure_noise**2 + lsb**2 / 12.0)
+    mu = acts.mu(q)  # (K, 4), elementwise over the leading axis
+    arm = np.sqrt(np.mean(mu**2, axis=0)) * np.sqrt(acts.area_a**2 + acts.area_b**2)
+    gain = noise_gain((est.cfg.sigma_v, est.cfg.sigma), est.ts)
+    var = (arm * sig_p) ** 2 * gain
+    fc = np.array([j.friction.coulomb for j in rig.joints])
+    var = var + (rig.tolerances.friction * fc) ** 2
+    if PhiX is not None and PhiX.shape[-1] and est.tol_X.any():
+        var = var + np.mean(np.sum((PhiX * est.tol_X) ** 2, axis=-1), axis=0) / 3.0
+    return np.sqrt(var)
+
+
+def model_fit(est, t, q, y, Phi, theta, use, events) -> dict:
+    """Torque residual per joint against its allowance.
+
+    Each constant-load stretch (between load-change events) is judged with the parameters
+    the estimator held at its end; samples are those RLS learnt from (``use``).
+
+    t : (N,) s; q : (N, 4) rad; y : (N, 4) N m filtered torque; Phi : (N, 4, 17); theta : (N, 17);
+    use : (N,) bool; events : dicts with ``t``.  Returns residual_rms_Nm, allowance_rms_Nm,
+    ratio (4 lists), worst_joint (1-based) and fits (bool), or {} with too few samples.
+    """
+    use = np.asarray(use, bool) & np.all(np.isfinite(y), 1)
+    if use.sum() < 20:
+        return {}
+    cuts = [0] + [int(np.searchsorted(t, float(e["t"]))) for e in events] + [len(t)]
+    r = np.full(y.shape, np.nan)
+    for a, b in zip(cuts[:-1], cuts[1:]):
+        if b <= a:
+            continue
+        th = theta[b - 1]
+        r[a:b] = y[a:b] - Phi[a:b] @ th
+    r = r[use]
+    rms = np.sqrt(np.nanmean(r**2, axis=0))
+    return fit_figures(rms, fit_allowance(est, q[use], Phi[use][:, :, est.X]))
+
+
+def fit_figures(rms, allow) -> dict:
+    """The model-fit mapping from residual and allowance RMS per joint (N m)."""
+    rms, allow = np.asarray(rms, float), np.asarray(allow, float)
+    ratio = rms / allow
+    return {"residual_rms_Nm": rms.tolist(), "allowance_rms_Nm": allow.tolist(), "ratio": ratio.tolist(),
+            "worst_joint": int(np.argmax(ratio)) + 1, "fits": bool(np.all(ratio <= FIT_FACTOR)),
+            "factor": FIT_FACTOR}
+
+
+def misfit_text(fit: dict, rig) -> str:
+    """'j4 24.6 N m (allowed 3.2)' for every joint beyond the allowance."""
+    return "; ".join(f"{rig.joints[i].name} {fit['residual_rms_Nm'][i]:.3g} N m RMS (allowed "
+                     f"{fit['allowance_rms_Nm'][i]:.3g} x {fit['factor']:g})"
+                     for i in range(len(fit["ratio"])) if fit["ratio"][i] > fit["factor"])
+
+
+def fit_finding(fit: dict, rig) -> Finding | None:
+    """A ``doubtful`` finding naming the worst joint when the model does not fit, else None."""
+    if not fit or fit["fits"]:
+        return None
+    k = fit["worst_joint"] - 1
+    name = rig.joints[k].name
+    return Finding("model_fit", "doubtful",
+                   f"the rig file does not describe this machine: joint {name}'s torque residual is "
+                   f"{fit['residual_rms_Nm'][k]:.3g} N m RMS, {fit['ratio'][k]:.1f} x what its noise and tolerances "
+                   f"allow ({misfit_text(fit, rig)}); use the rig file of this machine, or calibrate it on an "
+                   f"empty-arm run (hydrolog calibrate)", (f"q{k + 1}",))
+
+
+def judge(plaus, stats: dict, fit: dict, rig) -> tuple[str, list[Finding]]:
+    """The verdict and every finding (plausibility first, then the estimate's own)."""
+    findings = list(plaus.findings)
+    unusable = any(f.level == "unusable" for f in findings)
+    if stats.get("updates", 0) == 0 and not unusable:
+        findings.append(Finding("updates", "unusable",
+                                f"the estimator learnt from none of the {stats.get('samples', 0)} samples "
+                                f"({stats.get('skipped_samples', 0)} with NaN, {stats.get('rejected_samples', 0)} "
+                                f"implausible, {stats.get('gaps', 0)} gaps): the log is too short or broken; "
+                                f"record a longer run"))
+    if any(f.level == "unusable" for f in findings):
+        return "unusable", findings
+    ff = fit_finding(fit, rig)
+    if ff is not None:
+        findings.append(ff)
+    exc = stats.get("excitation")
+    if exc is not None and exc < POOR_EXCITATION:
+        msg = (stats.get("excitation_detail") or {}).get("message") or "poor"
+        findings.append(Finding("excitation", "doubtful",
+                                f"the motion hardly tells the payload apart from the other parameters "
+                                f"(excitation {exc:.3f}, {msg})"))
+    segs = stats.get("segments") or []
+    if segs and not segs[-1].get("settled"):
+        s = segs[-1]
+        basis = "its true mass" if s.get("convergence_basis") == "m_true" else "its final value"
+        findings.append(Finding("settling", "doubtful",
+                                f"the estimate of the last stretch ({s['t_start_s']:.1f}-{s['t_end_s']:.1f} s) never "
+                                f"stayed within 5 % of {basis}: it was still moving at the end; record a longer "
+                                f"run or one with more motion"))
+    return worst_level(f.level for f in findings), findings

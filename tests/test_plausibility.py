@@ -1,0 +1,128 @@
+"""hydrolog.plausibility: logs that are not what the rig file describes, caught before estimating.
+
+Every case runs on two files of different formats (CSV and MCAP), made from the sample logs
+of two different runs (5 kg and the empty arm), through the readers as a user's file would be.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hydrolog.io import read_log, write_log
+from hydrolog.io.inspect import inspect_log
+from hydrolog.plausibility import check_log, joint_reach, max_joint_rate
+
+REPO = Path(__file__).resolve().parent.parent
+SOURCES = [("p2p_5kg.csv", ".csv"), ("p2p_empty.mcap", ".mcap")]
+
+
+@pytest.fixture(scope="module")
+def originals():
+    return {name: read_log(REPO / "sample_logs" / name) for name, _ in SOURCES}
+
+
+def _variant(log, change):
+    """The log with its frame changed by ``change(frame)`` and without the truth column."""
+    fr = log.frame.drop(columns=["m_true"]).copy()
+    change(fr)
+    return dataclasses.replace(log, frame=fr)
+
+
+def _written(tmp_path, log, suffix, change):
+    p = tmp_path / f"variant{suffix}"
+    write_log(_variant(log, change), p)
+    return read_log(p)
+
+
+def _cols(fr, prefix):
+    return [c for c in fr.columns if c.startswith(prefix) and c[len(prefix):].isdigit()]
+
+
+def _bar(fr):
+    for c in _cols(fr, "pa") + _cols(fr, "pb") + ["ps"]:
+        fr[c] = fr[c] / 1e5
+
+
+def _deg(fr):
+    for c in _cols(fr, "q") + _cols(fr, "qref"):
+        fr[c] = np.degrees(fr[c])
+
+
+def _ms(fr):
+    fr["t"] = fr["t"] * 1000.0
+
+
+def _noise(fr):
+    rng = np.random.default_rng(3)
+    for c in fr.columns:
+        if c != "t":
+            fr[c] = rng.standard_normal(len(fr))
+
+
+@pytest.mark.parametrize("name,suffix", SOURCES)
+@pytest.mark.parametrize("change,check,needle", [
+    (_bar, "pressure", 'unit = "bar"'),
+    (_deg, "angle", 'unit = "deg"'),
+    (_ms, "time", 'unit = "ms"'),
+    (_noise, None, None),
+])
+def test_wrong_units_and_noise_are_unusable(tmp_path, originals, rig, name, suffix, change, check, needle):
+    log = _written(tmp_path, originals[name], suffix, change)
+    p = check_log(log, rig)
+    assert p.verdict == "unusable" and p.bad.all()
+    if needle:
+        hit = [f for f in p.findings if f.check == check and f.level == "unusable"]
+        assert hit and needle in hit[0].message, [f.message for f in p.findings]
+    else:  # noise: angles move faster than the rig can and the pressures are off scale
+        assert {"rate", "pressure"} <= {f.check for f in p.findings if f.level == "unusable"}
+
+
+@pytest.mark.parametrize("name,suffix", SOURCES)
+def test_the_sample_logs_are_plausible(originals, rig, name, suffix):
+    p = check_log(originals[name], rig)
+    assert p.verdict == "ok" and not p.findings and not p.bad.any()
+
+
+@pytest.mark.parametrize("name,suffix", SOURCES)
+def test_time_going_back_is_a_break_not_an_interleaving(tmp_path, originals, rig, name, suffix):
+    def back(fr):
+        k = len(fr) // 2
+        fr.loc[k:, "t"] = fr.loc[k:, "t"] - 10.0
+
+    src = originals[name]
+    log = _written(tmp_path, src, suffix, back)
+    assert np.all(np.diff(log.t) > 0)
+    assert len(log) == len(src) - 400  # the 10 s (400 samples) that repeat times already seen
+    p = check_log(log, rig)
+    assert p.verdict == "doubtful"
+    (f,) = [f for f in p.findings if f.check == "time"]
+    assert "time went back 9.975 s" in f.message and "no load change" in f.message
+
+
+def test_inspect_gives_the_same_findings(tmp_path, originals, rig):
+    p = tmp_path / "bar.csv"
+    write_log(_variant(originals["p2p_5kg.csv"], _bar), p)
+    res = inspect_log(p, rig=rig)
+    assert res.verdict == "unusable"
+    assert [f.message for f in res.plausibility.findings] == [f.message for f in check_log(read_log(p), rig).findings]
+    assert res.to_dict()["findings"][0]["level"] == "unusable"
+
+
+def test_a_few_bad_samples_are_left_out_not_the_log(originals, rig):
+    fr = originals["p2p_5kg.csv"].frame.copy()
+    fr.loc[100:104, "pa2"] = 5e7  # beyond the 250 bar sensors
+    fr.loc[300, "q3"] = 2.5  # beyond the elbow's reach
+    p = check_log(dataclasses.replace(originals["p2p_5kg.csv"], frame=fr), rig)
+    assert p.verdict == "doubtful" and int(p.bad.sum()) >= 6 and p.bad[100:105].all() and p.bad[300]
+
+
+def test_bounds_come_from_the_rig_file(rig):
+    reach = joint_reach(rig)
+    for (lo, hi), j in zip(reach, rig.joints):
+        assert lo < j.q_min and hi > j.q_max
+    faster = dataclasses.replace(rig, hydraulics=dataclasses.replace(rig.hydraulics, pump_flow=2 * rig.hydraulics.pump_flow))
+    assert np.all(max_joint_rate(faster) >= max_joint_rate(rig)) and np.any(max_joint_rate(faster) > max_joint_rate(rig))
