@@ -36,7 +36,8 @@ def test_table3_figures_of_the_settled_part():
     d = settled_stats(x, 5.0, x - 0.15, x + 0.15)
     assert d["avg_kg"] == pytest.approx(5.025) and d["max_kg"] == 5.2 and d["min_kg"] == 4.8
     assert d["error_avg_pct"] == pytest.approx(0.5) and d["error_max_pct"] == pytest.approx(4.0)
-    assert d["error_min_pct"] == pytest.approx(4.0)
+    assert d["error_min_pct"] == pytest.approx(-4.0)  # signed: estimate minus truth
+    assert d["abs_error_avg_pct"] == pytest.approx(0.5)
     assert d["rmse_kg"] == pytest.approx(np.sqrt(np.mean((x - 5.0) ** 2)))
     assert d["sd_kg"] == pytest.approx(x.std())
     assert d["coverage"] == pytest.approx(0.5)  # 4.8 and 5.2 miss 5.0 by more than 0.15

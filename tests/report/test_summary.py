@@ -28,7 +28,7 @@ def test_row_takes_worst_segment_and_worst_joint():
     s = S.make_summary("run", "run.csv", estimate=_estimate(), tracking=_tracking(),
                        cartesian={"max_error_cm": 0.8, "rmse_cm": 0.3}, extra={"duration_s": 20.0})
     row = s.row()
-    assert row["error_pct"] == 4.0  # |-4| is the worst segment
+    assert row["error_pct"] == -4.0 and row["abs_error_pct"] == 4.0  # -4 is the worst segment, signed
     assert row["convergence_s"] == 6.5
     assert row["max_error_deg"] == 0.5 and row["max_error_deg_j3"] == 0.3 and row["iae_deg_s"] == 3.0
     assert row["ci95_lo_kg"] == pytest.approx(4.9) and row["ci95_hi_kg"] == pytest.approx(5.4)
@@ -159,3 +159,22 @@ def test_parse_fail_if_reads_back_what_was_written(key, op, value, sign, pct, sp
     e = S.parse_fail_if(text, S.known_keys())
     assert (e.key, e.op, e.delta, e.relative) == (key, op, bool(sign), bool(pct and sign))
     assert e.value == (-value if sign == "-" else value)
+
+
+def test_the_verdict_is_a_row_figure_that_fail_if_tests():
+    est = {**_estimate(), "verdict": "doubtful", "warnings": ["one", "two"]}
+    row = S.make_summary("r", estimate=est).row()
+    assert row["verdict"] == "doubtful" and row["n_warnings"] == 2
+    ne, eq = S.parse_fail_if("verdict!=ok"), S.parse_fail_if("verdict == doubtful")
+    assert [t.triggered for t in S.check_row([ne, eq], row)] == [True, True]
+    ok_row = S.make_summary("r", estimate={**est, "verdict": "ok", "warnings": []}).row()
+    assert [t.triggered for t in S.check_row([ne, eq], ok_row)] == [False, False]
+    with pytest.raises(ConfigError, match="text figure"):
+        S.parse_fail_if("verdict!=fine")
+    with pytest.raises(ConfigError, match="text figure"):
+        S.parse_fail_if("mass_kg==ok")
+
+
+def test_error_pct_is_signed_and_abs_error_pct_its_size():
+    row = S.make_summary("r", estimate=_estimate(errs=(2.0, -4.0))).row()
+    assert row["error_pct"] == -4.0 and row["abs_error_pct"] == 4.0
