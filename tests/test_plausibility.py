@@ -126,3 +126,23 @@ def test_bounds_come_from_the_rig_file(rig):
         assert lo < j.q_min and hi > j.q_max
     faster = dataclasses.replace(rig, hydraulics=dataclasses.replace(rig.hydraulics, pump_flow=2 * rig.hydraulics.pump_flow))
     assert np.all(max_joint_rate(faster) >= max_joint_rate(rig)) and np.any(max_joint_rate(faster) > max_joint_rate(rig))
+
+
+def test_random_numbers_scaled_to_the_rig_are_not_ok(originals, rig):
+    """Noise inside every range of the rig file: the angles move faster than the rig can, and
+    with the angles kept, random pressures leave a torque the model cannot explain."""
+    from hydrolog.estimation import estimate_log
+
+    log = originals["p2p_5kg.csv"]
+    rng = np.random.default_rng(11)
+    fr = log.frame.drop(columns=["m_true"]).copy()
+    n = len(fr)
+    for c in _cols(fr, "pa") + _cols(fr, "pb"):
+        fr[c] = rng.uniform(rig.hydraulics.tank_pressure, rig.hydraulics.supply_pressure, n)
+    kept_angles = dataclasses.replace(log, frame=fr.copy())
+    for i, j in enumerate(rig.joints, 1):
+        fr[f"q{i}"] = rng.uniform(j.q_min, j.q_max, n)
+    random_angles = dataclasses.replace(log, frame=fr)
+    assert check_log(random_angles, rig).verdict == "unusable"
+    res = estimate_log(kept_angles, rig)
+    assert res.stats["verdict"] != "ok" and not res.stats["model_fit"]["fits"]

@@ -391,8 +391,11 @@ def _run_notes(summary, extra=None) -> str:
         notes.append(f"Final payload estimate {r['mass_kg']:.3f} kg (95 % interval {format_cell(lo)} to "
                      f"{format_cell(hi)} kg)" + (f"; true mass {r['true_mass_kg']:.3f} kg."
                                                   if r.get("true_mass_kg") is not None else "."))
+    if est.get("verdict"):
+        notes.append(f"Verdict: {est['verdict']} (docs/verdicts.md)."
+                     + "".join(f"\n\n- Warning: {w}" for w in est.get("warnings") or []))
     exc = r.get("excitation")
-    if exc is not None and exc < LOW_EXCITATION:
+    if exc is not None and exc < LOW_EXCITATION and not est.get("verdict"):
         notes.append(f"Warning: the payload was poorly excited (excitation {exc:.3g} < {LOW_EXCITATION}): "
                      "the motion did not separate the payload from the other estimated parameters "
                      "(e.g. a constant torque offset), so the estimate can wander; see the excitation plot.")

@@ -72,7 +72,7 @@ def _resolve_rig_path(name):
 def calibrate_job(c: dict, out_dir: str) -> dict:
     """Simulate the empty-arm run, calibrate, write ``calibrated_rig.toml``; returns a report."""
     from hydrolog.estimation import load_estimator_config
-    from hydrolog.estimation.batch import calibrate
+    from hydrolog.estimation.batch import calibrate, calibration_notes
     from hydrolog.report.render import write_text_atomic
     from hydrolog.rig import load_rig, rig_to_toml
 
@@ -85,7 +85,9 @@ def calibrate_job(c: dict, out_dir: str) -> dict:
     header = (f"Calibrated by the study runner (hydrolog calibrate) from a simulated empty-arm run:\n"
               f"scenario {c['calibration_scenario']}, rig seed {c['rig_seed'] if c['rig_seed'] is not None else 'lab default'}, "
               f"noise seed {c['calibration_seed']}, {rep['samples']} samples.")
-    write_text_atomic(path, rig_to_toml(rig_out, header))
+    if not rep["model_fit"]["fits"]:
+        header += "\nWARNING: the starting rig file does not explain this run (docs/verdicts.md)."
+    write_text_atomic(path, rig_to_toml(rig_out, header, calibration_notes(rep)))
     return {"path": str(path), **rep}
 
 
