@@ -19,7 +19,7 @@ def _text():
 
 def test_missing_key_is_named(tmp_path):
     p = tmp_path / "r.toml"
-    p.write_text(_text().replace("bore = 0.04             # m (DESIGN.md: 40/20 mm lab drive)\n", ""))
+    p.write_text(_text().replace("bore = 0.04             # m (docs/design.md: 40/20 mm lab drive)\n", ""))
     with pytest.raises(ConfigError, match=r"missing key 'joints\[1\]\.actuator\.bore'"):
         load_rig(p)
 

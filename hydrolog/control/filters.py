@@ -12,7 +12,10 @@ its velocity and reference derivatives are pure functions of the recorded sequen
   (fading-memory polynomial) filter, the textbook tracker of a noisy, quantised position
   (Brookner, *Tracking and Kalman Filtering Made Easy*, ch. 1.2: alpha = 1 - th^3,
   beta = 1.5 (1 - th)^2 (1 + th), gamma = 0.5 (1 - th)^3, all three error poles at th).
-  It tracks a constant-acceleration motion with zero steady-state error.
+  It tracks a constant-acceleration motion with zero steady-state error.  filterpy's
+  ``filterpy.memory.FadingMemoryFilter`` (order 2) is the same filter for one scalar signal at a
+  fixed step; this form is vectorised over the joints and takes each sample's own dt (jittered
+  logs), and tests/control/test_filters.py checks it against filterpy's.
 
 Both are plain functions plus a small stateful class that calls them.
 """

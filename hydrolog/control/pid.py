@@ -10,7 +10,7 @@ Per joint, with e = q_d - q (rad) at each sample::
 - ``de_f`` is the backward difference of e through a first-order low-pass of time constant
   ``deriv_tau`` (the angle sensors are quantised at 0.022 deg);
 - ``qd_d`` is the reference velocity from the 3-point backward difference of the sampled
-  q_d (exact for quadratics, second order), the velocity feed-forward that the DESIGN.md
+  q_d (exact for quadratics, second order), the velocity feed-forward that the docs/design.md
   independent simulator used.
 
 The controller sees only :class:`~hydrolog.control.base.Sample` (what a log records) and is

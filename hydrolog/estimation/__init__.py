@@ -1,7 +1,7 @@
 """Online payload-mass estimation (paper eq. 30-38): filters, RLS, detection, batch LS.
 
 ``PayloadEstimator(rig, config)`` takes one sample at a time; ``estimate_log(log, rig)``
-runs it over a log and computes the DESIGN.md figures.
+runs it over a log and computes the docs/design.md figures.
 """
 
 from hydrolog.estimation.config import EstimatorConfig, load_estimator_config

@@ -121,7 +121,7 @@ def calibrate(log, rig, config=None, offsets: bool = False):
     regressors of the estimator (same filters, same weights): link masses within [0.5, 2] x
     the starting rig's, friction >= 0, and with ``offsets=True`` the constant torque offsets
     too.  Offsets are off by default: over point-to-point motion they are nearly collinear
-    with the links' gravity torques (as with the payload's, DESIGN.md), and identifying them
+    with the links' gravity torques (as with the payload's, docs/design.md), and identifying them
     made the calibrated rig transfer worse to other trajectories on the simulated lab rig
     (load_switch, 2.5 kg: 2.31 kg with offsets, 2.37 kg without).
 

@@ -26,7 +26,7 @@ part is added in quadrature (``ci_floor_kg``, ``ci_floor_rel``).
 Excitation: ``1 / (R_11 P_11)`` with R_11 the payload's own weighted information: the share
 of the payload's information that the other estimated parameters do not explain (one over
 the variance inflation factor).  1 is perfect; near 0 the payload is collinear with the
-others (a constant offset over point-to-point motion, DESIGN.md) and the estimate wanders.
+others (a constant offset over point-to-point motion, docs/design.md) and the estimate wanders.
 """
 
 from __future__ import annotations
@@ -469,7 +469,7 @@ class EstimationResult:
         return pd.DataFrame(d)
 
     def to_trace(self):
-        """A Log with the input columns plus the estimator's (interfaces.md "Trace")."""
+        """A Log with the input columns plus the estimator's (docs/design.md, "Traces")."""
         from hydrolog.io.log import Log
 
         fr = self.to_frame().drop(columns="t")
@@ -661,7 +661,7 @@ def run_vectorised(est: PayloadEstimator, t, q, pa, pb, keep_regressor=False):
 
 def estimate_log(log, rig, config: EstimatorConfig | None = None, vectorised: bool | None = None,
                  keep_regressor: bool = False) -> EstimationResult:
-    """Run the payload estimator over a whole log and compute the DESIGN.md figures.
+    """Run the payload estimator over a whole log and compute the docs/design.md figures.
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-"""The canonical Log (DESIGN.md): a time-indexed table in SI units plus metadata.
+"""The canonical Log (docs/design.md): a time-indexed table in SI units plus metadata.
 
 Columns: ``t`` (s, strictly increasing), ``q1..qn`` (rad), ``pa1..pan`` and ``pb1..pbn``
 (Pa), optional ``ps`` (Pa), ``u1..un`` (V), ``qref1..qrefn`` (rad), ``m_true`` (kg).
@@ -29,7 +29,7 @@ def joint_columns(prefix: str, n: int) -> list[str]:
 
 
 def canonical_order(columns: Iterable[str]) -> list[str]:
-    """Sort columns into the DESIGN.md order: t, q, pa, pb, ps, u, qref, m_true, others."""
+    """Sort columns into the docs/design.md order: t, q, pa, pb, ps, u, qref, m_true, others."""
     cols = list(columns)
     rank = {"t": (0, 0)}
     for k, p in enumerate(_PER_JOINT):
@@ -80,7 +80,7 @@ class LogMeta:
 class Log:
     """A log in the canonical schema.
 
-    frame : pandas.DataFrame with the DESIGN.md columns (SI units), index 0..N-1
+    frame : pandas.DataFrame with the docs/design.md columns (SI units), index 0..N-1
     meta : LogMeta
     """
 

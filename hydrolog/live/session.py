@@ -97,7 +97,7 @@ class EmulatedRun:
         return out
 
     def to_log(self, meta_extra=None):
-        """The live record plus ``m_true`` (the emulator's truth, a label as DESIGN.md allows)."""
+        """The live record plus ``m_true`` (the emulator's truth, a label as docs/design.md allows)."""
         import dataclasses
 
         log = self.live.to_log(meta_extra)
@@ -106,7 +106,7 @@ class EmulatedRun:
         return dataclasses.replace(log, frame=frame)
 
     def estimation(self) -> dict:
-        """DESIGN.md estimation figures per constant-load segment against the emulator's truth."""
+        """docs/design.md estimation figures per constant-load segment against the emulator's truth."""
         from hydrolog.report.segments import estimate_summary
 
         f = self.live.to_frame()

@@ -80,7 +80,7 @@ def plot_estimate_error(ax, m_true, m_est, label: str | None = None, marker: str
     """Payload estimate minus the true mass per run, against the true mass (Table 3's runs).
 
     The shaded band is the settling rule of the Table 3 figures, |m_hat - m| <= max(rel m,
-    floor) (DESIGN.md); call once per group of runs (e.g. per rig file) with a ``label`` each.
+    floor) (docs/design.md); call once per group of runs (e.g. per rig file) with a ``label`` each.
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-"""Estimation figures per constant-load segment, as DESIGN.md "Figures, defined once" has them.
+"""Estimation figures per constant-load segment, as docs/design.md "Figures, defined once" has them.
 
 Convergence time: the first time after the segment's start from which
 ``|m_hat - m| <= max(5 % of m, 0.1 kg)`` holds to the segment's end.  Over the settled part

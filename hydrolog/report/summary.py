@@ -1,6 +1,6 @@
 """A run's summary row, the comparison of two summaries, and the ``--fail-if`` expressions.
 
-A *summary row* is a flat mapping of one run's headline figures (DESIGN.md "Figures, defined
+A *summary row* is a flat mapping of one run's headline figures (docs/design.md "Figures, defined
 once"), the same keys for every run so that ``batch`` can put rows in one table and ``compare``
 can subtract them:
 
@@ -120,7 +120,7 @@ def tracking_stats(tracking: pd.DataFrame) -> dict[str, float | None]:
     Parameters
     ----------
     tracking : DataFrame with columns ``joint`` (1-based), ``max_error_deg``, ``rmse_deg``,
-        ``iae_deg_s`` (DESIGN.md: e = q - qref; max |e|, RMSE, IAE = trapezoid integral of |e|)
+        ``iae_deg_s`` (docs/design.md: e = q - qref; max |e|, RMSE, IAE = trapezoid integral of |e|)
     """
     out: dict[str, float | None] = {}
     if tracking is None or len(tracking) == 0:
@@ -137,7 +137,7 @@ def tracking_stats(tracking: pd.DataFrame) -> dict[str, float | None]:
 
 
 def estimate_stats(est: Mapping[str, Any]) -> dict[str, float | None]:
-    """Summary figures from an ``estimate --json`` object (DESIGN.md keys)."""
+    """Summary figures from an ``estimate --json`` object (docs/design.md keys)."""
     if not est:
         return {k: None for k in ("mass_kg", "ci95_lo_kg", "ci95_hi_kg", "converged_at_s", "true_mass_kg",
                                   "error_pct", "error_avg_pct", "convergence_s", "n_segments", "unsettled_segments",
@@ -443,7 +443,7 @@ def trace_estimate(trace) -> dict[str, Any]:
 
 def tracking_tables(trace, rig) -> tuple[pd.DataFrame, dict[str, float]]:
     """Per-joint (joint, max_error_deg, rmse_deg, iae_deg_s) and Cartesian {max_error_cm,
-    rmse_cm} figures from :mod:`hydrolog.report.tracking` (DESIGN.md definitions)."""
+    rmse_cm} figures from :mod:`hydrolog.report.tracking` (docs/design.md definitions)."""
     n = trace.n_joints
     if n == 0 or not trace.has(*[f"qref{i}" for i in range(1, n + 1)]):
         return pd.DataFrame(), {}

@@ -1,4 +1,4 @@
-"""Tracking figures, defined once (DESIGN.md "Figures, defined once").
+"""Tracking figures, defined once (docs/design.md "Figures, defined once").
 
 Per joint: e = q - qref; max |e|, RMSE, IAE = integral of |e| dt (trapezoid), reported in
 degrees.  Cartesian: the same on the load point's position p(q) - p(qref) (per world axis and
@@ -111,7 +111,7 @@ class TrackingResult:
 
 
 def tracking_figures(t, q, qref, geom) -> TrackingResult:
-    """The DESIGN.md tracking figures of one run.
+    """The docs/design.md tracking figures of one run.
 
     Parameters
     ----------

@@ -1,6 +1,6 @@
 """The physical rig: the nominal rig file perturbed the way a real machine differs from it.
 
-DESIGN.md ("The reference rig and the honest simulator"): link masses and inertias +-10 %,
+docs/design.md ("The reference rig and the honest simulator"): link masses and inertias +-10 %,
 friction +-30 %, bulk modulus +-20 %, valve gains +-10 %, drawn deterministically from a rig
 seed.  :data:`LAB_RIG_SEED` stands for "the lab's rig": every run without ``--rig-seed``
 comes from this one machine, as in a lab.
@@ -18,7 +18,7 @@ from hydrolog.rig import Rig
 #: the rig seed of "the lab's rig" (the machine every default run is made on)
 LAB_RIG_SEED = 7
 
-#: relative half-widths of the uniform perturbations (DESIGN.md)
+#: relative half-widths of the uniform perturbations (docs/design.md)
 MASS_SPREAD = 0.10  # link masses
 INERTIA_SPREAD = 0.10  # link rotational inertias about their centroids
 FRICTION_SPREAD = 0.30  # Coulomb and viscous friction

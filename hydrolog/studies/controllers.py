@@ -164,7 +164,7 @@ def _reduction(a, b):
 
 
 def controllers_acceptance(table: dict) -> dict:
-    """Issue 5: per joint C2 max < C3 max < C1 max; C2 cuts C3's max by >= 25 % on joints 2-4."""
+    """The controllers study's acceptance (docs/design.md, "Studies"): per joint C2 max < C3 max < C1 max; C2 cuts C3's max by >= 25 % on joints 2-4."""
     c1, c2, c3 = (np.array(table[k]["max_error_deg"]) for k in ("C1", "C2", "C3"))
     red3 = [_reduction(a, b) for a, b in zip(c2, c3)]
     red1 = [_reduction(a, b) for a, b in zip(c2, c1)]
@@ -236,7 +236,7 @@ def run_controllers(recipe: dict, out: Path, jobs: int = 2) -> dict:
                      [["vs C3"] + [_f(x, ".1f") for x in acc["reduction_vs_c3_pct"]],
                       ["vs C1"] + [_f(x, ".1f") for x in acc["reduction_vs_c1_pct"]]])]
     notes = ["Load point max error: " + ", ".join(f"{k} {_f(table[k]['cart_max_error_cm'])} cm" for k in table),
-             "Acceptance (issue 5): C2 < C3 < C1 per joint: "
+             "Acceptance: C2 < C3 < C1 per joint: "
              + ", ".join(f"j{j + 1} {'yes' if o else 'NO'}" for j, o in enumerate(acc["order_c2_lt_c3_lt_c1"]))
              + f"; C2 cuts C3's max by >= 25 % on joints 2-4: {'yes' if acc['reduction_vs_c3_ge_25pct_joints_2_4'] else 'NO'}"]
     est = [r.get("estimate") for r in main if r["controller"] == "diarc"]
@@ -286,7 +286,7 @@ def run_controllers(recipe: dict, out: Path, jobs: int = 2) -> dict:
 
 
 def handling_acceptance(rows) -> dict:
-    """Issue 5, Set 2 with C2: joints <= 0.7 deg max and <= 0.2 deg 95 % of the time; the load
+    """The handling-tracking acceptance (docs/design.md, "Studies"), Set 2 with C2: joints <= 0.7 deg max and <= 0.2 deg 95 % of the time; the load
     point <= 1 cm max and <= 0.5 cm 95 %; the max error with the heaviest payload within 20 %
     of that with the lightest (worst joint and load point)."""
     ok_joint = all(max(r["max_error_deg"]) <= 0.7 and max(r["p95_deg"]) <= 0.2 for r in rows)
@@ -353,7 +353,7 @@ def run_handling_tracking(recipe: dict, out: Path, jobs: int = 2) -> dict:
                    ", ".join(_f(x) for x in r["p95_deg"]), _f(r["cart_max_cm"]), _f(r["cart_p95_cm"]),
                    "/".join(_f(x, ".2f") for x in r["cart_max_axis_cm"]), _f(r.get("m_hat_at_probe")),
                    _f(r.get("estimate_error_pct_at_probe"), ".1f")] for r in rows])
-    verdict = ("Acceptance (issue 5): joints <= 0.7 deg and 95 % <= 0.2 deg: "
+    verdict = ("Acceptance: joints <= 0.7 deg and 95 % <= 0.2 deg: "
                + ("yes" if acc["joint_within_limits"] else "NO")
                + "; load point <= 1 cm and 95 % <= 0.5 cm: " + ("yes" if acc["cartesian_within_limits"] else "NO")
                + f"; heaviest vs lightest max error change: joints {_f(acc['heavy_vs_light_joint_change_pct'], '.1f')} %, "

@@ -46,7 +46,7 @@ def test_every_format_reads_back_the_simulated_table(sim_files):
 
 def test_every_format_gives_the_same_payload_estimate(sim_files):
     if "estimate" not in COMMANDS:
-        pytest.skip("the estimate command (issue 3) is not registered in this tree")
+        pytest.skip("the estimate command is not registered in this tree")
     log, files = sim_files
     ref = _mass(files[0][0])
     assert 3.0 < ref < 7.0      # a payload estimate, not a failure value

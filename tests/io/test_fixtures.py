@@ -70,7 +70,7 @@ def test_reading_for_estimation_names_needed_channels_and_present_topics(fixture
                                  "ros2-rosbag2/only_topics.mcap"])
 def test_estimate_command_fails_with_one_error_line(fixtures_dir, rel):
     if "estimate" not in COMMANDS:
-        pytest.skip("the estimate command (issue 3) is not registered in this tree")
+        pytest.skip("the estimate command is not registered in this tree")
     path = fixtures_dir / rel
     out = CliRunner().invoke(cli, ["estimate", str(path)])
     assert out.exit_code == 1, out.output

@@ -1,4 +1,4 @@
-"""DESIGN.md estimation figures per constant-load segment."""
+"""docs/design.md estimation figures per constant-load segment."""
 
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""Tracking figures (DESIGN.md): per joint max |e|, RMSE, IAE in deg; load point in cm."""
+"""Tracking figures (docs/design.md): per joint max |e|, RMSE, IAE in deg; load point in cm."""
 
 import numpy as np
 import pytest
