@@ -235,18 +235,19 @@ def copy(name: str, dest_dir, force: bool = False, search=None) -> Path:
     Raises
     ------
     ConfigError
-        Unknown or ambiguous name; ``dest_dir`` missing; the file exists and not ``force``.
+        Unknown or ambiguous name; ``dest_dir`` is a file; the file exists and not ``force``.
+        A missing ``dest_dir`` is made.
     """
     r = lookup(name, search)
     dest_dir = Path(dest_dir)
-    if not dest_dir.is_dir():
-        raise ConfigError(f"{dest_dir}: no such folder")
+    if dest_dir.exists() and not dest_dir.is_dir():
+        raise ConfigError(f"{dest_dir}: not a folder")
     out = dest_dir / r.kind / r.path.name
     if out.resolve() == r.path.resolve():
         raise ConfigError(f"{out}: is the recipe itself; copy it somewhere else")
     if out.exists() and not force:
         raise ConfigError(f"{out}: exists (pass --force to overwrite it)")
-    out.parent.mkdir(exist_ok=True)
+    out.parent.mkdir(parents=True, exist_ok=True)
     from hydrolog.io.atomic import atomic_file
 
     with atomic_file(out) as tmp:

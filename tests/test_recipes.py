@@ -125,5 +125,8 @@ def test_copy_names_clashes_and_unknowns(tmp_path):
     assert res.exit_code == 1 and "rigs/lab4dof, dbc/lab4dof" in res.output
     res = CliRunner().invoke(cli, ["recipes", "copy", "nothing_here", str(tmp_path)])
     assert res.exit_code == 1 and "no such recipe" in res.output
-    res = CliRunner().invoke(cli, ["recipes", "copy", "dbc/lab4dof", str(tmp_path / "absent")])
-    assert res.exit_code == 1 and "no such folder" in res.output
+    res = CliRunner().invoke(cli, ["recipes", "copy", "dbc/lab4dof", str(tmp_path / "new" / "mine")])
+    assert res.exit_code == 0 and (tmp_path / "new" / "mine" / "dbc" / "lab4dof.dbc").is_file()
+    (tmp_path / "file").write_text("")
+    res = CliRunner().invoke(cli, ["recipes", "copy", "dbc/lab4dof", str(tmp_path / "file")])
+    assert res.exit_code in (1, 2) and "file" in res.output

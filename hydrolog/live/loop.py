@@ -10,10 +10,10 @@ saturation and rate limit, estimator update.  :class:`LiveLoop` adds the bus aro
 receive, decode (:class:`hydrolog.live.adapter.CanCodec`), assemble
 (:class:`hydrolog.live.adapter.SampleAssembler`), encode, send, watchdog, record.
 
-Safety (docs/design.md, "Live mode"): nothing is sent before the first complete sample; a watchdog trip, a
-period overrun, an out-of-range sample, a malformed frame, an error frame or a bus exception
-sends one command frame of 0 V on every valve at once (within the same period) and stops
-the loop with ``stats["fault"]`` true and ``stats["stop_reason"]`` saying why.  A normal end
+Safety (docs/design.md, "Live mode"): nothing is sent before the first complete sample; a
+watchdog trip, a period overrun, an out-of-range sample, a malformed frame, an error frame or a
+bus exception sends one command frame of 0 V on every valve at once (within the same period)
+and stops the loop with ``stats["fault"]`` true and ``stats["stop_reason"]`` saying why.  A normal end
 (duration, stop event, Ctrl-C) also leaves the valves at 0 V.  ``--observe-only`` sends no
 frame at all, ever.
 

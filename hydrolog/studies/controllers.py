@@ -164,7 +164,8 @@ def _reduction(a, b):
 
 
 def controllers_acceptance(table: dict) -> dict:
-    """The controllers study's acceptance (docs/design.md, "Studies"): per joint C2 max < C3 max < C1 max; C2 cuts C3's max by >= 25 % on joints 2-4."""
+    """The controllers study's acceptance (docs/design.md, "Studies"): per joint C2 max < C3 max
+    < C1 max; C2 cuts C3's max by >= 25 % on joints 2-4."""
     c1, c2, c3 = (np.array(table[k]["max_error_deg"]) for k in ("C1", "C2", "C3"))
     red3 = [_reduction(a, b) for a, b in zip(c2, c3)]
     red1 = [_reduction(a, b) for a, b in zip(c2, c1)]
