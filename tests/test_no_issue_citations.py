@@ -1,5 +1,5 @@
 """Code, docstrings, comments, tests, recipes and notes cite equations, files and docs/, never an
-issue-tracker number (those are not in the repository, and the numbers move)."""
+issue-tracker number nor a document outside the repository (those are not there, and move)."""
 
 import re
 from pathlib import Path
@@ -27,6 +27,12 @@ def test_no_file_cites_an_issue_number():
     hits = [f"{p.relative_to(REPO)}:{text.count(chr(10), 0, m.start()) + 1}: {m.group(0)!r}"
             for p, text in _texts() for m in CITATION.finditer(text)]
     assert not hits, "cite equations, files or docs/ instead:\n" + "\n".join(hits)
+
+
+def test_no_file_cites_the_design_notes_outside_the_repository():
+    # the original contract moved into docs/design.md
+    hits = [f"{p.relative_to(REPO)}" for p, text in _texts() if "DESIGN.md" in text]
+    assert not hits, "cite docs/design.md instead of DESIGN.md in: " + ", ".join(hits)
 
 
 def test_the_pattern_catches_citations_and_spares_colours_and_can_frames():
