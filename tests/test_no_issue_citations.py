@@ -31,8 +31,9 @@ def test_no_file_cites_an_issue_number():
 
 def test_no_file_cites_the_design_notes_outside_the_repository():
     # the original contract moved into docs/design.md
-    hits = [f"{p.relative_to(REPO)}" for p, text in _texts() if "DESIGN.md" in text]
-    assert not hits, "cite docs/design.md instead of DESIGN.md in: " + ", ".join(hits)
+    hits = [f"{p.relative_to(REPO)}" for p, text in _texts() if "DESIGN.md" in text or "shared/seed" in text]
+    assert not hits, ("cite docs/design.md (or the paper by name, docs/README.md) instead of files outside "
+                      "the repository in: " + ", ".join(hits))
 
 
 def test_the_pattern_catches_citations_and_spares_colours_and_can_frames():
