@@ -97,7 +97,7 @@ def trace_estimate(trace) -> dict[str, Any]:
 
 def tracking_tables(trace, rig) -> tuple[pd.DataFrame, dict[str, float]]:
     """Per-joint (joint, max_error_deg, rmse_deg, iae_deg_s) and Cartesian {max_error_cm,
-    rmse_cm} figures from :mod:`hydrolog.metrics.tracking` (DESIGN.md definitions)."""
+    rmse_cm} figures from :mod:`hydrolog.metrics.tracking` (docs/design.md definitions)."""
     n = trace.n_joints
     if n == 0 or not trace.has(*[f"qref{i}" for i in range(1, n + 1)]):
         return pd.DataFrame(), {}

@@ -3,7 +3,7 @@
 Pure figures from figures: :mod:`hydrolog.pipeline` estimates and replays a log and hands the
 outcome to :func:`make_summary`; ``batch``, ``compare`` and ``report`` read the rows.
 
-A *summary row* is a flat mapping of one run's headline figures (DESIGN.md "Figures, defined
+A *summary row* is a flat mapping of one run's headline figures (docs/design.md "Figures, defined
 once"), the same keys for every run so that ``batch`` can put rows in one table and ``compare``
 can subtract them:
 
@@ -128,7 +128,7 @@ def tracking_stats(tracking: pd.DataFrame) -> dict[str, float | None]:
     Parameters
     ----------
     tracking : DataFrame with columns ``joint`` (1-based), ``max_error_deg``, ``rmse_deg``,
-        ``iae_deg_s`` (DESIGN.md: e = q - qref; max |e|, RMSE, IAE = trapezoid integral of |e|)
+        ``iae_deg_s`` (docs/design.md: e = q - qref; max |e|, RMSE, IAE = trapezoid integral of |e|)
     """
     out: dict[str, float | None] = {}
     if tracking is None or len(tracking) == 0:
@@ -145,7 +145,7 @@ def tracking_stats(tracking: pd.DataFrame) -> dict[str, float | None]:
 
 
 def estimate_stats(est: Mapping[str, Any]) -> dict[str, float | None]:
-    """Summary figures from an ``estimate --json`` object (DESIGN.md keys)."""
+    """Summary figures from an ``estimate --json`` object (docs/design.md keys)."""
     if not est:
         return {k: None for k in ("mass_kg", "ci95_lo_kg", "ci95_hi_kg", "converged_at_s", "true_mass_kg",
                                   "error_pct", "abs_error_pct", "error_avg_pct", "abs_error_avg_pct", "verdict",
