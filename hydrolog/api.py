@@ -108,7 +108,7 @@ class CalibrationResult:
 def calibrate(log, rig="lab4dof", config=None, offsets: bool = False) -> CalibrationResult:
     """Identify link masses and friction (and with ``offsets`` the torque offsets) from an
     empty-arm log; arguments as :func:`estimate`."""
-    from hydrolog.estimation.batch import calibrate as _identify
+    from hydrolog.estimation.calibrate import calibrate as _identify
 
     rig_out, rep = _identify(_log(log), load_rig(rig), _estimator_config(config), offsets=offsets)
     return CalibrationResult(rig_out, rep)

@@ -25,9 +25,7 @@ _REGISTRY = re.compile(r"^(hydrolog(?:\.\w+)+):\w+$")
 
 #: known violations still to be removed (kind, description); this list only shrinks
 ALLOWED: set[tuple[str, str]] = {
-    ('module cycle', 'hydrolog.estimation.batch <-> hydrolog.estimation.estimator'),
     ('package cycle', 'hydrolog.io <-> hydrolog.plausibility'),
-    ('private name', 'hydrolog.estimation.batch -> hydrolog.estimation.estimator._log_arrays'),
     ('private name', 'hydrolog.io.convert -> hydrolog.io.canlog._plan'),
     ('private name', 'hydrolog.io.csvlog -> hydrolog.io.matlog._from_rows'),
     ('private name', 'hydrolog.live.config -> hydrolog.rig._build'),

@@ -32,7 +32,7 @@ def calibrate(log_file, rig_file, map_file, config_file, output, offsets, as_jso
     from hydrolog.cli.common import dumps, rig_option_value, write_text_atomic
     from hydrolog.errors import VerdictError
     from hydrolog.estimation import load_estimator_config
-    from hydrolog.estimation.batch import calibrate as identify, calibration_notes
+    from hydrolog.estimation.calibrate import calibrate as identify, calibration_notes
     from hydrolog.estimation.verdict import misfit_text
     from hydrolog.io import read_log
     from hydrolog.rig import rig_to_toml

@@ -51,13 +51,16 @@ import numpy as np
 import pandas as pd
 
 from hydrolog.errors import EstimationError
+from hydrolog.estimation.batch import excitation_report
 from hydrolog.estimation.config import ESTIMATE_SETS, EstimatorConfig, load_estimator_config
 from hydrolog.estimation.detect import LoadChangeDetector
 from hydrolog.estimation.filters import FirstOrderFilter, foh_coeffs, lowpass_array
 from hydrolog.estimation.regressor import BodyTerms
 from hydrolog.estimation.rls import RLS
+from hydrolog.estimation.verdict import judge, model_fit
 from hydrolog.metrics.segments import estimate_summary
 from hydrolog.model.kernel import THETA
+from hydrolog.plausibility import check_log
 from hydrolog.step import Sample
 from hydrolog.trace import ESTIMATE_BLOCKS, TraceRecorder, block_columns, trace_log
 
@@ -530,7 +533,8 @@ class EstimationResult:
                           "estimation": {k: v for k, v in self.stats.items() if k != "events"}})
 
 
-def _log_arrays(log):
+def log_arrays(log):
+    """t (N,), q, pa, pb (N, 4) of a log the estimator can use (LogReadError naming what is missing)."""
     log.require_estimation()
     t = log.t
     q = log.block("q")
@@ -723,12 +727,7 @@ def estimate_log(log, rig, config: EstimatorConfig | None = None, vectorised: bo
     ------
     LogReadError naming the missing channels; EstimationError for a log it cannot use.
     """
-    from hydrolog.estimation.batch import excitation_report
-
-    from hydrolog.estimation.verdict import judge, model_fit
-    from hydrolog.plausibility import check_log
-
-    t, q, pa, pb = _log_arrays(log)
+    t, q, pa, pb = log_arrays(log)
     plaus = check_log(log, rig)  # before estimating: implausible samples are left out
     finite = np.isfinite(t) & np.all(np.isfinite(q), 1) & np.all(np.isfinite(pa), 1) & np.all(np.isfinite(pb), 1)
     rejected = int(np.sum(plaus.bad & finite))

@@ -20,6 +20,7 @@ import math
 
 import numpy as np
 
+from hydrolog.estimation.filters import lowpass_array
 from hydrolog.plausibility import Finding, worst_level
 
 #: a joint's residual RMS above this multiple of its allowance (an RMS, one sigma) does not fit
@@ -31,8 +32,6 @@ POOR_EXCITATION = 0.1
 def noise_gain(sigmas, ts: float, n: int = 4000) -> float:
     """Variance gain of white noise through the cascade of first-order filters ``1/(sigma s+1)``
     (eq. 31) at the sample step ``ts``: the sum of the squared impulse response."""
-    from hydrolog.estimation.filters import lowpass_array
-
     x = np.zeros(n)
     x[0] = 1.0
     for s in sigmas:

@@ -61,7 +61,7 @@ def _run_all(fn, jobs_list, jobs):
 
 def calibrate_rig(recipe: dict, out: Path) -> dict | None:
     """As a user does on a real machine: an empty-arm P2P run with C1, ``hydrolog calibrate``
-    (hydrolog.estimation.batch.calibrate) and ``calibrated_rig.toml`` in ``out``; the DIARC
+    (hydrolog.estimation.calibrate.calibrate) and ``calibrated_rig.toml`` in ``out``; the DIARC
     runs then take it as their model (``model_rig``).  None when ``calibrate = false``."""
     flag = recipe.get("calibrate", True)
     if not isinstance(flag, bool):
@@ -69,7 +69,7 @@ def calibrate_rig(recipe: dict, out: Path) -> dict | None:
     if not flag:
         return None
     from hydrolog.estimation import load_estimator_config
-    from hydrolog.estimation.batch import calibrate
+    from hydrolog.estimation.calibrate import calibrate
     from hydrolog.report.render import write_text_atomic
     from hydrolog.rig import load_rig, rig_to_toml
     from hydrolog.sim import simulate

@@ -1,7 +1,7 @@
 """Estimation studies on the simulated rig, worked as a user works on a real machine.
 
 Every study first runs one empty-arm calibration on the same physical rig (its own noise
-seed), identifies it with :func:`hydrolog.estimation.batch.calibrate` and writes
+seed), identifies it with :func:`hydrolog.estimation.calibrate.calibrate` and writes
 ``calibrated_rig.toml``; every payload run is then estimated with that rig file and, as a
 second column, with the nominal rig file.  With C2 (``controller = "diarc"``, the *_diarc.toml
 recipes) the estimator runs inside the controller, so each rig file gets its own closed-loop run
@@ -72,7 +72,7 @@ def _resolve_rig_path(name):
 def calibrate_job(c: dict, out_dir: str) -> dict:
     """Simulate the empty-arm run, calibrate, write ``calibrated_rig.toml``; returns a report."""
     from hydrolog.estimation import load_estimator_config
-    from hydrolog.estimation.batch import calibrate, calibration_notes
+    from hydrolog.estimation.calibrate import calibrate, calibration_notes
     from hydrolog.report.render import write_text_atomic
     from hydrolog.rig import load_rig, rig_to_toml
 

@@ -14,7 +14,7 @@ from click.testing import CliRunner
 
 from hydrolog.cli.main import cli
 from hydrolog.estimation import estimate_log
-from hydrolog.estimation.batch import calibrate
+from hydrolog.estimation.calibrate import calibrate
 from hydrolog.io import read_log, write_log
 from hydrolog.io.log import Log
 from hydrolog.rig import load_rig

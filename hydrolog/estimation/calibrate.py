@@ -1,0 +1,142 @@
+"""The identification behind ``hydrolog calibrate``: link masses, friction and offsets from an
+empty-arm log, by bounded least squares on the estimator's own filtered regressors
+(:func:`hydrolog.estimation.estimator.log_regressors`) and the verdict's model-fit figures.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from hydrolog.errors import EstimationError
+from hydrolog.estimation.estimator import PayloadEstimator, log_arrays, log_regressors
+from hydrolog.estimation.verdict import fit_allowance, fit_figures
+from hydrolog.model.kernel import THETA
+
+
+def calibrate(log, rig, config=None, offsets: bool = False):
+    """Identify link masses, friction and offsets from an empty-arm log (m_t = 0).
+
+    Batch least squares with bounds (scipy.optimize.lsq_linear, BVLS) on the filtered
+    regressors of the estimator (same filters, same weights): link masses within [0.5, 2] x
+    the starting rig's, friction >= 0, and with ``offsets=True`` the constant torque offsets
+    too.  Offsets are off by default: over point-to-point motion they are nearly collinear
+    with the links' gravity torques (as with the payload's, docs/design.md), and identifying them
+    made the calibrated rig transfer worse to other trajectories on the simulated lab rig
+    (load_switch, 2.5 kg: 2.31 kg with offsets, 2.37 kg without).
+
+    Returns
+    -------
+    rig_out : Rig with the identified link masses, friction (Coulomb, viscous) and offsets
+    report : dict with the nominal and identified values, the residual RMS per joint (N m),
+        the number of samples, and the payload mass that the log itself suggests (should be 0)
+    """
+    from scipy.optimize import lsq_linear
+
+    t, q, pa, pb = log_arrays(log)
+    if "m_true" in log.frame.columns:
+        mt = log.frame["m_true"].to_numpy(float)
+        if np.nanmax(np.abs(mt)) > 0:
+            raise EstimationError(f"{log.meta.source or 'log'}: calibrate needs an empty-arm log, "
+                                  f"but m_true reaches {np.nanmax(mt):g} kg")
+    est = PayloadEstimator(rig, config)
+    y, Phi, good, start, learnable = log_regressors(est, t, q, pa, pb)
+    if learnable.sum() < 200:
+        raise EstimationError(f"{log.meta.source or 'log'}: only {int(learnable.sum())} usable "
+                              f"samples; calibration needs a longer empty-arm run")
+    L = THETA
+    cols = [i for i in range(L.size) if i != L.payload]  # everything but the payload (m_t = 0)
+    w = np.broadcast_to(est.w, (int(learnable.sum()), 4))
+    if est.cfg.v_min > 0:  # the same rows as the estimator: slow joints' rows left out
+        w = np.where(np.abs(Phi[learnable][(slice(None),) + L.diagonal(L.viscous)]) >= est.cfg.v_min,
+                     w, w * est.cfg.rest_weight)
+    A = (Phi[learnable][:, :, cols] * w[:, :, None]).reshape(-1, len(cols))
+    b = (y[learnable] * w).reshape(-1)
+    nom = rig.arm.theta(0.0)
+    # link masses within [0.5, 2] x the rig file (a link the log barely excites, such as the
+    # turret seen only by the slew joint, must not be identified as 0 kg); friction >= 0
+    lo_f = np.full(L.size, -np.inf)
+    hi_f = np.full(L.size, np.inf)
+    lo_f[L.link_masses], hi_f[L.link_masses] = 0.5 * nom[L.link_masses], 2.0 * nom[L.link_masses]
+    lo_f[L.coulomb] = lo_f[L.viscous] = 0.0
+    if not offsets:  # keep the rig file's offsets: identify masses and friction only
+        lo_f[L.offsets], hi_f[L.offsets] = nom[L.offsets] - 1e-12, nom[L.offsets] + 1e-12
+    lo, hi, nominal = lo_f[cols], hi_f[cols], nom[cols]
+    # scale columns so the solver sees comparable magnitudes
+    sc = np.linalg.norm(A, axis=0)
+    sc[sc == 0] = 1.0
+    res = lsq_linear(A / sc, b, bounds=(lo * sc, hi * sc), method="bvls")
+    theta = res.x / sc
+    free = hi > lo + 1e-9
+    theta[~free] = nominal[~free]  # kept: exactly the starting rig file's values
+    r = (b - A @ theta).reshape(-1, 4) / np.where(w > 0, w, np.inf)
+    names = [rig.arm.param_names[i] for i in cols]
+    th = np.zeros(L.size)
+    th[cols] = theta
+    joints = []
+    for i, j in enumerate(rig.joints):
+        link = dataclasses.replace(j.link, mass=float(th[L.link_masses][i]))
+        fr = dataclasses.replace(j.friction, coulomb=float(th[L.coulomb][i]), viscous=float(th[L.viscous][i]),
+                                 offset=float(th[L.offsets][i]))
+        joints.append(dataclasses.replace(j, link=link, friction=fr))
+    src = str(log.meta.source or "a log")
+    rig_out = dataclasses.replace(rig, joints=tuple(joints), calibration=src)
+    # a value on its bound was not told by this log (e.g. a light link's gravity under seal friction)
+
+    def near(bound):
+        return np.isfinite(bound) & (np.abs(theta - bound) <= 1e-9 * np.maximum(1.0, np.abs(bound)))
+
+    on_bound = free & (near(lo) | near(hi))
+    # standard errors of the values the log determined (inside their bounds), s^2 (A^T A)^-1
+    inner = free & ~on_bound
+    se = np.full(len(theta), np.nan)
+    if inner.any():
+        Ai = A[:, inner]
+        dof = max(A.shape[0] - int(inner.sum()), 1)
+        s2 = float(np.sum((b - A @ theta) ** 2)) / dof
+        try:
+            se[inner] = np.sqrt(np.diag(np.linalg.inv(Ai.T @ Ai)) * s2)
+        except np.linalg.LinAlgError:
+            pass
+    status = {}
+    for k, nm in enumerate(names):
+        if not free[k]:
+            status[nm] = "kept"  # not identified: the starting rig file's value
+        elif on_bound[k]:
+            status[nm] = "at_bound"
+        elif np.isfinite(se[k]) and se[k] > 0.5 * max(abs(theta[k]), 1e-12):
+            status[nm] = "poorly_determined"
+        else:
+            status[nm] = "determined"
+    rms = np.sqrt(np.mean(r**2, 0))
+    fit = fit_figures(rms, fit_allowance(est, q[learnable]))
+    report = {"identified": dict(zip(names, map(float, theta))),
+              "at_bound": [nm for nm, hit in zip(names, on_bound) if hit],
+              "status": status,
+              "standard_error": {nm: (float(v) if np.isfinite(v) else None) for nm, v in zip(names, se)},
+              "nominal": dict(zip(names, map(float, nominal))),
+              "residual_rms_Nm": [float(v) for v in rms],
+              "model_fit": fit,
+              "samples": int(learnable.sum()), "log": str(log.meta.source or "")}
+    return rig_out, report
+
+
+#: parameter name prefix -> (joint sub-table, key) in the rig file
+_RIG_KEYS = {"m": ("link", "mass"), "Fc": ("friction", "coulomb"), "Fv": ("friction", "viscous"),
+             "off": ("friction", "offset")}
+
+
+def calibration_notes(report: dict) -> dict[str, str]:
+    """Comments for :func:`hydrolog.rig.rig_to_toml`: what the log told of each identified value."""
+    notes = {}
+    for nm, st in report["status"].items():
+        prefix, i = nm.rsplit("_", 1)
+        table, key = _RIG_KEYS[prefix]
+        se = report["standard_error"].get(nm)
+        text = {"determined": "determined by the log" + (f" (+- {se:.3g})" if se else ""),
+                "poorly_determined": "poorly determined by the log" + (f" (+- {se:.3g})" if se else ""),
+                "at_bound": "NOT determined: the fit left it at its bound",
+                "kept": "NOT identified: the starting rig file's value"}[st]
+        notes[f"joints[{int(i) - 1}].{table}.{key}"] = text
+    return notes
