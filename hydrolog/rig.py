@@ -202,7 +202,7 @@ class Rig:
 # ---------------------------------------------------------------- loading
 
 
-def _build(cls, data: Any, where: str, path: str):
+def build_dataclass(cls, data: Any, where: str, path: str):
     """Build dataclass ``cls`` from a TOML table, naming the key on any error."""
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: '{where or 'top level'}' must be a table")
@@ -229,7 +229,7 @@ def _join(where: str, name: str) -> str:
 def _convert(tp, value, key, path):
     origin = typing.get_origin(tp)
     if dataclasses.is_dataclass(tp):
-        return _build(tp, value, key, path)
+        return build_dataclass(tp, value, key, path)
     if origin is tuple:
         (inner, _) = typing.get_args(tp)
         if not isinstance(value, list):
@@ -329,7 +329,7 @@ def load_rig(path: str | Path) -> Rig:
     data, p = read_toml(path, "rigs", "rig file")
     data = dict(data)
     data.setdefault("source", str(p))
-    rig = _build(Rig, data, "", str(p))
+    rig = build_dataclass(Rig, data, "", str(p))
     _validate(rig, str(p))
     return rig
 

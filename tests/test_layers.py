@@ -25,11 +25,8 @@ _REGISTRY = re.compile(r"^(hydrolog(?:\.\w+)+):\w+$")
 
 #: known violations still to be removed (kind, description); this list only shrinks
 ALLOWED: set[tuple[str, str]] = {
-    ('package cycle', 'hydrolog.io <-> hydrolog.plausibility'),
     ('private name', 'hydrolog.io.convert -> hydrolog.io.canlog._plan'),
     ('private name', 'hydrolog.io.csvlog -> hydrolog.io.matlog._from_rows'),
-    ('private name', 'hydrolog.live.config -> hydrolog.rig._build'),
-    ('upward import', 'hydrolog.io.inspect -> hydrolog.plausibility'),
 }
 
 

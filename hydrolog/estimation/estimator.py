@@ -58,9 +58,9 @@ from hydrolog.estimation.filters import FirstOrderFilter, foh_coeffs, lowpass_ar
 from hydrolog.estimation.regressor import BodyTerms
 from hydrolog.estimation.rls import RLS
 from hydrolog.estimation.verdict import judge, model_fit
+from hydrolog.io.plausibility import check_log
 from hydrolog.metrics.segments import estimate_summary
 from hydrolog.model.kernel import THETA
-from hydrolog.plausibility import check_log
 from hydrolog.step import Sample
 from hydrolog.trace import ESTIMATE_BLOCKS, TraceRecorder, block_columns, trace_log
 

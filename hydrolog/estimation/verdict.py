@@ -2,7 +2,7 @@
 
 What fires (docs/verdicts.md has the table):
 
-- everything :func:`hydrolog.plausibility.check_log` found before estimating;
+- everything :func:`hydrolog.io.plausibility.check_log` found before estimating;
 - no update: the estimator learnt from no sample (``unusable``);
 - the model does not fit (:func:`model_fit`): a joint's torque residual, measured
   ``mu (pa A_a - pb A_b)`` minus the model with the estimated parameters, beyond
@@ -21,7 +21,7 @@ import math
 import numpy as np
 
 from hydrolog.estimation.filters import lowpass_array
-from hydrolog.plausibility import Finding, worst_level
+from hydrolog.io.plausibility import Finding, worst_level
 
 #: a joint's residual RMS above this multiple of its allowance (an RMS, one sigma) does not fit
 FIT_FACTOR = 3.0

@@ -44,7 +44,7 @@ UNITS: dict[str, tuple[str, float]] = {
 #: default plausible range per channel kind (SI), beyond which a value is out of range
 DEFAULT_RANGES: dict[str, tuple[float, float]] = {
     # angles: two turns either way in degrees, so that a log in degrees reaches the rig-aware
-    # check (hydrolog.plausibility), which knows each joint's reach and names the unit
+    # check (hydrolog.io.plausibility), which knows each joint's reach and names the unit
     "q": (-720.0, 720.0),
     "qref": (-720.0, 720.0),
     "pa": (-1.0e6, 1.0e8),           # Pa: -10 bar (sensor offset) .. 1000 bar

@@ -4,7 +4,7 @@
 CAN frames, MAT variables, CSV columns) with their types and counts first, then tries the
 channel map; when that fails the reason is kept and shown next to the listing, together with
 what the map looks for.  Given a rig, the log is also checked against it by
-:func:`hydrolog.plausibility.check_log`, the same checks ``hydrolog estimate`` makes first, so
+:func:`hydrolog.io.plausibility.check_log`, the same checks ``hydrolog estimate`` makes first, so
 both commands report the same findings (docs/verdicts.md).
 """
 
@@ -20,6 +20,7 @@ import pandas as pd
 from hydrolog.errors import ConfigError, LogReadError
 from hydrolog.io.channelmap import channel_kind, load_channel_map
 from hydrolog.io.log import Log, MissingChannelsError, joint_columns
+from hydrolog.io.plausibility import check_log
 from hydrolog.io.registry import detect_format, read_log
 from hydrolog.io.rosmsg import TopicInfo, compact
 
@@ -52,7 +53,7 @@ class InspectResult:
     error : why the log cannot be read as a canonical log (None when it can)
     needs : use -> channels missing for it (estimation, tracking), each with where the map looks
     stats : format, duration_s, rows, sample_period_s, start_time, map
-    plausibility : :class:`hydrolog.plausibility.Plausibility` against ``rig`` (None without
+    plausibility : :class:`hydrolog.io.plausibility.Plausibility` against ``rig`` (None without
         a rig or a readable log); rig : the rig's name
     """
 
@@ -203,8 +204,6 @@ def inspect_log(path, channel_map=None, rig=None) -> InspectResult:
                      start_time=log.meta.start_time, rig=log.meta.rig)
     plaus = None
     if rig is not None and log is not None:
-        from hydrolog.plausibility import check_log
-
         plaus = check_log(log, rig)
     return InspectResult(path=str(p), format=fmt, topics=tuple(topics),
                          channels=tuple(channel_stats(log)) if log is not None else (),

@@ -19,7 +19,7 @@ from hydrolog.errors import LogReadError
 _PER_JOINT = ("q", "pa", "pb", "u", "qref")
 
 #: how a reader's issue about a clock that went back begins after the channel name
-#: (hydrolog.io.align drops the stretch and marks the break; hydrolog.plausibility reports it)
+#: (hydrolog.io.align drops the stretch and marks the break; hydrolog.io.plausibility reports it)
 TIME_WENT_BACK = "time went back"
 
 

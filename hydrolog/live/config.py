@@ -13,7 +13,7 @@ from pathlib import Path
 
 from hydrolog.errors import ConfigError
 from hydrolog.recipes import find, read_toml
-from hydrolog.rig import _build
+from hydrolog.rig import build_dataclass
 
 
 @dataclass(frozen=True)
@@ -95,7 +95,7 @@ def load_live_config(path: str | Path | None = None) -> LiveConfig:
     data, p = read_toml("default" if path is None else path, "live", "live settings file")
     data = dict(data)
     data.setdefault("source", str(p))
-    return validate_config(_build(LiveConfig, data, "", str(p)), str(p))
+    return validate_config(build_dataclass(LiveConfig, data, "", str(p)), str(p))
 
 
 def dbc_path(name_or_path: str | Path) -> Path:

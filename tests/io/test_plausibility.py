@@ -1,4 +1,4 @@
-"""hydrolog.plausibility: logs that are not what the rig file describes, caught before estimating.
+"""hydrolog.io.plausibility: logs that are not what the rig file describes, caught before estimating.
 
 Every case runs on two files of different formats (CSV and MCAP), made from the sample logs
 of two different runs (5 kg and the empty arm), through the readers as a user's file would be.
@@ -14,9 +14,9 @@ import pytest
 
 from hydrolog.io import read_log, write_log
 from hydrolog.io.inspect import inspect_log
-from hydrolog.plausibility import check_log, joint_reach, max_joint_rate
+from hydrolog.io.plausibility import check_log, joint_reach, max_joint_rate
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 SOURCES = [("p2p_5kg.csv", ".csv"), ("p2p_empty.mcap", ".mcap")]
 
 
