@@ -109,7 +109,8 @@ def test_inspect_gives_the_same_findings(tmp_path, originals, rig):
     res = inspect_log(p, rig=rig)
     assert res.verdict == "unusable"
     assert [f.message for f in res.plausibility.findings] == [f.message for f in check_log(read_log(p), rig).findings]
-    assert res.to_dict()["findings"][0]["level"] == "unusable"
+    d = res.to_dict()
+    assert d["findings"][0]["level"] == "unusable" and d["readable"] and not d["usable"]
 
 
 def test_a_few_bad_samples_are_left_out_not_the_log(originals, rig):

@@ -699,6 +699,17 @@ def run_vectorised(est: PayloadEstimator, t, q, pa, pb, keep_regressor=False):
     return out
 
 
+def withheld(stats: dict) -> None:
+    """Blank the figures of an unusable estimate in place: masses, intervals, convergence and
+    errors become None (the verdict and its warnings say why)."""
+    stats.update(mass_kg=None, ci95_kg=[None, None], converged_at_s=None)
+    for seg in stats.get("segments") or []:
+        seg.update(mass_kg=None, ci95_kg=[None, None], settled=False, convergence_s=None, settled_stats=None)
+        for k in ("error_pct", "abs_error_pct", "error_kg"):
+            if k in seg:
+                seg[k] = None
+
+
 def estimate_log(log, rig, config: EstimatorConfig | None = None, vectorised: bool | None = None,
                  keep_regressor: bool = False) -> EstimationResult:
     """Run the payload estimator over a whole log and compute the DESIGN.md figures.
@@ -771,6 +782,8 @@ def estimate_log(log, rig, config: EstimatorConfig | None = None, vectorised: bo
     stats["model_fit"] = fit or None
     verdict, findings = judge(plaus, stats, fit, rig)
     stats["verdict"] = verdict
+    if verdict == "unusable":  # no figure from it, and nothing "converged" (docs/verdicts.md)
+        withheld(stats)
     stats["warnings"] = [f.message for f in findings]
     stats["findings"] = [f.to_dict() for f in findings]
     return EstimationResult(t=t, m_hat=out["m_hat"], m_lo=out["m_lo"], m_hi=out["m_hi"],

@@ -86,7 +86,9 @@ class InspectResult:
 
     def to_dict(self) -> dict[str, Any]:
         return {"path": self.path, "format": self.format, **dict(self.stats),
-                "usable": self.usable, "error": self.error, "verdict": self.verdict,
+                # usable: readable and plausible for the rig; readable: the channel map found it all
+                "usable": self.usable and self.verdict != "unusable", "readable": self.usable,
+                "error": self.error, "verdict": self.verdict,
                 "rig": self.rig,
                 "findings": [f.to_dict() for f in self.plausibility.findings] if self.plausibility else [],
                 "topics": [t.to_dict() for t in self.topics],

@@ -155,7 +155,11 @@ def test_every_sample_rejected_is_an_error(tmp_path):
         assert r.exit_code == 1 and r.stderr.startswith("Error: ") and "learnt from none" in r.stderr, r.output
         assert "Traceback" not in r.output
         r = _estimate(p, "--json")
-        assert r.exit_code == 1 and json.loads(r.stdout)["verdict"] == "unusable"
+        d = json.loads(r.stdout)
+        assert r.exit_code == 1 and d["verdict"] == "unusable"
+        # no figure, and nothing claims to have converged
+        assert d["mass_kg"] is None and d["converged_at_s"] is None and d["updates"] == 0
+        assert all(s["mass_kg"] is None and not s["settled"] for s in d["segments"])
 
 
 def test_doubtful_warns_on_stderr_and_strict_fails(tmp_path, arm2):
