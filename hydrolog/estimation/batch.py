@@ -135,8 +135,16 @@ def calibrate(log, rig, config=None, offsets: bool = False):
     from scipy.optimize import lsq_linear
 
     from hydrolog.estimation.estimator import PayloadEstimator, _log_arrays, log_regressors
+    from hydrolog.plausibility import check_log
 
     t, q, pa, pb = _log_arrays(log)
+    plaus = check_log(log, rig)  # the same checks as an estimate's (docs/verdicts.md)
+    hard = [f for f in plaus.findings if f.level == "unusable"]
+    if hard:
+        raise EstimationError(f"{log.meta.source or 'log'}: cannot calibrate from this log: {hard[0].message}")
+    if plaus.bad.any():
+        q = q.copy()
+        q[plaus.bad] = np.nan  # implausible samples are left out, as in an estimate
     if "m_true" in log.frame.columns:
         mt = log.frame["m_true"].to_numpy(float)
         if np.nanmax(np.abs(mt)) > 0:
@@ -222,7 +230,8 @@ def calibrate(log, rig, config=None, offsets: bool = False):
               "nominal": dict(zip(names, map(float, nominal))),
               "residual_rms_Nm": [float(v) for v in rms],
               "model_fit": fit,
-              "samples": int(learnable.sum()), "log": str(log.meta.source or "")}
+              "samples": int(learnable.sum()), "log": str(log.meta.source or ""),
+              "findings": [f.to_dict() for f in plaus.findings]}
     return rig_out, report
 
 

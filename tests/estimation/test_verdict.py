@@ -186,3 +186,14 @@ def test_a_wrong_unit_is_an_error_naming_the_map_unit(tmp_path):
     assert r.exit_code == 1 and 'unit = "bar"' in r.stderr and r.stdout == ""
     r = CliRunner().invoke(cli, ["inspect", str(p)])
     assert r.exit_code == 0 and 'unit = "bar"' in r.output and "not usable for estimation" in r.output
+
+
+def test_calibrate_refuses_a_log_in_the_wrong_unit(tmp_path):
+    log = read_log(SAMPLES / "p2p_empty.mcap")
+    fr = log.frame.copy()
+    fr["t"] = fr["t"] * 1000.0  # a clock in ms
+    p = tmp_path / "ms.csv"
+    write_log(Log(fr, log.meta), p)
+    out = tmp_path / "cal.toml"
+    r = CliRunner().invoke(cli, ["calibrate", str(p), "-o", str(out)])
+    assert r.exit_code == 1 and 'unit = "ms"' in r.output and not out.exists(), r.output
