@@ -20,7 +20,8 @@ import it.  Every bound is derived from the rig file:
 - pressures: between ``-(1 bar + 5 sigma)`` (a gauge sensor at vacuum) and the sensors' full
   scale ``pressure_max`` (+2 % + 5 sigma); and a moving arm's chamber pressures must reach
   2 % of the supply pressure: when their 99th percentile does not but it would in bar (kPa,
-  MPa, psi, mbar) the unit is named.
+  MPa, psi, mbar) the unit is named; the supply channel's median between half the relief
+  setting and the relief's full-flow pressure (+10 %) (a doubt about the rig file, not the log).
 
 A channel whose finite samples lie more than half outside its bounds (or whose steps exceed
 the rate more than a fifth of the time) is implausible throughout; fewer bad samples are
@@ -349,8 +350,25 @@ def _check_pressures(log, rig, findings, bad, implausible, bounds):
             if share:
                 findings.append(Finding("pressure", "doubtful", f"{c}: {share:.1%} of the supply readings lie "
                                                                 f"outside {what}; check its unit and sensor", (c,)))
+            elif np.isfinite(v).any():
+                _check_supply(c, v, rig, findings, bounds)
             continue
         _judge(c, v, out, (lo, hi), "pressure", rig, findings, bad, implausible, units={}, what=what)
+
+
+def _check_supply(c, v, rig, findings, bounds):
+    """The supply's median against the rig's: between half the relief setting (a pump that
+    sags under flow) and the relief's full-flow pressure ``supply + pump_flow / relief_gain``
+    plus 10 % and five sigma of the sensor noise."""
+    h = rig.hydraulics
+    top = 1.1 * (h.supply_pressure + h.pump_flow / h.relief_gain) + 5.0 * rig.sensors.pressure_noise
+    med = float(np.nanmedian(v))
+    bounds["supply_median_pa"] = med
+    if not 0.5 * h.supply_pressure <= med <= top:
+        findings.append(Finding("pressure", "doubtful",
+                                f"{c}: the supply reads {med / 1e5:.4g} bar (median) where the rig file's relief "
+                                f"valve opens at {h.supply_pressure / 1e5:g} bar: check that the rig file belongs "
+                                f"to this machine", (c,)))
 
 
 def _recognise_pressure(v, lo, hi, supply):

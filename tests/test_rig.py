@@ -55,3 +55,32 @@ def test_toml_round_trip(rig, tmp_path):
     p.write_text(rig_to_toml(rig, header="copy"))
     again = load_rig(p)
     assert again.replace(source="") == rig.replace(source="")
+
+
+def test_tolerances_have_defaults_and_are_checked(tmp_path):
+    import re
+
+    text = re.sub(r"\[tolerances\].*?\n\n", "", _text(), flags=re.S)  # a file without the table
+    p = tmp_path / "r.toml"
+    p.write_text(text)
+    assert "[tolerances]" not in text and load_rig(p).tolerances == load_rig("lab4dof").tolerances
+    p.write_text(_text().replace("friction = 0.30 ", "friction = 1.5 "))
+    with pytest.raises(ConfigError, match=r"'tolerances\.friction' must be >= 0 and below 1"):
+        load_rig(p)
+    p.write_text(_text().replace("link_mass = 0.10 ", "link_mass = 0.25 "))
+    assert load_rig(p).tolerances.link_mass == 0.25
+
+
+def test_wider_tolerances_widen_an_uncalibrated_interval_only(tmp_path, rig):
+    import dataclasses
+    from pathlib import Path
+
+    from hydrolog.estimation import estimate_log
+    from hydrolog.io import read_log
+
+    log = read_log(Path(__file__).resolve().parent.parent / "sample_logs" / "p2p_5kg.csv")
+    wide = rig.replace(tolerances=dataclasses.replace(rig.tolerances, link_mass=0.2))
+    base, wider = (estimate_log(log, r).stats["ci95_tolerance_kg"] for r in (rig, wide))
+    assert wider == pytest.approx(2 * base, rel=1e-6) and base > 0
+    cal = wide.replace(calibration="a log")
+    assert estimate_log(log, cal).stats["ci95_tolerance_kg"] == 0.0

@@ -82,6 +82,7 @@ def test_a_second_arm_with_its_own_rig_file_is_ok_and_with_the_lab_one_doubtful(
     assert not fit["fits"]
     msg = next(w for w in wrong.stats["warnings"] if "does not describe" in w)
     assert f"joint {rig.joints[fit['worst_joint'] - 1].name}'s torque residual" in msg
+    assert any("the supply reads" in w for w in wrong.stats["warnings"])  # 140 bar against 80
 
 
 def test_the_lab_sample_with_the_second_arms_rig_file_is_doubtful(arm2):
