@@ -37,7 +37,7 @@ the interval's variance unless the rig file is calibrated (docs/verdicts.md).
 Excitation: ``1 / (R_11 P_11)`` with R_11 the payload's own weighted information: the share
 of the payload's information that the other estimated parameters do not explain (one over
 the variance inflation factor).  1 is perfect; near 0 the payload is collinear with the
-others (a constant offset over point-to-point motion, DESIGN.md) and the estimate wanders.
+others (a constant offset over point-to-point motion, docs/design.md) and the estimate wanders.
 """
 
 from __future__ import annotations
@@ -499,6 +499,16 @@ class EstimationResult:
         """One entry per constant-load stretch (t_start, t_end, mass_kg, ci95_kg, ...)."""
         return self.stats["segments"]
 
+    @property
+    def verdict(self) -> str | None:
+        """Whether the estimate can be trusted (``ok``...; docs/verdicts.md)."""
+        return self.stats.get("verdict")
+
+    @property
+    def warnings(self) -> list:
+        """Why not, one entry per check that fired (docs/verdicts.md)."""
+        return self.stats.get("warnings", [])
+
     def to_dict(self) -> dict[str, Any]:
         """The ``hydrolog estimate --json`` object."""
         return dict(self.stats)
@@ -512,7 +522,7 @@ class EstimationResult:
         return pd.DataFrame(d)
 
     def to_trace(self):
-        """A Log with the input columns plus the estimator's (interfaces.md "Trace")."""
+        """A Log with the input columns plus the estimator's (docs/design.md, "Traces")."""
         from hydrolog.io.log import Log
 
         fr = self.to_frame().drop(columns="t")
@@ -716,7 +726,7 @@ def withheld(stats: dict) -> None:
 
 def estimate_log(log, rig, config: EstimatorConfig | None = None, vectorised: bool | None = None,
                  keep_regressor: bool = False) -> EstimationResult:
-    """Run the payload estimator over a whole log and compute the DESIGN.md figures.
+    """Run the payload estimator over a whole log and compute the docs/design.md figures.
 
     Parameters
     ----------
