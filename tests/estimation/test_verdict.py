@@ -82,6 +82,7 @@ def test_a_second_arm_with_its_own_rig_file_is_ok_and_with_the_lab_one_doubtful(
     assert not fit["fits"]
     msg = next(w for w in wrong.stats["warnings"] if "does not describe" in w)
     assert f"joint {rig.joints[fit['worst_joint'] - 1].name}'s torque residual" in msg
+    assert any("the supply reads" in w for w in wrong.stats["warnings"])  # 140 bar against 80
 
 
 def test_the_lab_sample_with_the_second_arms_rig_file_is_doubtful(arm2):
@@ -155,7 +156,11 @@ def test_every_sample_rejected_is_an_error(tmp_path):
         assert r.exit_code == 1 and r.stderr.startswith("Error: ") and "learnt from none" in r.stderr, r.output
         assert "Traceback" not in r.output
         r = _estimate(p, "--json")
-        assert r.exit_code == 1 and json.loads(r.stdout)["verdict"] == "unusable"
+        d = json.loads(r.stdout)
+        assert r.exit_code == 1 and d["verdict"] == "unusable"
+        # no figure, and nothing claims to have converged
+        assert d["mass_kg"] is None and d["converged_at_s"] is None and d["updates"] == 0
+        assert all(s["mass_kg"] is None and not s["settled"] for s in d["segments"])
 
 
 def test_doubtful_warns_on_stderr_and_strict_fails(tmp_path, arm2):
@@ -182,3 +187,14 @@ def test_a_wrong_unit_is_an_error_naming_the_map_unit(tmp_path):
     assert r.exit_code == 1 and 'unit = "bar"' in r.stderr and r.stdout == ""
     r = CliRunner().invoke(cli, ["inspect", str(p)])
     assert r.exit_code == 0 and 'unit = "bar"' in r.output and "not usable for estimation" in r.output
+
+
+def test_calibrate_refuses_a_log_in_the_wrong_unit(tmp_path):
+    log = read_log(SAMPLES / "p2p_empty.mcap")
+    fr = log.frame.copy()
+    fr["t"] = fr["t"] * 1000.0  # a clock in ms
+    p = tmp_path / "ms.csv"
+    write_log(Log(fr, log.meta), p)
+    out = tmp_path / "cal.toml"
+    r = CliRunner().invoke(cli, ["calibrate", str(p), "-o", str(out)])
+    assert r.exit_code == 1 and 'unit = "ms"' in r.output and not out.exists(), r.output
