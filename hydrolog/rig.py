@@ -16,6 +16,8 @@ from pathlib import Path
 from typing import Any
 
 from hydrolog.errors import ConfigError
+from hydrolog.model.actuators import ActuatorSet
+from hydrolog.model.dynamics import Arm
 from hydrolog.recipes import RECIPES, read_toml  # noqa: F401 (RECIPES re-exported)
 
 
@@ -184,15 +186,11 @@ class Rig:
     @cached_property
     def arm(self):
         """The rigid-body model (eq. 1, 3, 6-7) of this rig."""
-        from hydrolog.model.dynamics import Arm
-
         return Arm.from_rig(self)
 
     @cached_property
     def actuators(self):
         """Actuator geometry l(q), mu(q) and areas, vectorised over joints (eq. 2)."""
-        from hydrolog.model.actuators import ActuatorSet
-
         return ActuatorSet.from_rig(self)
 
     def replace(self, **changes) -> "Rig":
@@ -297,8 +295,6 @@ def _validate(rig: Rig, path: str) -> None:
     if not 0 <= h.tank_pressure < h.supply_pressure:
         bad("hydraulics.tank_pressure", "must be in [0, supply_pressure)")
     # every joint's range must fit in its actuator's stroke
-    from hydrolog.model.actuators import ActuatorSet
-
     acts = ActuatorSet.from_rig(rig)
     import numpy as np
 

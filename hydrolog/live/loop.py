@@ -33,6 +33,7 @@ import pandas as pd
 
 from hydrolog.errors import LiveError
 from hydrolog.estimation import PayloadEstimator
+from hydrolog.io.log import Log, LogMeta
 from hydrolog.live.adapter import CanCodec, SampleAssembler
 from hydrolog.live.safety import Safety
 from hydrolog.live.watchdog import Watchdog
@@ -113,8 +114,6 @@ class LiveResult:
 
     def to_log(self, meta_extra: Mapping[str, Any] | None = None):
         """The record as a hydrolog Log (meta.extra["kind"] = "live")."""
-        from hydrolog.io.log import Log, LogMeta
-
         extra = {"kind": "live", "events": list(self.stats.get("events", [])),
                  "live": {k: v for k, v in self.stats.items() if k != "events"}}
         extra.update(meta_extra or {})

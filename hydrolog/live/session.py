@@ -14,8 +14,10 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 from hydrolog.errors import LiveError
+from hydrolog.io.channelmap import load_channel_map
 from hydrolog.live.adapter import CanCodec
 from hydrolog.live.config import LiveConfig, dbc_path
+from hydrolog.live.emulator import RigEmulator
 from hydrolog.live.loop import LiveLoop, LiveResult, StopRequested
 from hydrolog.metrics.segments import estimate_summary
 
@@ -54,8 +56,6 @@ def make_codec(rig, config: LiveConfig, dbc=None, channel_map=None) -> CanCodec:
     """The CanCodec of ``dbc`` (a path or a recipes/dbc name; default the settings' DBC)."""
     cmap = None
     if channel_map is not None:
-        from hydrolog.io.channelmap import load_channel_map
-
         cmap = load_channel_map(channel_map)
         if dbc is None and cmap.dbc:
             dbc = cmap.dbc_path()
@@ -130,8 +130,6 @@ def run_emulated(rig, scenario, controller, config: LiveConfig, codec: CanCodec,
     channel : virtual bus channel (default: a fresh unique one)
     live_bus : a bus to use on the live side instead of a new virtual one (fault tests)
     """
-    from hydrolog.live.emulator import RigEmulator
-
     duration = float(scenario.duration if duration is None else duration)
     lockstep = lockstep and not observe_only
     channel = channel or f"hydrolog-{uuid.uuid4().hex[:12]}"

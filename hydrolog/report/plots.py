@@ -25,6 +25,8 @@ import matplotlib
 matplotlib.use("Agg", force=False)
 from matplotlib.figure import Figure  # noqa: E402
 
+from hydrolog.model.kinematics import load_point
+
 RAD2DEG = 180.0 / np.pi
 PA2BAR = 1e-5
 M2CM = 100.0
@@ -254,8 +256,6 @@ def figure_joint_errors(trace) -> Figure:
 
 def figure_load_point_error(trace, rig) -> Figure:
     """Load-point error in x, y, z (needs q, qref and the rig's geometry)."""
-    from hydrolog.model.kinematics import load_point
-
     f = trace.frame
     q = f[_cols(f, "q")].to_numpy(float)
     qref = f[_cols(f, "qref")].to_numpy(float)

@@ -19,6 +19,7 @@ import numpy as np
 from hydrolog.control.base import make_controller
 from hydrolog.errors import ConfigError
 from hydrolog.io.log import Log, LogMeta
+from hydrolog.recipes import label
 from hydrolog.rig import Rig, load_rig
 from hydrolog.sim.perturb import LAB_RIG_SEED, PhysicalRig, nominal_rig, perturb_rig
 from hydrolog.sim.plant import DEFAULT_DT, Plant
@@ -184,8 +185,6 @@ def simulate(scenario, rig=None, controller="pid", load_mass=None, load_schedule
 
 def _short_path(path: str) -> str:
     """A packaged recipe as ``recipes/<kind>/<file>`` (so logs do not carry the machine's layout)."""
-    from hydrolog.recipes import label
-
     return label(path)
 
 

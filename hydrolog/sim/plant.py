@@ -47,6 +47,7 @@ from hydrolog.rig import Rig
 from hydrolog.sim import fast as fastpath
 from hydrolog.sim.fast import IDEAL_SIGN_BAND
 from hydrolog.sim.perturb import PhysicalRig, nominal_rig
+from hydrolog.sim.sensors import measure
 
 #: N/m and N s/m: end stop spring and damper (steel stop behind an oil cushion)
 END_STOP_STIFFNESS = 5.0e7
@@ -446,6 +447,4 @@ class Plant:
 
     def measure(self, rng=None, sensors=None):
         """What the rig's sensors read now (see :func:`hydrolog.sim.sensors.measure`)."""
-        from hydrolog.sim.sensors import measure
-
         return measure(self.state, self.rig.sensors if sensors is None else sensors, rng)

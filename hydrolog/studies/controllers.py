@@ -27,8 +27,15 @@ from pathlib import Path
 
 import numpy as np
 
+from hydrolog.control.diarc import load_diarc_config
 from hydrolog.errors import ConfigError
+from hydrolog.estimation import estimate_log, load_estimator_config
+from hydrolog.estimation.calibrate import calibrate
 from hydrolog.metrics.tracking import tracking_figures
+from hydrolog.model.hydraulics import a_o
+from hydrolog.report.render import Section, write_text_atomic
+from hydrolog.rig import load_rig, rig_to_toml
+from hydrolog.sim import load_scenario, simulate
 from hydrolog.studies.output import (figure_joint_errors_compare, fmt, recipe_value, series, table as _table,
                                      write_study)
 
@@ -68,12 +75,6 @@ def calibrate_rig(recipe: dict, out: Path) -> dict | None:
         raise ConfigError(f"{recipe.get('_source', 'study recipe')}: 'calibrate' must be true or false")
     if not flag:
         return None
-    from hydrolog.estimation import load_estimator_config
-    from hydrolog.estimation.calibrate import calibrate
-    from hydrolog.report.render import write_text_atomic
-    from hydrolog.rig import load_rig, rig_to_toml
-    from hydrolog.sim import simulate
-
     rig = load_rig(_get(recipe, "rig", "lab4dof", str))
     scen = _get(recipe, "calibration_scenario", "paper_p2p", str)
     seed = _get(recipe, "calibration_seed", 100, int)
@@ -90,9 +91,6 @@ def calibrate_rig(recipe: dict, out: Path) -> dict | None:
 
 def run_job(job: dict) -> dict:
     """Simulate one closed-loop run and take its tracking (and, for DIARC, estimate) figures."""
-    from hydrolog.rig import load_rig
-    from hydrolog.sim import simulate
-
     rig = load_rig(job["rig"])
     if job.get("sample_time"):
         rig = rig.replace(sample_time=float(job["sample_time"]))
@@ -125,8 +123,6 @@ def run_job(job: dict) -> dict:
     if job["controller"].startswith("diarc") and job.get("estimate", True):
         # the closed-loop estimate: replaying the log through the same estimator gives exactly
         # what DIARC's indirect part had (tests/test_replay.py)
-        from hydrolog.estimation import estimate_log
-
         mr = (job.get("options") or {}).get("model_rig")
         est_rig = load_rig(mr).replace(sample_time=rig.sample_time) if mr else rig  # C2's own model
         est = estimate_log(log, est_rig)
@@ -149,8 +145,6 @@ def hydraulic_frequencies(rig, q, load_mass: float = 0.0):
     omega_h = sqrt(beta A_O mu^2 / M_ii): the oil columns' stiffness (eq. 4: beta A_O mu^2,
     N m/rad) against the joint's own inertia (diagonal of M(q) with the payload).
     """
-    from hydrolog.model.hydraulics import a_o
-
     acts = rig.actuators
     q = np.asarray(q, float)
     Va, Vb = acts.chamber_volumes(acts.piston_position(q))
@@ -216,8 +210,6 @@ def run_controllers(recipe: dict, out: Path, jobs: int = 2) -> dict:
     table = {LABELS[c]: _aggregate([r for r in main if r["controller"] == c]) for c in ctrls}
     acc = controllers_acceptance(table)
 
-    from hydrolog.report.render import Section
-
     title = f"Section 4 on the simulated rig: {scenario}, C1 / C2 / C3"
     intro = (f"Non-ideal plant (the lab's rig, noise seeds {seeds}), sample time from the rig file; C2 and C3 "
              + ("use the rig file calibrated on an empty-arm run (calibrated_rig.toml), " if cal else
@@ -252,10 +244,6 @@ def run_controllers(recipe: dict, out: Path, jobs: int = 2) -> dict:
                 Section("Acceptance", text="\n\n".join(notes), figures=["tracking_errors"])]
     t1 = [r for r in results if r.get("label") == "table1"]
     if t1:
-        from hydrolog.control.diarc import load_diarc_config
-        from hydrolog.rig import load_rig
-        from hydrolog.sim import load_scenario
-
         rg = load_rig(base["rig"])
         sc = load_scenario(scenario)
         q0 = sc.trajectory.evaluate(np.array([0.0]))[0][0]
@@ -339,8 +327,6 @@ def run_handling_tracking(recipe: dict, out: Path, jobs: int = 2) -> dict:
             row["final_kg"] = e["final_kg"]
         rows.append(row)
     acc = handling_acceptance(rows)
-    from hydrolog.report.render import Section
-
     who = LABELS.get(ctrl, ctrl)
     title = f"Set 2 (handling) with {who} on the simulated rig: {scenario}"
     intro = (f"Payload picked at {pick:g} s; " + ("the controller's model and estimator use the rig file "

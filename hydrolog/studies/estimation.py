@@ -33,6 +33,12 @@ from pathlib import Path
 import numpy as np
 
 from hydrolog.errors import ConfigError
+from hydrolog.estimation import estimate_log, load_estimator_config
+from hydrolog.estimation.calibrate import calibrate, calibration_notes
+from hydrolog.io import read_log, write_log
+from hydrolog.report.render import Section, write_text_atomic
+from hydrolog.rig import load_rig, rig_to_toml
+from hydrolog.sim import simulate
 from hydrolog.studies.output import (figure_estimate_errors, figure_payload_runs, recipe_value, series, table,
                                      write_study)
 from hydrolog.studies.output import fmt as _f
@@ -61,8 +67,6 @@ def _common(recipe):
 
 
 def _resolve_rig_path(name):
-    from hydrolog.rig import load_rig
-
     return load_rig(name).source
 
 
@@ -71,11 +75,6 @@ def _resolve_rig_path(name):
 
 def calibrate_job(c: dict, out_dir: str) -> dict:
     """Simulate the empty-arm run, calibrate, write ``calibrated_rig.toml``; returns a report."""
-    from hydrolog.estimation import load_estimator_config
-    from hydrolog.estimation.calibrate import calibrate, calibration_notes
-    from hydrolog.report.render import write_text_atomic
-    from hydrolog.rig import load_rig, rig_to_toml
-
     rig = load_rig(c["rig"])
     log = _simulate_cached({"scenario": c["calibration_scenario"], "rig": c["rig"], "controller": c["controller"],
                             "mass": 0.0, "duration": c["calibration_duration"], "rig_seed": c["rig_seed"],
@@ -100,9 +99,6 @@ def _simulate_cached(job: dict, nominal):
     """simulate() the job's run, or read it back from ``job['log_cache']`` (a folder) if an
     earlier study wrote it there (the recipe's ``log_cache`` key: re-estimating is then cheap)."""
     import hashlib
-
-    from hydrolog.io import read_log, write_log
-    from hydrolog.sim import simulate
 
     key = {k: job.get(k) for k in ("scenario", "rig", "controller", "mass", "load_schedule", "duration",
                                    "rig_seed", "seed")}
@@ -143,9 +139,6 @@ def run_job(job: dict) -> dict:
     Returns the per-rig segments, events, excitation, the settled samples of each segment
     (for pooled Table 3 statistics) and the estimate sampled at ``job['probe_times']``.
     """
-    from hydrolog.estimation import estimate_log, load_estimator_config
-    from hydrolog.rig import load_rig
-
     nominal = load_rig(job["rig"])
     closed = closed_loop(job)
     log = None if closed else _simulate_cached(job, nominal)
@@ -366,8 +359,6 @@ def run_table3(recipe: dict, out: Path, jobs: int = 2) -> dict:
     results = _run_all(jl, jobs)
     data = {"kind": "table3", "recipe": recipe.get("_source"), "scenario": scenario,
             "rig_seed": c["rig_seed"], "seeds": seeds, "calibration": cal, "rigs": {}}
-    from hydrolog.report.render import Section
-
     title = f"Table 3 on the simulated rig: {scenario}, {len(seeds)} noise seeds per payload"
     sections = [Section("Setup", text=f"Rig seed: {c['rig_seed'] if c['rig_seed'] is not None else 'the lab default'}; "
                         f"controller {c['controller']}; calibration run seed {c['calibration_seed']} -> "
@@ -458,8 +449,6 @@ def run_load_changes(recipe: dict, out: Path, jobs: int = 2) -> dict:
     results = _run_all(jl, jobs)
     data = {"kind": "load_changes", "recipe": recipe.get("_source"), "rig_seed": c["rig_seed"],
             "calibration": cal, "rigs": {}}
-    from hydrolog.report.render import Section
-
     title = f"Load changes on the simulated rig ({', '.join(scenarios)}; {len(seeds)} seeds)"
     sections = []
     headers = ["Scenario", "Seed", "t change s", "kg", "Detected after s", "Re-converged after s", "False alarms"]
@@ -515,8 +504,6 @@ def run_handling(recipe: dict, out: Path, jobs: int = 2) -> dict:
     results = _run_all(jl, jobs)
     data = {"kind": "handling", "recipe": recipe.get("_source"), "rig_seed": c["rig_seed"],
             "calibration": cal, "probe_time_s": tp, "rigs": {}}
-    from hydrolog.report.render import Section
-
     title = f"Handling (Set 2) on the simulated rig: {scenario}"
     sections = []
     headers = ["Mass kg", "Seed", f"m_hat at {tp:g} s", "Error %", f"Max error % after {tp:g} s", "Final kg"]

@@ -16,6 +16,9 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from hydrolog.errors import ConfigError
+from hydrolog.report.plots import (plot_estimate_error, plot_joint_error, plot_payload,
+                                   transitions_from_segments, unsettled_from_segments)
+from hydrolog.report.render import Table, write_report
 
 # ---------------------------------------------------------------- recipe values
 
@@ -76,8 +79,6 @@ def table(caption: str, headers: Sequence[str], rows: Sequence[Sequence[Any]], n
     """A :class:`hydrolog.report.render.Table` of already formatted ``rows`` under ``headers``."""
     import pandas as pd
 
-    from hydrolog.report.render import Table
-
     return Table(caption, pd.DataFrame([list(r) for r in rows], columns=list(headers)), note)
 
 
@@ -87,8 +88,6 @@ def write_study(out: Path, kind: str, title: str, sections: Sequence, data: Mapp
 
     Returns the :class:`hydrolog.report.render.ReportFiles`.
     """
-    from hydrolog.report.render import write_report
-
     return write_report(out, title, sections, figures=figures, summary=data, captions=captions,
                         basename=kind, summary_name=f"{kind}.json")
 
@@ -115,8 +114,6 @@ def figure_joint_errors_compare(runs: Mapping[str, Mapping], title: str):
     """
     from matplotlib.figure import Figure
 
-    from hydrolog.report.plots import plot_joint_error
-
     fig = Figure(figsize=(10, 5.2), layout="constrained")
     axes = fig.subplots(2, 2, squeeze=False).ravel()
     for k, (label, s) in enumerate(runs.items()):
@@ -131,8 +128,6 @@ def figure_estimate_errors(groups: Mapping[str, tuple], title: str):
     """Estimate minus truth per run, one marker per group (rig file): ``groups`` maps a label
     to ``(m_true, m_est)`` arrays of shape (R,), kg."""
     from matplotlib.figure import Figure
-
-    from hydrolog.report.plots import plot_estimate_error
 
     fig = Figure(figsize=(8, 4.0), layout="constrained")
     ax = fig.subplots()
@@ -149,8 +144,6 @@ def figure_payload_runs(runs: Mapping[str, Mapping], title: str):
     ``m_true`` (kg) plus ``events`` (s) and ``segments`` (the ``estimate --json`` segments).
     """
     from matplotlib.figure import Figure
-
-    from hydrolog.report.plots import plot_payload, transitions_from_segments, unsettled_from_segments
 
     fig = Figure(figsize=(10, 3.2 * max(1, len(runs)) + 0.4), layout="constrained")
     axes = fig.subplots(max(1, len(runs)), 1, squeeze=False).ravel()
