@@ -479,8 +479,8 @@ class EstimationResult:
 
     # the ``estimate --json`` figures by name (``hydrolog.EstimateResult`` is this class)
     @property
-    def mass_kg(self) -> float:
-        """The payload estimate at the log's end, kg."""
+    def mass_kg(self) -> float | None:
+        """The payload estimate at the log's end, kg (None when the verdict is unusable)."""
         return self.stats["mass_kg"]
 
     @property
