@@ -56,6 +56,12 @@ def convergence_index(m_hat, m: float):
     return 0 if len(bad) == 0 else int(bad[-1] + 1)
 
 
+def covered(m_lo, m_hi, m: float, tol: float = 0.0):
+    """Whether the 95 % interval holds the reference ``m`` (kg) at each sample, shape (N,) bool:
+    ``m_lo - tol <= m <= m_hi + tol`` (``tol``, kg, for reading back rounded intervals)."""
+    return (np.asarray(m_lo) <= m + tol) & (m - tol <= np.asarray(m_hi))
+
+
 def settled_stats(m_hat, m: float, m_lo=None, m_hi=None) -> dict:
     """Table 3 figures of the settled samples ``m_hat`` (kg) against the reference ``m``."""
     x = np.asarray(m_hat, float)
@@ -66,7 +72,7 @@ def settled_stats(m_hat, m: float, m_lo=None, m_hi=None) -> dict:
          "error_avg_pct": pct(avg), "error_max_pct": pct(mx), "error_min_pct": pct(mn),
          "abs_error_avg_pct": None if pct(avg) is None else abs(pct(avg))}
     if m_lo is not None:
-        d["coverage"] = float(np.mean((np.asarray(m_lo) <= m) & (m <= np.asarray(m_hi))))
+        d["coverage"] = float(np.mean(covered(m_lo, m_hi, m)))
     return d
 
 

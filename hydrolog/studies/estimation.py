@@ -36,6 +36,7 @@ from hydrolog.errors import ConfigError
 from hydrolog.estimation import estimate_log, load_estimator_config
 from hydrolog.estimation.calibrate import calibrate, calibration_notes
 from hydrolog.io import read_log, write_log
+from hydrolog.metrics.segments import covered as in_interval
 from hydrolog.report.render import Section, write_text_atomic
 from hydrolog.rig import load_rig, rig_to_toml
 from hydrolog.sim import simulate
@@ -165,12 +166,12 @@ def run_job(job: dict) -> dict:
             k1 = int(np.searchsorted(res.t, s["t_start_s"] + COVERAGE_FROM_S - 1e-9))
             m = s.get("true_mass_kg")
             late.append(None if m is None or k1 >= i1 else {
-                "n": i1 - k1, "covered": int(np.sum((res.m_lo[k1:i1] <= m + 1e-12) & (m - 1e-12 <= res.m_hi[k1:i1])))})
+                "n": i1 - k1, "covered": int(np.sum(in_interval(res.m_lo[k1:i1], res.m_hi[k1:i1], m, tol=1e-12)))})
             if s["settled"]:
                 k0 = int(np.searchsorted(res.t, s["t_start_s"] + s["convergence_s"] - 1e-9))
                 settled.append({"m_hat": res.m_hat[k0:i1].tolist(),
-                                "covered": int(np.sum((res.m_lo[k0:i1] <= s["true_mass_kg"] + 1e-12)
-                                                      & (s["true_mass_kg"] - 1e-12 <= res.m_hi[k0:i1])))})
+                                "covered": int(np.sum(in_interval(res.m_lo[k0:i1], res.m_hi[k0:i1],
+                                                                  s["true_mass_kg"], tol=1e-12)))})
             else:
                 settled.append(None)
         probes = {}
