@@ -17,7 +17,6 @@ removes the ``e^(-t/sigma) x(0)`` transient that the paper discusses after eq. 3
 from __future__ import annotations
 
 import numpy as np
-from scipy.signal import lfilter
 
 
 def foh_coeffs(sigma: float, h: float) -> tuple[float, float, float]:
@@ -42,6 +41,8 @@ def lowpass_array(x, sigma: float, h: float, x0=None):
     Starts at rest on ``x0`` (default ``x[0]``): the same numbers as repeated
     :func:`lowpass_step` from ``xf = x[0]``.
     """
+    from scipy.signal import lfilter  # ~1 s of import: only the offline path needs it
+
     x = np.asarray(x, float)
     a, b0, b1 = foh_coeffs(sigma, h)
     x0 = x[0] if x0 is None else np.asarray(x0, float)
