@@ -1,10 +1,11 @@
 """The physical rig: the nominal rig file perturbed the way a real machine differs from it.
 
-DESIGN.md ("The reference rig and the honest simulator"): link masses and inertias +-10 %,
+docs/design.md ("The reference rig and the honest simulator"): link masses and inertias +-10 %,
 friction +-30 %, bulk modulus +-20 %, valve gains +-10 %, drawn deterministically from a rig
 seed.  The spreads are the rig file's own ``[tolerances]`` (:class:`hydrolog.rig.Tolerances`,
-whose defaults are those figures): the machine lies where its file says it may.  :data:`LAB_RIG_SEED` stands for "the lab's rig": every run without ``--rig-seed``
-comes from this one machine, as in a lab.
+whose defaults are those figures): the machine lies where its file says it may.
+:data:`LAB_RIG_SEED` stands for "the lab's rig": every run without ``--rig-seed`` comes from
+this one machine, as in a lab.
 """
 
 from __future__ import annotations
