@@ -15,7 +15,8 @@
    real-time mode (watchdog of 4 periods and the overrun check armed): does it hold on this
    machine?
 
-Prints mean, median, p99 and max in ms, and the share of the 25 ms period.
+Prints mean, median, p99 and max in ms, and the share of the 25 ms period, of the wall clock
+and of the thread's CPU time per sample (less sensitive to a shared machine's load).
 """
 
 from __future__ import annotations
@@ -52,8 +53,10 @@ def time_loop(rig, codec, config, controller_name, frames, observe_only=False):
     safety = Safety(rig, config.safety)
     asm = SampleAssembler(codec, rig.sample_time, require_reference=not observe_only)
     cost = np.empty(len(frames))
+    cpu = np.empty(len(frames))
     for k, period in enumerate(frames):
         t0 = time.perf_counter()
+        c0 = time.thread_time()
         sample = None
         for fid, data in period:
             sample = asm.push(fid, codec.decode(fid, data)) or sample
@@ -62,9 +65,10 @@ def time_loop(rig, codec, config, controller_name, frames, observe_only=False):
         if u_send is not None:
             codec.encode_command(u_send)
         cost[k] = time.perf_counter() - t0
+        cpu[k] = time.thread_time() - c0
         if why is not None:
             raise SystemExit(f"sample {k} stopped the loop: {why}")
-    return cost
+    return cost, cpu
 
 
 def report(name, cost, period):
@@ -117,9 +121,15 @@ def main():
         codec.encode_command(np.full(4, 1.234))
         enc[k] = time.perf_counter() - t1
     report("encode only", enc, rig.sample_time)
-    report("observe-only", time_loop(rig, codec, config, None, frames, observe_only=True), rig.sample_time)
-    for name in args.controllers.split(","):
-        report(name, time_loop(rig, codec, config, name, frames), rig.sample_time)
+    # wall clock per sample, and the thread's CPU time (what one unshared core would take: on a
+    # loaded machine the wall figure's tail is the scheduler's, not the code's)
+    import os
+
+    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
+    for name in [None] + args.controllers.split(","):
+        wall, cpu = time_loop(rig, codec, config, name, frames, observe_only=name is None)
+        report(name or "observe-only", wall, rig.sample_time)
+        report(f"{name or 'observe-only'} CPU", cpu, rig.sample_time)
 
     if args.bus:
         from hydrolog.control import make_controller
