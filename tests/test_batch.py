@@ -97,3 +97,58 @@ def test_write_batch_rows_and_failures(logs, tmp_path):
     assert [p.name for p in sorted((tmp_path / "out").iterdir())] == ["summary.csv", "summary.json"]
     from_json = pd.read_csv(io.StringIO(pd.DataFrame(data["rows"]).to_csv(index=False, float_format="%.17g")))
     pd.testing.assert_frame_equal(frame, from_json)
+
+
+def test_an_interrupted_batch_resumes_with_a_journal(logs, tmp_path):
+    from hydrolog.batch import Journal
+
+    paths = [str(p) for p in sorted(logs.glob("run*.csv"))]
+    seen = []
+
+    def interrupted(i, path, options):
+        if len(seen) == 2:
+            raise KeyboardInterrupt
+        seen.append(path)
+        return process_one(i, path, options)
+
+    jpath = tmp_path / "summary.partial.jsonl"
+    j = Journal(jpath, RunOptions())
+    with pytest.raises(KeyboardInterrupt):
+        run_batch(paths, BatchConfig(), worker=interrupted, journal=j)
+    j.close(finished=False)
+    with open(jpath, "a") as fh:  # the line being written when the power went
+        fh.write('{"path": "cut sh')
+
+    again = []
+
+    def counting(i, path, options):
+        again.append(path)
+        return process_one(i, path, options)
+
+    j = Journal(jpath, RunOptions())
+    resumed = run_batch(paths, BatchConfig(), worker=counting, journal=j)
+    assert again == paths[2:]
+    assert [it.resumed for it in resumed.items] == [True, True, False]
+    assert resumed.rows == run_batch(paths, BatchConfig()).rows
+    j.close(finished=True)
+    assert not jpath.exists()
+
+
+def test_a_journal_of_other_options_or_a_changed_log_is_not_reused(logs, tmp_path):
+    import shutil
+
+    from hydrolog.batch import Journal
+
+    src = tmp_path / "run0.csv"
+    shutil.copy(logs / "run0.csv", src)
+    shutil.copy(logs / "run0.meta.json", tmp_path / "run0.meta.json")
+    jpath = tmp_path / "j.jsonl"
+    j = Journal(jpath, RunOptions())
+    run_batch([src], BatchConfig(), journal=j)
+    j.close(finished=False)
+    assert Journal(jpath, RunOptions()).done(str(src)) is not None
+    assert Journal(jpath, RunOptions(controller="pid")).done(str(src)) is None
+    assert Journal(jpath, RunOptions(), restart=True).done(str(src)) is None
+    with open(src, "a") as fh:
+        fh.write("\n")
+    assert Journal(jpath, RunOptions()).done(str(src)) is None

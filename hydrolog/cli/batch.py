@@ -6,6 +6,9 @@ import sys
 
 import click
 
+from hydrolog.cli.options import (Finite, check_output, controller_option, fail_if_option, jobs_option, json_option,
+                                  map_option, output_option, rig_option)
+
 
 def _line(item, done, total) -> str:
     """A plain progress line (no control characters) for logs and CI."""
@@ -18,7 +21,8 @@ def _line(item, done, total) -> str:
             bits.append(f"error {r['error_pct']:.2f} %")
         if r.get("max_error_deg") is not None:
             bits.append(f"max error {r['max_error_deg']:.3f} deg")
-        return f"[{done}/{total}] ok      {item.path}" + (f"  ({', '.join(bits)})" if bits else "")
+        state = "resumed" if item.resumed else "ok"
+        return f"[{done}/{total}] {state:<7} {item.path}" + (f"  ({', '.join(bits)})" if bits else "")
     return f"[{done}/{total}] FAILED  {item.error}"
 
 
@@ -55,29 +59,33 @@ class _Progress:
 
 @click.command()
 @click.argument("inputs", nargs=-1, required=True, metavar="INPUT...")
-@click.option("-o", "--output", "out_dir", required=True, type=click.Path(file_okay=False),
-              help="Folder for summary.csv and summary.json (created if missing).")
-@click.option("-j", "--jobs", type=click.IntRange(min=1), default=1, show_default=True,
-              help="Parallel worker processes.")
-@click.option("--fail-if", "fail_if", multiple=True, metavar="EXPR",
-              help="Exit 1 when EXPR holds for any log, e.g. 'error_pct>5', 'convergence_s>10', "
-                   "'max_error_deg>0.7'. Repeatable.")
+@output_option("Folder for summary.csv and summary.json (created if missing).", required=True, kind="folder")
+@jobs_option()
+@fail_if_option("Exit 1 when EXPR holds for any log, e.g. 'error_pct>5', 'convergence_s>10', "
+                "'max_error_deg>0.7'. Repeatable.")
 @click.option("--dask", "dask_address", default=None, metavar="ADDRESS",
               help="Run on a Dask distributed scheduler (tcp://host:8786) instead of local processes; "
                    "needs the extra hydrolog[dask].")
-@click.option("--dask-timeout", type=click.FloatRange(min=0.1), default=10.0, show_default=True,
+@click.option("--dask-timeout", type=Finite(0.1, 3600.0, unit="s"), default=10.0, show_default=True,
               help="Seconds to wait for the Dask scheduler.")
-@click.option("--rig", "rig_file", default="lab4dof", show_default=True, help="Rig file or recipe name.")
-@click.option("--controller", default=None,
-              help="Controller replayed over each log (default: the one the log names, else diarc).")
-@click.option("--map", "channel_map", default=None, help="Channel map for non-canonical logs.")
-@click.option("--json", "as_json", is_flag=True, help="Print summary.json's object instead of lines.")
+@rig_option()
+@controller_option(from_log=True)
+@map_option()
+@click.option("--restart", is_flag=True,
+              help="Start afresh: ignore the rows an interrupted run left in DIR (default: resume).")
+@json_option("Print summary.json's object instead of lines.")
 def batch(inputs, out_dir, jobs, fail_if, dask_address, dask_timeout, rig_file, controller, channel_map,
-          as_json):
+          restart, as_json):
     """Summarise every log in INPUT... (files, folders, glob patterns): estimate and replay
     each, write one row per log to DIR/summary.csv and DIR/summary.json.  A log that fails is
-    reported and the rest go on; exit 1 when any failed or any --fail-if triggered."""
-    from hydrolog.batch import BatchConfig, RunOptions, run_batch, write_batch
+    reported and the rest go on; exit 1 when any failed or any --fail-if triggered.
+
+    Each finished row is kept in DIR/summary.partial.jsonl until the summary is written, so
+    that a batch interrupted (Ctrl-C, killed, a power loss) resumes where it stopped when run
+    again with the same inputs and options."""
+    from pathlib import Path
+
+    from hydrolog.batch import PARTIAL_NAME, BatchConfig, Journal, RunOptions, run_batch, write_batch
     from hydrolog.cli.common import echo_json
     from hydrolog.errors import ConfigError, FailIfTriggered, HydrologError
     from hydrolog.report.summary import known_keys, parse_fail_if
@@ -89,19 +97,28 @@ def batch(inputs, out_dir, jobs, fail_if, dask_address, dask_timeout, rig_file, 
                                   f"use it with 'hydrolog compare'")
     except ConfigError as err:
         raise click.BadParameter(str(err), param_hint="--fail-if") from None
+    check_output(out_dir, [rig_file, channel_map, *inputs], kind="folder",
+                 writes=("summary.csv", "summary.json", PARTIAL_NAME))
     config = BatchConfig(jobs=jobs, fail_if=tuple(fail_if), dask_address=dask_address, dask_timeout=dask_timeout,
                          run=RunOptions(rig=rig_file, controller=controller, channel_map=channel_map))
+    Path(out_dir).mkdir(parents=True, exist_ok=True)
+    journal = Journal(Path(out_dir) / PARTIAL_NAME, config.run, restart=restart)
     progress = _Progress(tty=sys.stdout.isatty() and not as_json, quiet=as_json)
     try:
-        result = run_batch(inputs, config, on_item=progress.item, on_start=progress.start)
+        result = run_batch(inputs, config, on_item=progress.item, on_start=progress.start, journal=journal)
     finally:
         progress.close()
+        journal.close(finished=False)
     csv, js = write_batch(result, out_dir)
+    journal.close(finished=True)
     if as_json:
         echo_json(result.to_dict())
     else:
         for path, why in result.skipped:
             click.echo(f"skipped {path}: {why}")
+        resumed = sum(it.resumed for it in result.items)
+        if resumed:
+            click.echo(f"resumed {resumed} rows from an interrupted run ({Path(out_dir) / PARTIAL_NAME})")
         for t in result.triggered:
             click.echo(f"FAIL-IF {t.detail}")
         click.echo(f"{len(result.rows)} of {len(result.items)} logs summarised -> {csv}, {js}")

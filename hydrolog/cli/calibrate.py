@@ -4,29 +4,33 @@ from __future__ import annotations
 
 import click
 
+from hydrolog.cli.options import check_output, json_option, map_option, output_option, rig_option
+
 
 @click.command()
 @click.argument("log_file", metavar="LOG", type=click.Path(dir_okay=True))
-@click.option("--rig", "rig_file", default=None, metavar="RIG", help="Rig file or name to start from (default lab4dof).")
-@click.option("--map", "map_file", default=None, metavar="MAP", help="Channel map for the reader.")
+@rig_option("Rig file or name to start from.")
+@map_option()
 @click.option("--config", "config_file", default=None, metavar="TOML", help="Estimator settings (filters, weights).")
-@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), metavar="RIG_OUT.toml",
-              help="Rig file to write; `hydrolog estimate --rig RIG_OUT.toml` takes it.")
+@output_option("Rig file to write; `hydrolog estimate --rig RIG_OUT.toml` takes it.", required=True,
+               kind="file", metavar="RIG_OUT.toml")
 @click.option("--offsets/--no-offsets", default=False, show_default=True,
               help="Also identify constant torque offsets (nearly collinear with gravity over P2P motion).")
-@click.option("--json", "as_json", is_flag=True, help="Print the identified values as JSON.")
-def calibrate(log_file, rig_file, map_file, config_file, output, offsets, as_json):
+@json_option("Print the identified values as JSON.")
+def calibrate(log_file, rig_file, channel_map, config_file, output, offsets, as_json):
     """Identify link masses, friction and torque offsets from an empty-arm LOG (no payload)
     by batch least squares on the estimator's filtered regressors, and write a rig file."""
     import datetime
 
-    from hydrolog.cli.common import dumps, rig_option_value, write_text_atomic
+    from hydrolog.cli.common import dumps, rig_option_value
+    from hydrolog.io.atomic import write_text_atomic
     from hydrolog.estimation import load_estimator_config
     from hydrolog.estimation.batch import calibrate as identify
     from hydrolog.io import read_log
     from hydrolog.rig import rig_to_toml
 
-    log = read_log(log_file, map_file)
+    check_output(output, [log_file, rig_file, channel_map, config_file], kind="file")
+    log = read_log(log_file, channel_map)
     rig = rig_option_value(rig_file)
     rig_out, rep = identify(log, rig, load_estimator_config(config_file), offsets=offsets)
     rms = ", ".join(f"{v:.2f}" for v in rep["residual_rms_Nm"])

@@ -1,32 +1,19 @@
-"""Helpers shared by the click commands: rig loading, atomic output, JSON printing."""
+"""Helpers shared by the click commands: rig loading, JSON printing (options: cli/options.py)."""
 
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import click
-
-from hydrolog.errors import LogWriteError
 
 
 def rig_option_value(value):
     """Load a rig from a path or a recipe name (``lab4dof``)."""
     from hydrolog.rig import load_rig
 
-    return load_rig(value or "lab4dof")
+    from hydrolog.cli.options import DEFAULT_RIG
 
-
-def write_text_atomic(path, text: str) -> None:
-    """Write ``text`` under a temporary name, then rename it to ``path`` (an output the user
-    named: its folder must exist, we do not create it)."""
-    from hydrolog.io.atomic import atomic_file
-
-    final = Path(path)
-    if final.parent and not final.parent.exists():
-        raise LogWriteError(f"{final}: folder {final.parent} does not exist")
-    with atomic_file(final) as tmp:
-        tmp.write_text(text)
+    return load_rig(value or DEFAULT_RIG)
 
 
 def _clean(obj):

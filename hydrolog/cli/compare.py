@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import click
 
+from hydrolog.cli.options import controller_option, fail_if_option, json_option, map_option, rig_option
+
 
 def _fail_if_exprs(values):
     from hydrolog.errors import ConfigError
@@ -37,17 +39,14 @@ def _render(comparisons, triggers) -> str:
 
 
 @click.command()
-@click.argument("a", type=click.Path(exists=True))
-@click.argument("b", type=click.Path(exists=True))
-@click.option("--rig", "rig_file", default="lab4dof", show_default=True,
-              help="Rig file or recipe name, for logs and traces.")
-@click.option("--controller", default=None,
-              help="Controller replayed over logs (default: the one the log names, else diarc).")
-@click.option("--map", "channel_map", default=None, help="Channel map for non-canonical logs.")
-@click.option("--fail-if", "fail_if", multiple=True, metavar="EXPR",
-              help="Exit 1 when EXPR holds: 'error_pct>+1' on the change B - A, 'rmse_deg>+10%' on the "
-                   "relative change, 'max_error_deg>0.7' on B itself. Repeatable.")
-@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@click.argument("a")
+@click.argument("b")
+@rig_option()
+@controller_option(from_log=True)
+@map_option()
+@fail_if_option("Exit 1 when EXPR holds: 'error_pct>+1' on the change B - A, 'rmse_deg>+10%' on the "
+                "relative change, 'max_error_deg>0.7' on B itself. Repeatable.")
+@json_option("Print one JSON object.")
 def compare(a, b, rig_file, controller, channel_map, fail_if, as_json):
     """Compare runs A and B (logs, traces, or summary.json from report or batch): every
     figure of both, and its change B - A, as evo_res does."""
@@ -55,7 +54,14 @@ def compare(a, b, rig_file, controller, channel_map, fail_if, as_json):
     from hydrolog.errors import FailIfTriggered
     from hydrolog.report.summary import check_comparison, compare_inputs
 
+    from pathlib import Path
+
+    from hydrolog.errors import LogReadError
+
     exprs = _fail_if_exprs(fail_if)
+    for p in (a, b):
+        if not Path(p).exists():
+            raise LogReadError(f"{p}: no such file or folder")
     comps = compare_inputs(a, b, rig=rig_file, controller=controller, channel_map=channel_map)
     triggers = [t for c in comps for t in check_comparison(exprs, c)]
     if as_json:

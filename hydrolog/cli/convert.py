@@ -4,26 +4,27 @@ from __future__ import annotations
 
 import click
 
+from hydrolog.cli.options import check_output, json_option, map_option, output_option
+
 FORMATS = ["csv", "mcap", "bag", "ros2", "ros2-mcap", "ros2-sqlite3", "mat", "candump", "asc", "blf",
            "trc"]
 
 
 @click.command()
 @click.argument("log", type=click.Path(exists=False))
-@click.option("-o", "--output", required=True, type=click.Path(),
-              help="Output path; its suffix picks the format (.csv .mcap .bag .mat .log .asc .blf "
-                   ".trc; no suffix: a ROS 2 bag folder).")
-@click.option("--map", "channel_map", metavar="MAP",
-              help="Channel map for reading LOG: a file or a name in recipes/maps.")
+@output_option("Output path; its suffix picks the format (.csv .mcap .bag .mat .log .asc .blf "
+               ".trc; no suffix: a ROS 2 bag folder).", required=True)
+@map_option("Channel map for reading LOG: a file or a name in recipes/maps.")
 @click.option("--format", "fmt", type=click.Choice(FORMATS),
               help="Output format when the suffix does not say (e.g. ros2-sqlite3).")
-@click.option("--json", "as_json", is_flag=True, help="Print what was written as JSON.")
+@json_option("Print what was written as JSON.")
 def convert(log, output, channel_map, fmt, as_json):
     """Read LOG (any supported format) and write it as OUT.  Formats that cannot carry a column
     (CAN carries only the DBC's signals) say which columns were left out."""
     from hydrolog.cli.common import echo_json
     from hydrolog.io.convert import convert_log
 
+    check_output(output, [log, channel_map], format=fmt)
     res = convert_log(log, output, channel_map=channel_map, format=fmt)
     s = res.stats
     if as_json:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import click
 
+from hydrolog.cli.options import check_output, json_option, map_option, output_option, rig_option
+
 
 def _fmt(v, spec=".3f"):
     return "-" if v is None else format(v, spec)
@@ -43,18 +45,17 @@ def render_summary(stats: dict, source: str) -> str:
 
 @click.command()
 @click.argument("log_file", metavar="LOG", type=click.Path(dir_okay=True))
-@click.option("--rig", "rig_file", default=None, metavar="RIG",
-              help="Rig file or name (default lab4dof); a calibrated one from `hydrolog calibrate`.")
-@click.option("--map", "map_file", default=None, metavar="MAP", help="Channel map for the reader.")
+@rig_option()
+@map_option()
 @click.option("--config", "config_file", default=None, metavar="TOML",
               help="Estimator settings (recipes/estimators/*.toml or a name there).")
 @click.option("--estimate", "what", default=None,
               type=click.Choice(["payload", "payload+friction", "payload+friction+offsets", "all"]),
               help="Which parameters of eq. 6 to estimate (overrides the settings).")
-@click.option("-o", "--output", default=None, type=click.Path(dir_okay=False),
-              help="Write the trace (m_hat, interval, theta_hat, excitation, events): .csv or .mcap.")
-@click.option("--json", "as_json", is_flag=True, help="Print the figures as one JSON object.")
-def estimate(log_file, rig_file, map_file, config_file, what, output, as_json):
+@output_option("Write the trace (m_hat, interval, theta_hat, excitation, events): .csv or .mcap.",
+               metavar="TRACE")
+@json_option()
+def estimate(log_file, rig_file, channel_map, config_file, what, output, as_json):
     """Estimate the payload mass online over LOG, as the rig's controller would see it."""
     import dataclasses
 
@@ -62,7 +63,8 @@ def estimate(log_file, rig_file, map_file, config_file, what, output, as_json):
     from hydrolog.estimation import estimate_log, load_estimator_config
     from hydrolog.io import read_log, write_log
 
-    log = read_log(log_file, map_file)
+    check_output(output, [log_file, rig_file, channel_map, config_file])
+    log = read_log(log_file, channel_map)
     rig = rig_option_value(rig_file)
     cfg = load_estimator_config(config_file)
     if what:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import click
 
+from hydrolog.cli.options import json_option, map_option
+
 
 def _fmt(v, spec="{:.4g}"):
     return "-" if v is None else spec.format(v)
@@ -45,9 +47,8 @@ def render_inspect(res) -> str:
 
 @click.command()
 @click.argument("log", type=click.Path(exists=False))
-@click.option("--map", "channel_map", metavar="MAP",
-              help="Channel map: a file or a name in recipes/maps (default: the format's).")
-@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@map_option()
+@json_option("Print one JSON object.")
 def inspect(log, channel_map, as_json):
     """List what LOG holds: format, duration, topics with types and counts, canonical channels
     with rate, count, range and gaps, what the reader found wrong, and what a map would need.

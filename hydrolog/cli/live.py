@@ -9,6 +9,8 @@ from pathlib import Path
 import click
 
 from hydrolog.cli.common import echo_json, rig_option_value
+from hydrolog.cli.options import (Finite, bus_options, check_output, check_payload, controller_option, duration_option,
+                                  json_option, load_options, map_option, rig_option, rig_seed_option, seed_option)
 
 
 def _output_path(output: str) -> Path:
@@ -19,31 +21,27 @@ def _output_path(output: str) -> Path:
 
 @click.command("live")
 @click.option("--can", "use_can", is_flag=True, help="Talk to the rig over CAN (the one transport there is).")
-@click.option("--interface", default="virtual", show_default=True,
-              help="python-can interface: socketcan, pcan, kvaser, vector, virtual, ...")
-@click.option("--channel", default=None, help="Bus channel: can0, PCAN_USBBUS1, any name on the virtual bus.")
-@click.option("--bitrate", type=int, default=None, help="Bit rate, bit/s, for interfaces that set it.")
-@click.option("--dbc", default=None, help="DBC of the rig's frames (path or recipes/dbc name; default lab4dof).")
-@click.option("--map", "channel_map", default=None, help="Channel map naming the DBC signals (default: signal names).")
-@click.option("--controller", default="diarc", show_default=True, help="pid, diarc or diarc-noload.")
-@click.option("--rig", "rig_file", default=None, help="Rig file or recipes/rigs name (default lab4dof).")
-@click.option("--settings", default=None, help="Live settings TOML (default recipes/live/default.toml).")
+@bus_options
+@map_option("Channel map naming the DBC signals (default: signal names).")
+@controller_option()
+@rig_option()
 @click.option("--observe-only", is_flag=True, help="Estimate only: send no frame at all.")
 @click.option("--lockstep", is_flag=True,
               help="The rig side advances one period per command (the emulator's lock-step mode).")
-@click.option("--duration", type=float, default=None, help="Stop after this many seconds of samples.")
-@click.option("--rate-limit", type=float, default=None, help="Valve command slew limit, V/s (overrides settings).")
+@duration_option("Stop after this many seconds of samples (default: until stopped, or the scenario's).")
+@click.option("--rate-limit", type=Finite(0.0, lo_open=True, unit="V/s"), default=None,
+              help="Valve command slew limit, V/s (overrides settings).")
 @click.option("--emulate", "scenario", default=None,
               help="Run the rig emulator with SCENARIO in this process on the virtual bus, in lock-step.")
-@click.option("--load-mass", type=float, default=None, help="With --emulate: constant payload, kg.")
-@click.option("--load-schedule", default=None, help="With --emulate: payload schedule 'T:KG,T:KG,...'.")
-@click.option("--rig-seed", type=int, default=None, help="With --emulate: physical rig seed (default the lab's).")
-@click.option("--seed", type=int, default=0, show_default=True, help="With --emulate: sensor noise seed.")
+@load_options("With --emulate: ")
+@rig_seed_option("With --emulate: physical rig seed (default the lab's).")
+@seed_option("With --emulate: sensor noise seed.")
 @click.option("--plant-rig", default=None,
               help="With --emulate: the nominal rig file the emulator perturbs into the lab's machine "
                    "(default: --rig; give it when --rig is a calibrated file).")
-@click.option("-o", "--output", default=None, help="Record everything received and sent (MCAP unless the suffix says).")
-@click.option("--json", "as_json", is_flag=True, help="Print the run's figures as JSON.")
+@click.option("-o", "--output", default=None, type=click.Path(),
+              help="Record everything received and sent (MCAP unless the suffix says).")
+@json_option("Print the run's figures as JSON.")
 def live(use_can, interface, channel, bitrate, dbc, channel_map, controller, rig_file, settings, observe_only,
          lockstep, duration, rate_limit, scenario, load_mass, load_schedule, rig_seed, seed, plant_rig, output,
          as_json):
@@ -63,6 +61,22 @@ def live(use_can, interface, channel, bitrate, dbc, channel_map, controller, rig
     if not use_can:
         raise click.UsageError("live mode needs --can (the rig's CAN bus is the one transport)")
     rig = rig_option_value(rig_file)
+    plant = rig_option_value(plant_rig) if plant_rig else rig
+    if scenario is not None:
+        from hydrolog.sim import load_scenario
+        from hydrolog.sim.budget import check_fits
+
+        check_payload(plant, load_mass, load_schedule)
+        sc = load_scenario(scenario)
+        check_fits(sc.duration if duration is None else duration, rig.sample_time)
+    elif load_mass is not None or load_schedule is not None:
+        raise click.UsageError("--load-mass and --load-schedule need --emulate")
+    elif duration is not None:
+        from hydrolog.sim.budget import check_fits
+
+        check_fits(duration, rig.sample_time)  # the run is recorded in memory
+    if output:
+        check_output(_output_path(output), [rig_file, plant_rig, settings, dbc, channel_map, scenario])
     config = load_live_config(settings)
     if rate_limit is not None:
         config = dataclasses.replace(config, safety=dataclasses.replace(config.safety, rate_limit=rate_limit))
@@ -77,12 +91,10 @@ def live(use_can, interface, channel, bitrate, dbc, channel_map, controller, rig
 
     with stop_on_sigterm():  # kill / systemd stop ends like Ctrl-C: valves to 0 V, record written
         if scenario is not None:
-            from hydrolog.sim import load_scenario
-
-            run = run_emulated(rig, load_scenario(scenario), ctrl, config, codec, duration=duration,
+            run = run_emulated(rig, sc, ctrl, config, codec, duration=duration,
                                load_mass=load_mass, load_schedule=load_schedule, rig_seed=rig_seed, seed=seed,
                                observe_only=observe_only, on_status=status,
-                               plant_rig=rig_option_value(plant_rig) if plant_rig else rig)
+                               plant_rig=plant)
             result = run.live
             extra = {"emulated": {"scenario": scenario, **dict(run.emulator.stats)} if run.emulator else None}
             bus_name = f"virtual:{run.channel}"

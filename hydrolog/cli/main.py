@@ -1,8 +1,8 @@
 """The ``hydrolog`` entry point: a lazy click group, so ``hydrolog --help`` answers at once.
 
 Each command lives in its own module and is imported only when it runs (evo's lazy entry
-points).  Every :class:`hydrolog.errors.HydrologError` becomes one ``Error: ...`` line and
-exit code 1; ``--debug`` shows the traceback instead.
+points).  Every error becomes one ``Error: ...`` line and exit code 1, usage errors exit 2
+(docs/cli.md); ``--debug`` shows the traceback instead.
 """
 
 from __future__ import annotations
@@ -46,15 +46,59 @@ class LazyGroup(click.Group):
             formatter.write_dl(rows)
 
     def invoke(self, ctx):
+        """Run the command; every error that is not click's own ends in one ``Error:`` line.
+
+        A :class:`~hydrolog.errors.HydrologError` is the user's problem (a bad file, a missing
+        channel) and prints as it is; any other exception is hydrolog's bug and prints as
+        ``Error: internal error ...`` with where it happened; Ctrl-C prints ``Error: interrupted``.
+        All exit with code 1 (docs/cli.md); ``--debug`` lets the exception through, traceback
+        and all.  Usage errors (exit 2) and ``--help`` stay click's.
+        """
         from hydrolog.errors import HydrologError
 
+        debug = bool(ctx.params.get("debug"))
         try:
             return super().invoke(ctx)
+        except (click.exceptions.ClickException, click.exceptions.Exit, click.exceptions.Abort):
+            raise
         except HydrologError as err:
-            if ctx.obj and ctx.obj.get("debug"):
+            if debug:
                 raise
-            click.echo(f"Error: {_one_line(err)}", err=True)
+            message = _one_line(err)
+        except KeyboardInterrupt:
+            if debug:
+                raise
+            message = "interrupted"
+        except BrokenPipeError:  # stdout closed early (`hydrolog inspect LOG | head`): nothing to say
+            _silence_stdout()
             ctx.exit(1)
+        except Exception as err:  # noqa: BLE001 - the last line of defence: no traceback without --debug
+            if debug:
+                raise
+            message = f"internal error: {_where(err)} (rerun with --debug for the traceback)"
+        click.echo(f"Error: {message}", err=True)
+        ctx.exit(1)
+
+
+def _where(err: BaseException) -> str:
+    """``TypeName: message (at module.py:line)`` of an unexpected exception, on one line."""
+    import traceback
+    from pathlib import Path
+
+    frames = traceback.extract_tb(err.__traceback__)
+    at = f" (at {Path(frames[-1].filename).name}:{frames[-1].lineno})" if frames else ""
+    return f"{type(err).__name__}: {_one_line(err)}{at}"
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null so that the interpreter's final flush does not fail again."""
+    import os
+
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
 
 
 def _one_line(err: Exception) -> str:

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import click
 
+from hydrolog.cli.options import (check_output, controller_option, json_option, map_option, output_option,
+                                  rig_option)
+
 
 def render_replay(source, result, output=None) -> str:
     """Human summary: tracking per joint (deg), ucmd vs u (V), the estimate."""
@@ -42,25 +45,26 @@ def render_replay(source, result, output=None) -> str:
 
 @click.command()
 @click.argument("log_path", metavar="LOG", type=click.Path(dir_okay=True))
-@click.option("--controller", default="diarc", show_default=True, metavar="NAME",
-              help="Controller to replay: pid, diarc or diarc-noload.")
-@click.option("--rig", "rig_name", default="lab4dof", show_default=True, help="Rig file or name in recipes/rigs.")
-@click.option("--map", "map_path", metavar="MAP", help="Channel map for the log's topics / signals.")
-@click.option("-o", "--output", type=click.Path(dir_okay=False), metavar="TRACE",
-              help="Write the trace (input columns + ucmd1..4 + the estimator's); suffix picks the format.")
-@click.option("--json", "as_json", is_flag=True, help="Print the figures as one JSON object.")
-def replay(log_path, controller, rig_name, map_path, output, as_json):
+@controller_option(from_log=True)
+@rig_option()
+@map_option()
+@output_option("Write the trace (input columns + ucmd1..4 + the estimator's); suffix picks the format.",
+               metavar="TRACE")
+@json_option()
+def replay(log_path, controller, rig_file, channel_map, output, as_json):
     """Open-loop replay of LOG: recompute, sample by sample, what the controller would have
     commanded (ucmd) and what the payload estimator would have estimated; report the tracking
     of the recorded motion, commanded against recorded valve voltage, and the estimate."""
     from hydrolog.cli.common import echo_json
+    from hydrolog.control.base import controller_for
     from hydrolog.io import read_log, write_log
     from hydrolog.replay import replay_log
     from hydrolog.rig import load_rig
 
-    rig = load_rig(rig_name)
-    log = read_log(log_path, channel_map=map_path)
-    result = replay_log(log, rig, controller=controller)
+    check_output(output, [log_path, rig_file, channel_map])
+    rig = load_rig(rig_file)
+    log = read_log(log_path, channel_map=channel_map)
+    result = replay_log(log, rig, controller=controller_for(log.meta.extra, controller))
     written = str(write_log(result.trace, output)) if output else None
     if as_json:
         echo_json({"log": str(log_path), "output": written, **result.stats})

@@ -4,17 +4,18 @@ from __future__ import annotations
 
 import click
 
+from hydrolog.cli.options import (check_output, controller_option, json_option, map_option, output_option,
+                                  rig_option)
+
 
 @click.command()
 @click.argument("inputs", nargs=-1, required=True, type=click.Path(), metavar="INPUT...")
-@click.option("-o", "--output", "out_dir", required=True, type=click.Path(file_okay=False),
-              help="Report folder (created if missing).")
-@click.option("--rig", "rig_file", default="lab4dof", show_default=True, help="Rig file or recipe name.")
-@click.option("--controller", default=None,
-              help="Controller replayed over logs (default: the one the log names, else diarc).")
-@click.option("--map", "channel_map", default=None, help="Channel map for non-canonical logs.")
+@output_option("Report folder (created if missing).", required=True, kind="folder")
+@rig_option()
+@controller_option(from_log=True)
+@map_option()
 @click.option("--title", default=None, help="Report title.")
-@click.option("--json", "as_json", is_flag=True, help="Print the summary rows as JSON.")
+@json_option("Print the summary rows as JSON.")
 def report(inputs, out_dir, rig_file, controller, channel_map, title, as_json):
     """Report on logs (estimated and replayed here) or traces (from estimate/replay -o);
     INPUT may be files, folders or patterns, and files that are no log (.meta.json
@@ -27,6 +28,8 @@ def report(inputs, out_dir, rig_file, controller, channel_map, title, as_json):
     from hydrolog.cli.common import echo_json
     from hydrolog.report.render import report_runs
 
+    check_output(out_dir, [*inputs, rig_file, channel_map], kind="folder",
+                 writes=("report.md", "report.html", "summary.json"))
     files = report_runs(inputs, out_dir, rig=rig_file, controller=controller, channel_map=channel_map,
                         title=title)
     if as_json:

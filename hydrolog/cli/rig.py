@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import click
 
-from hydrolog.cli.common import rig_option_value, write_text_atomic
+from hydrolog.cli.common import rig_option_value
+from hydrolog.cli.options import MASS, check_output, output_option
 
 
 @click.group()
@@ -14,19 +15,22 @@ def rig():
 
 @rig.command("urdf")
 @click.argument("rig_file", metavar="RIG")
-@click.option("--load-mass", type=float, default=0.0, show_default=True,
+@click.option("--load-mass", type=MASS, default=0.0, show_default=True,
               help="Payload at the load point, kg.")
-@click.option("-o", "--output", type=click.Path(dir_okay=False), help="Write here instead of stdout.")
+@output_option("Write here instead of stdout.", kind="file", metavar="FILE")
 def urdf(rig_file, load_mass, output):
     """Write a URDF of RIG (a rig file or a name in recipes/rigs) that Pinocchio, RViz and
     Foxglove load; its inverse dynamics equals hydrolog's without friction."""
-    from hydrolog.errors import ConfigError
+    from hydrolog.cli.options import check_payload
     from hydrolog.model.urdf import rig_urdf
 
-    if load_mass < 0:
-        raise ConfigError(f"--load-mass must be >= 0, got {load_mass}")
-    text = rig_urdf(rig_option_value(rig_file), load_mass)
+    rig_obj = rig_option_value(rig_file)
+    check_payload(rig_obj, load_mass)
+    check_output(output, [rig_file], kind="file")
+    text = rig_urdf(rig_obj, load_mass)
     if output:
+        from hydrolog.io.atomic import write_text_atomic
+
         write_text_atomic(output, text)
     else:
         click.echo(text, nl=False)

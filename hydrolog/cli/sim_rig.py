@@ -5,28 +5,25 @@ from __future__ import annotations
 import click
 
 from hydrolog.cli.common import echo_json, rig_option_value
+from hydrolog.cli.options import (bus_options, check_payload, duration_option, json_option, load_options, map_option,
+                                  rig_option, rig_seed_option, seed_option)
 
 
 @click.command("sim-rig")
 @click.option("--can", "use_can", is_flag=True, help="Speak CAN (the one transport there is).")
-@click.option("--interface", default="virtual", show_default=True, help="python-can interface.")
-@click.option("--channel", default=None, help="Bus channel (any name on the virtual bus).")
-@click.option("--bitrate", type=int, default=None, help="Bit rate, bit/s, for interfaces that set it.")
-@click.option("--dbc", default=None, help="DBC of the rig's frames (path or recipes/dbc name; default lab4dof).")
-@click.option("--map", "channel_map", default=None, help="Channel map naming the DBC signals.")
-@click.option("--rig", "rig_file", default=None, help="Rig file or recipes/rigs name (default lab4dof).")
-@click.option("--settings", default=None, help="Live settings TOML (default recipes/live/default.toml).")
+@bus_options
+@map_option("Channel map naming the DBC signals.")
+@rig_option()
 @click.option("--scenario", default="load_steps", show_default=True, help="Scenario: reference and payload.")
-@click.option("--load-mass", type=float, default=None, help="Constant payload, kg (overrides the scenario's).")
-@click.option("--load-schedule", default=None, help="Payload schedule 'T:KG,T:KG,...'.")
-@click.option("--duration", type=float, default=None, help="Seconds to emulate (default: the scenario's).")
-@click.option("--rig-seed", type=int, default=None, help="Physical rig seed (default: the lab's rig).")
-@click.option("--seed", type=int, default=0, show_default=True, help="Sensor noise seed.")
+@load_options()
+@duration_option("Seconds to emulate (default: the scenario's).")
+@rig_seed_option()
+@seed_option("Sensor noise seed.")
 @click.option("--ideal", is_flag=True, help="The nominal rig without noise, friction effects or deadband.")
 @click.option("--lockstep", is_flag=True, help="Advance one period per valve command received (faster than real time).")
 @click.option("--fault", "faults", multiple=True, metavar="KIND@T",
               help="Inject a fault at T s: silence, bad_length, angle_range, error_frame.")
-@click.option("--json", "as_json", is_flag=True, help="Print the run's figures as JSON.")
+@json_option("Print the run's figures as JSON.")
 def sim_rig(use_can, interface, channel, bitrate, dbc, channel_map, rig_file, settings, scenario, load_mass,
             load_schedule, duration, rig_seed, seed, ideal, lockstep, faults, as_json):
     """Emulate the rig on a CAN bus: send the sensor frames every period, apply the valve
@@ -42,10 +39,14 @@ def sim_rig(use_can, interface, channel, bitrate, dbc, channel_map, rig_file, se
 
     if not use_can:
         raise click.UsageError("sim-rig needs --can (the rig's CAN bus is the one transport)")
+    from hydrolog.sim.budget import check_fits
+
     rig = rig_option_value(rig_file)
+    check_payload(rig, load_mass, load_schedule)
+    sc = load_scenario(scenario)
+    check_fits(sc.duration if duration is None else duration, rig.sample_time)
     config = load_live_config(settings)
     codec = make_codec(rig, config, dbc=dbc, channel_map=channel_map)
-    sc = load_scenario(scenario)
     fault_list = [Fault.parse(f) for f in faults]
     kw = {"bitrate": bitrate} if bitrate else {}
     bus = open_bus(interface, channel, **kw)
@@ -63,9 +64,14 @@ def sim_rig(use_can, interface, channel, bitrate, dbc, channel_map, rig_file, se
     st = dict(result.stats)
     if as_json:
         echo_json(st)
-        return
-    click.echo(f"stopped: {st['stop_reason']}")
-    click.echo(f"periods: {st['periods']} ({st['periods'] * rig.sample_time:.2f} s in {st['wall_s']:.2f} s wall, "
-               f"{st['realtime_factor'] or 0:.1f}x real time, {'lock-step' if lockstep else 'real time'})")
-    click.echo(f"frames: {st['frames_sent']} sent, {st['commands_received']} valve commands received, "
-               f"{st['late_periods']} late periods")
+    else:
+        click.echo(f"stopped: {st['stop_reason']}")
+        click.echo(f"periods: {st['periods']} ({st['periods'] * rig.sample_time:.2f} s in {st['wall_s']:.2f} s wall, "
+                   f"{st['realtime_factor'] or 0:.1f}x real time, {'lock-step' if lockstep else 'real time'})")
+        click.echo(f"frames: {st['frames_sent']} sent, {st['commands_received']} valve commands received, "
+                   f"{st['late_periods']} late periods")
+    if st.get("partner_silent"):
+        from hydrolog.errors import LiveError
+
+        raise LiveError(f"the live side fell silent: {st['stop_reason']} after {st['periods']} periods "
+                        f"(lock-step stops without its partner)")

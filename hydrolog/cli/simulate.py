@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import click
 
+from hydrolog.cli.options import (check_output, check_payload, controller_option, duration_option, json_option,
+                                  load_options, output_option, rig_option, rig_seed_option, seed_option)
+
 
 def render_simulation(path, log, tracking) -> str:
     """A few lines: what was written, tracking per joint (deg), the plant's diagnostics."""
@@ -29,19 +32,17 @@ def render_simulation(path, log, tracking) -> str:
 
 @click.command()
 @click.argument("scenario", metavar="SCENARIO")
-@click.option("--rig", "rig_name", default="lab4dof", show_default=True, help="Rig file or name in recipes/rigs.")
-@click.option("--controller", default="pid", show_default=True,
-              type=click.Choice(["pid", "diarc", "diarc-noload"]), help="Controller driving the valves.")
-@click.option("--load-mass", type=float, metavar="KG", help="A constant payload (overrides the scenario's).")
-@click.option("--load-schedule", metavar="T:KG,...", help='Payload over time, e.g. "0:0,60:2.5" (overrides the scenario\'s).')
-@click.option("--duration", type=float, metavar="S", help="Simulated seconds (default: the scenario's).")
-@click.option("--rig-seed", type=int, metavar="N", help="Physical rig draw (default: the lab's rig).")
-@click.option("--seed", type=int, default=0, show_default=True, help="Sensor noise, dropouts and jitter.")
+@rig_option()
+@controller_option()
+@load_options()
+@duration_option()
+@rig_seed_option()
+@seed_option()
 @click.option("--ideal", is_flag=True, help="Nominal rig, no noise, quantization, Stribeck friction or deadband.")
-@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
-              help="Log to write; its suffix picks the format (.csv, .mcap, ...).")
-@click.option("--json", "as_json", is_flag=True, help="Print the run's figures as one JSON object.")
-def simulate(scenario, rig_name, controller, load_mass, load_schedule, duration, rig_seed, seed, ideal,
+@output_option("Log to write; its suffix picks the format (.csv, .mcap, ...; none: a ROS 2 bag folder).",
+               required=True)
+@json_option("Print the run's figures as one JSON object.")
+def simulate(scenario, rig_file, controller, load_mass, load_schedule, duration, rig_seed, seed, ideal,
              output, as_json):
     """Run SCENARIO (a file or a name in recipes/scenarios: paper_p2p, handling, load_steps,
     load_switch, paper_sim) in closed loop on the simulated rig and write the log to OUT."""
@@ -51,10 +52,15 @@ def simulate(scenario, rig_name, controller, load_mass, load_schedule, duration,
     from hydrolog.rig import load_rig
     from hydrolog.sim import simulate as run
 
-    if load_mass is not None and load_schedule is not None:
-        raise click.UsageError("give --load-mass or --load-schedule, not both")
-    rig = load_rig(rig_name)
-    log = run(scenario, rig=rig, controller=controller, load_mass=load_mass, load_schedule=load_schedule,
+    from hydrolog.sim import load_scenario
+    from hydrolog.sim.budget import check_fits
+
+    rig = load_rig(rig_file)
+    check_payload(rig, load_mass, load_schedule)
+    sc = load_scenario(scenario)
+    check_fits(sc.duration if duration is None else duration, rig.sample_time)
+    check_output(output, [scenario, rig_file])
+    log = run(sc, rig=rig, controller=controller, load_mass=load_mass, load_schedule=load_schedule,
               duration=duration, rig_seed=rig_seed, seed=seed, ideal=ideal)
     path = write_log(log, output)
     tracking = log_tracking(log, rig)

@@ -4,14 +4,15 @@ from __future__ import annotations
 
 import click
 
+from hydrolog.cli.options import check_output, jobs_option, json_option, output_option
+
 
 @click.command()
 @click.argument("recipe", metavar="RECIPE")
-@click.option("-o", "--output", "out_dir", required=True, type=click.Path(file_okay=False),
-              help="Folder for the markdown, HTML and JSON results and the figures (created).")
-@click.option("-j", "--jobs", default=2, show_default=True, type=click.IntRange(1, 64),
-              help="Parallel processes for the simulated runs.")
-@click.option("--json", "as_json", is_flag=True, help="Print the study's acceptance figures as JSON.")
+@output_option("Folder for the markdown, HTML and JSON results and the figures (created).", required=True,
+               kind="folder")
+@jobs_option(2, "Parallel processes for the simulated runs.")
+@json_option("Print the study's acceptance figures as JSON.")
 def study(recipe, out_dir, jobs, as_json):
     """Run the study RECIPE (a recipes/studies/*.toml file or its name) into a folder."""
     from pathlib import Path
@@ -19,6 +20,7 @@ def study(recipe, out_dir, jobs, as_json):
     from hydrolog.cli.common import dumps
     from hydrolog.studies import run_study
 
+    check_output(out_dir, [recipe], kind="folder")
     data = run_study(recipe, out_dir, jobs)
     acc = {label: d["acceptance"] for label, d in data.get("rigs", {}).items()}
     if as_json:

@@ -57,6 +57,14 @@ CONTROLLERS: dict[str, str] = {
     "diarc": "hydrolog.control.diarc:make_diarc",
     "diarc-noload": "hydrolog.control.diarc:make_diarc_noload",
 }
+#: the one default controller of every command and function: the paper's DIARC (C2)
+DEFAULT_CONTROLLER = "diarc"
+
+
+def controller_for(extra, name: str | None = None) -> str:
+    """``name``, else the controller a log's metadata ``extra`` names (the one that recorded
+    it), else :data:`DEFAULT_CONTROLLER`."""
+    return name or (extra or {}).get("controller") or DEFAULT_CONTROLLER
 
 
 def make_controller(name: str, rig, **options) -> Controller:

@@ -8,12 +8,10 @@ with messages per the default map; the LogMeta goes in one std_msgs/String messa
 
 from __future__ import annotations
 
-import os
-import shutil
-import tempfile
 from pathlib import Path
 
 from hydrolog.errors import HydrologError, LogReadError, LogWriteError
+from hydrolog.io.atomic import atomic_file, atomic_folder
 from hydrolog.io.channelmap import resolve_map
 from hydrolog.io.log import Log
 from hydrolog.io.rosmsg import STRING, TopicInfo, log_from_messages, messages_from_log, meta_for_file
@@ -112,11 +110,12 @@ def read_bag_log(path, channel_map=None) -> Log:
 def _write(log: Log, path: Path, make_writer, typestore, channel_map=None):
     cmap = resolve_map(channel_map, "ros_default")
     path = Path(path)
-    parent = path.parent if str(path.parent) else Path(".")
-    tmpdir = Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=parent))
-    tmp = tmpdir / path.name
+    if _kind(path) == "bag":  # a ROS 1 bag is one file
+        staged = atomic_file(path)
+    else:  # a ROS 2 bag is a folder; an existing one is replaced only by another
+        staged = atomic_folder(path, replaceable=lambda p: (p / "metadata.yaml").is_file(), what="ROS 2 bag")
     try:
-        with make_writer(tmp) as w:
+        with staged as tmp, make_writer(tmp) as w:
             conns = {}
             ns_first = None
             for topic, typ, stamp, msg in messages_from_log(log, cmap, typestore):
@@ -128,18 +127,10 @@ def _write(log: Log, path: Path, make_writer, typestore, channel_map=None):
                 c = w.add_connection(cmap.meta_topic, STRING, typestore=typestore)
                 meta = typestore.types[STRING](data=meta_for_file(log))
                 w.write(c, ns_first or 0, _serialize(typestore, meta, STRING, path))
-        if path.exists():
-            if path.is_dir():
-                if not (path / "metadata.yaml").is_file():
-                    raise LogWriteError(f"{path}: exists and is not a ROS 2 bag; not overwriting")
-                shutil.rmtree(path)
-        os.replace(tmp, path)
     except HydrologError:
         raise
     except Exception as err:  # noqa: BLE001 - rosbags WriterError, OSError...
         raise LogWriteError(f"{path}: {type(err).__name__}: {err}") from err
-    finally:
-        shutil.rmtree(tmpdir, ignore_errors=True)
 
 
 def _serialize(typestore, msg, typ, path):

@@ -313,7 +313,7 @@ def write_can_log(log: Log, path, channel_map=None) -> None:
         frames.append((m, sig_names, vals))
     start = log.meta.start_time or 0.0
     t = log.t
-    with atomic_file(path, keep_suffix=True) as tmp, atomic_file(meta_path(path)) as tmp_meta:
+    with atomic_file(path) as tmp, atomic_file(meta_path(path)) as tmp_meta:
         writer = can.Logger(str(tmp))
         try:
             for k in range(len(t)):

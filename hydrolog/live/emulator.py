@@ -227,6 +227,7 @@ class RigEmulator:
         sent = 0
         late = 0
         reason = "done"
+        partner_silent = False  # lock-step ended because the live side stopped commanding
         wall0 = self.clock()
         self.ready.set()
         for k in range(K):
@@ -264,7 +265,8 @@ class RigEmulator:
             got = self._wait_command(deadline, stop,
                                      resend=frames if self.lockstep and self.commands == 0 else None)
             if got is None and self.lockstep:
-                reason = "stopped" if stop is not None and stop.is_set() else f"no valve command within {wait:g} s"
+                partner_silent = not (stop is not None and stop.is_set())
+                reason = f"no valve command within {wait:g} s" if partner_silent else "stopped"
                 keep()
                 break
             if got is not None:
@@ -278,6 +280,6 @@ class RigEmulator:
         stats = {"periods": len(ts), "frames_sent": sent, "commands_received": self.commands,
                  "stop_reason": reason, "wall_s": wall,
                  "realtime_factor": sim_s / wall if wall > 0 else None, "late_periods": late,
-                 "lockstep": self.lockstep}
+                 "lockstep": self.lockstep, "partner_silent": partner_silent}
         return EmulatorResult(t=t_arr, u=np.array(us).reshape(-1, n), m_true=np.array(ms),
                               q=np.array(qs).reshape(-1, n), stats=stats)

@@ -11,7 +11,7 @@ studies (``hydrolog study``) call::
 
 It writes ``report.md``, ``report.html`` (images embedded as base64 ``data:`` URIs, inline CSS,
 no link to anything outside the page), ``summary.json`` and one PNG per figure.  Each file is
-written under a temporary name and renamed (``os.replace``), and ``summary.json`` comes last,
+written through :mod:`hydrolog.io.atomic` (temporary name, fsync, rename), and ``summary.json`` comes last,
 so a report killed half-way never leaves a half-written file.
 """
 
@@ -23,7 +23,6 @@ import json
 import math
 import os
 import re
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
@@ -32,6 +31,7 @@ import numpy as np
 import pandas as pd
 
 from hydrolog.errors import LogWriteError
+from hydrolog.io.atomic import write_bytes_atomic, write_text_atomic  # every file of a report (io/atomic.py)
 
 
 @dataclass(frozen=True)
@@ -64,36 +64,7 @@ class ReportFiles:
     pngs: Mapping[str, Path] = field(default_factory=dict)
 
 
-# ------------------------------------------------------------------ atomic files, JSON
-
-_UMASK = os.umask(0)
-os.umask(_UMASK)
-
-
-def write_bytes_atomic(path, data: bytes) -> Path:
-    """Write ``data`` to a temporary file next to ``path``, then rename it over ``path``."""
-    final = Path(path)
-    try:
-        final.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{final.name}.", suffix=".tmp", dir=final.parent)
-    except OSError as err:
-        raise LogWriteError(f"{final}: {err}") from err
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; give the file the usual mode
-        os.replace(tmp, final)
-    except OSError as err:
-        Path(tmp).unlink(missing_ok=True)
-        raise LogWriteError(f"{final}: {err}") from err
-    return final
-
-
-def write_text_atomic(path, text: str) -> Path:
-    return write_bytes_atomic(path, text.encode("utf-8"))
-
+# ------------------------------------------------------------------ JSON
 
 def jsonable(obj: Any) -> Any:
     """JSON-safe copy: NaN/inf -> None, numpy -> Python, tuples -> lists, DataFrames -> records."""

@@ -379,8 +379,9 @@ def is_trace(log) -> bool:
 
 
 def _replay_controller(log, controller: str | None) -> str:
-    extra = log.meta.extra or {}
-    return controller or extra.get("controller") or "diarc"
+    from hydrolog.control.base import controller_for
+
+    return controller_for(log.meta.extra, controller)
 
 
 def analyze_log(log, rig, controller: str | None = None):

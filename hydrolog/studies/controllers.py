@@ -69,7 +69,7 @@ def calibrate_rig(recipe: dict, out: Path) -> dict | None:
         return None
     from hydrolog.estimation import load_estimator_config
     from hydrolog.estimation.batch import calibrate
-    from hydrolog.report.render import write_text_atomic
+    from hydrolog.io.atomic import write_text_atomic
     from hydrolog.rig import load_rig, rig_to_toml
     from hydrolog.sim import simulate
 

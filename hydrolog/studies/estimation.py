@@ -68,7 +68,7 @@ def calibrate_job(c: dict, out_dir: str) -> dict:
     """Simulate the empty-arm run, calibrate, write ``calibrated_rig.toml``; returns a report."""
     from hydrolog.estimation import load_estimator_config
     from hydrolog.estimation.batch import calibrate
-    from hydrolog.report.render import write_text_atomic
+    from hydrolog.io.atomic import write_text_atomic
     from hydrolog.rig import load_rig, rig_to_toml
 
     rig = load_rig(c["rig"])

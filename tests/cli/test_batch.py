@@ -131,3 +131,30 @@ def test_a_batch_killed_half_way_leaves_the_old_summary(logs, tmp_path):
     assert proc.returncode == -signal.SIGKILL
     assert (out / "summary.json").read_text() == '{"old": true}\n'
     assert (out / "summary.csv").read_text() == "old\n"
+
+
+def test_a_killed_batch_resumes_where_it_stopped_and_gives_the_same_summary(logs, tmp_path):
+    src = tmp_path / "many"
+    src.mkdir()
+    for k in range(8):
+        shutil.copy(logs / f"log{k % 5}.csv", src / f"copy{k:02d}.csv")
+        shutil.copy(logs / f"log{k % 5}.meta.json", src / f"copy{k:02d}.meta.json")
+    out = tmp_path / "out"
+    proc = subprocess.Popen(_cmd("batch", src, "-o", out), stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    done = [proc.stdout.readline() for _ in range(2)]  # a row is in the journal before its line
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(30)
+    assert all(b"] ok" in ln for ln in done), done
+    journal = out / "summary.partial.jsonl"
+    kept = journal.read_text().splitlines()
+    assert len(kept) >= 3 and not (out / "summary.csv").exists()  # a header and at least two rows
+
+    res = CliRunner().invoke(cli, ["batch", str(src), "-o", str(out)])
+    assert res.exit_code == 0, res.output
+    assert res.output.count("] resumed") == len(kept) - 1
+    assert f"resumed {len(kept) - 1} rows from an interrupted run" in res.output
+    assert not journal.exists()
+    full = CliRunner().invoke(cli, ["batch", str(src), "-o", str(tmp_path / "full")])
+    assert full.exit_code == 0 and "resumed" not in full.output
+    for name in ("summary.csv", "summary.json"):
+        assert (out / name).read_bytes() == (tmp_path / "full" / name).read_bytes(), name

@@ -225,6 +225,24 @@ def test_sim_rig_serves_a_live_loop(rig, codec, channel, scenario_file):
     assert box["r"].stats["samples"] == 40 and not box["r"].stats["fault"]
 
 
+def test_sim_rig_lockstep_whose_partner_falls_silent_exits_1(rig, codec, channel, scenario_file):
+    from hydrolog.control import make_controller
+    from hydrolog.live.config import load_live_config
+    from hydrolog.live.loop import LiveLoop
+
+    bus = can.Bus(interface="virtual", channel=channel)
+    loop = LiveLoop(bus, codec, rig, make_controller("pid", rig), load_live_config(), lockstep=True)
+    th = threading.Thread(target=lambda: loop.run(max_samples=10), daemon=True)  # stops after 10 periods
+    th.start()
+    res = _invoke(["sim-rig", "--can", "--interface", "virtual", "--channel", channel, "--scenario",
+                   str(scenario_file), "--duration", "1.0", "--lockstep"])
+    th.join(10.0)
+    bus.shutdown()
+    assert res.exit_code == 1, res.output
+    assert "stopped: no valve command within" in res.output
+    assert res.stderr.strip().splitlines()[-1].startswith("Error: the live side fell silent: no valve command")
+
+
 def test_sim_rig_bad_fault_is_one_error_line(channel):
     res = _invoke(["sim-rig", "--can", "--channel", channel, "--fault", "meltdown@1"])
     assert res.exit_code == 1

@@ -39,9 +39,8 @@ def test_replay_json(log_path):
 
 def test_replay_unknown_controller(log_path):
     r = CliRunner().invoke(cli, ["replay", str(log_path), "--controller", "lqr"])
-    assert r.exit_code == 1
-    assert r.output.strip().splitlines() == [
-        "Error: unknown controller 'lqr'; choose one of pid, diarc, diarc-noload"]
+    assert r.exit_code == 2  # a usage error: --controller is a choice (cli/options.py)
+    assert "Invalid value for '--controller': 'lqr' is not one of 'pid', 'diarc', 'diarc-noload'" in r.output
 
 
 def test_replay_missing_channels(log_path, tmp_path):
