@@ -47,4 +47,4 @@ def test_urdf_to_stdout_and_bad_mass():
     res = runner.invoke(cli, ["rig", "urdf", "lab4dof"])
     assert res.exit_code == 0 and res.output.startswith("<?xml")
     res = runner.invoke(cli, ["rig", "urdf", "lab4dof", "--load-mass", "-1"])
-    assert res.exit_code == 1 and "Error: --load-mass must be >= 0" in res.output
+    assert res.exit_code == 2 and "Invalid value for '--load-mass': -1 kg must be >= 0 kg" in res.output
