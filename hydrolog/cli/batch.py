@@ -18,7 +18,9 @@ def _line(item, done, total) -> str:
         if r.get("mass_kg") is not None:
             bits.append(f"mass {r['mass_kg']:.3f} kg")
         if r.get("error_pct") is not None:
-            bits.append(f"error {r['error_pct']:.2f} %")
+            bits.append(f"error {r['error_pct']:+.2f} %")
+        if r.get("verdict"):
+            bits.append(f"verdict {r['verdict']}")
         if r.get("max_error_deg") is not None:
             bits.append(f"max error {r['max_error_deg']:.3f} deg")
         state = "resumed" if item.resumed else "ok"
@@ -61,7 +63,7 @@ class _Progress:
 @click.argument("inputs", nargs=-1, required=True, metavar="INPUT...")
 @output_option("Folder for summary.csv and summary.json (created if missing).", required=True, kind="folder")
 @jobs_option()
-@fail_if_option("Exit 1 when EXPR holds for any log, e.g. 'error_pct>5', 'convergence_s>10', "
+@fail_if_option("Exit 1 when EXPR holds for any log, e.g. 'abs_error_pct>5', 'convergence_s>10', 'verdict!=ok', "
                 "'max_error_deg>0.7'. Repeatable.")
 @click.option("--dask", "dask_address", default=None, metavar="ADDRESS",
               help="Run on a Dask distributed scheduler (tcp://host:8786) instead of local processes; "

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from hydrolog.cli.options import json_option, map_option
+from hydrolog.cli.options import json_option, map_option, rig_option
 
 
 def _fmt(v, spec="{:.4g}"):
@@ -40,23 +40,31 @@ def render_inspect(res) -> str:
         lines.append(f"  not usable: {res.error}")
     for use, miss in res.needs.items():
         lines.append(f"  {use} needs: " + "; ".join(miss))
+    if res.plausibility is not None:
+        found = res.plausibility.findings
+        lines.append(f"  against rig {res.rig}: " + ("plausible" if not found else f"{len(found)} finding(s)"))
+        lines += [f"    - {f.level}: {f.message}" for f in found]
     if res.usable and not res.needs:
-        lines.append("  usable for estimation and tracking")
+        lines.append({"ok": "  usable for estimation and tracking",
+                      "doubtful": "  usable for estimation and tracking, with the doubts above",
+                      "unusable": "  not usable for estimation: see the findings above"}[res.verdict])
     return "\n".join(lines)
 
 
 @click.command()
 @click.argument("log", type=click.Path(exists=False))
 @map_option()
+@rig_option("Rig file or name to check the log against, as estimate does.")
 @json_option("Print one JSON object.")
-def inspect(log, channel_map, as_json):
+def inspect(log, channel_map, rig_file, as_json):
     """List what LOG holds: format, duration, topics with types and counts, canonical channels
-    with rate, count, range and gaps, what the reader found wrong, and what a map would need.
+    with rate, count, range and gaps, what the reader found wrong, what a map would need, and
+    what a check against the rig file finds (the same checks as estimate's, docs/verdicts.md).
     Works on logs hydrolog cannot use too: it still lists their contents."""
-    from hydrolog.cli.common import echo_json
+    from hydrolog.cli.common import echo_json, rig_option_value
     from hydrolog.io.inspect import inspect_log
 
-    res = inspect_log(log, channel_map)
+    res = inspect_log(log, channel_map, rig_option_value(rig_file))
     if as_json:
         echo_json(res.to_dict())
     else:
