@@ -10,7 +10,7 @@ import click
 
 from hydrolog.cli.common import echo_json, rig_option_value
 from hydrolog.cli.options import (Finite, bus_options, check_output, check_payload, controller_option, duration_option,
-                                  json_option, load_options, map_option, rig_option, rig_seed_option, seed_option)
+                                  json_option, load_options, map_option, output_option, rig_option, rig_seed_option, seed_option)
 
 
 def _output_path(output: str) -> Path:
@@ -39,8 +39,7 @@ def _output_path(output: str) -> Path:
 @click.option("--plant-rig", default=None,
               help="With --emulate: the nominal rig file the emulator perturbs into the lab's machine "
                    "(default: --rig; give it when --rig is a calibrated file).")
-@click.option("-o", "--output", default=None, type=click.Path(),
-              help="Record everything received and sent (MCAP unless the suffix says).")
+@output_option("Record everything received and sent (MCAP unless the suffix says).", metavar="LOG")
 @json_option("Print the run's figures as JSON.")
 def live(use_can, interface, channel, bitrate, dbc, channel_map, controller, rig_file, settings, observe_only,
          lockstep, duration, rate_limit, scenario, load_mass, load_schedule, rig_seed, seed, plant_rig, output,

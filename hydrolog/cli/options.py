@@ -137,14 +137,19 @@ def duration_option(help: str = "Simulated seconds (default: the scenario's)."):
     return click.option("--duration", type=DURATION, default=None, metavar="S", help=help)
 
 
+def load_mass_option(help: str = "A constant payload, kg (overrides the scenario's).", default=None):
+    """``--load-mass KG``: finite, >= 0 (the rig's payload_max: :func:`check_payload`)."""
+    return click.option("--load-mass", type=MASS, default=default, show_default=default is not None,
+                        metavar="KG", help=help)
+
+
 def load_options(prefix: str = ""):
     """``--load-mass KG`` and ``--load-schedule T:KG,...`` (checked against the rig by
     :func:`check_payload`)."""
     def deco(f):
         f = click.option("--load-schedule", default=None, metavar="T:KG,...",
                          help=prefix + 'Payload over time, e.g. "0:0,60:2.5" (overrides the scenario\'s).')(f)
-        return click.option("--load-mass", type=MASS, default=None, metavar="KG",
-                            help=prefix + "A constant payload, kg (overrides the scenario's).")(f)
+        return load_mass_option(prefix + "A constant payload, kg (overrides the scenario's).")(f)
     return deco
 
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import click
 
+from hydrolog.cli.options import json_option
+
 
 def render_recipes(rows, path) -> str:
     """The listing: the search path, then each kind's recipes with where each comes from."""
@@ -20,7 +22,7 @@ def render_recipes(rows, path) -> str:
 
 
 @click.group(invoke_without_command=True)
-@click.option("--json", "as_json", is_flag=True, help="Print the listing as JSON.")
+@json_option("Print the listing as JSON.")
 @click.pass_context
 def recipes(ctx, as_json):
     """List the known recipes (rigs, scenarios, studies, controllers, estimators, live settings,

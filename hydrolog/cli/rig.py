@@ -5,7 +5,7 @@ from __future__ import annotations
 import click
 
 from hydrolog.cli.common import rig_option_value
-from hydrolog.cli.options import MASS, check_output, output_option
+from hydrolog.cli.options import check_output, load_mass_option, output_option
 
 
 @click.group()
@@ -15,8 +15,7 @@ def rig():
 
 @rig.command("urdf")
 @click.argument("rig_file", metavar="RIG")
-@click.option("--load-mass", type=MASS, default=0.0, show_default=True,
-              help="Payload at the load point, kg.")
+@load_mass_option("Payload at the load point, kg.", default=0.0)
 @output_option("Write here instead of stdout.", kind="file", metavar="FILE")
 def urdf(rig_file, load_mass, output):
     """Write a URDF of RIG (a rig file or a name in recipes/rigs) that Pinocchio, RViz and

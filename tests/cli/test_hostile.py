@@ -170,6 +170,11 @@ def _cases():
         "sim-rig scenario missing": ["sim-rig", "--can", "--scenario", "{d}/nope.toml"],
         "sim-rig interface bogus": ["sim-rig", "--can", "--interface", "bogus", "--duration", "1"],
         "sim-rig fault junk": ["sim-rig", "--can", "--fault", "oops", "--duration", "1"],
+        "sim-rig fault at inf": ["sim-rig", "--can", "--fault", "silence@inf", "--duration", "1"],
+        "estimate --estimate bogus": ["estimate", L, "--estimate", "everything"],
+        "convert --format bogus": ["convert", L, "-o", "{d}/x", "--format", "zip"],
+        "batch folder of junk": ["batch", "{d}/folder", "-o", "{d}/b"],
+        "report junk": ["report", "{d}/junk.mcap", "-o", "{d}/rep"],
     }
     return cases
 
