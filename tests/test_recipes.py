@@ -36,6 +36,22 @@ def test_packaged_recipes_are_the_repository_folder():
     assert recipes.label(recipes.default("scenarios", "paper_p2p")) == str(Path("recipes/scenarios/paper_p2p.toml"))
 
 
+def test_an_installed_hydrolog_finds_the_same_folder_with_importlib_resources():
+    # editable install (CI): the finder maps hydrolog._recipes onto recipes/; a bare PYTHONPATH
+    # run has no such package and reads recipes/ beside the package (the wheel: tests/test_packaging.py)
+    import importlib.resources
+    import importlib.util
+
+    import hydrolog
+
+    spec = importlib.util.find_spec("hydrolog._recipes")
+    if spec is None or spec.origin is None:
+        pytest.skip("hydrolog is not installed here (PYTHONPATH run): no hydrolog._recipes package")
+    if Path(spec.origin).resolve().parents[1] != Path(hydrolog.__file__).resolve().parents[1]:
+        pytest.skip("the installed hydrolog._recipes belongs to another tree than the hydrolog running")
+    assert Path(str(importlib.resources.files("hydrolog._recipes"))).resolve() == recipes.RECIPES
+
+
 def test_a_path_always_wins_and_a_missing_name_says_where_it_looked(tmp_path):
     p = _user_rig(tmp_path)
     assert load_rig(p).source == str(p)
