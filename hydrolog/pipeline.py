@@ -18,6 +18,7 @@ from typing import Any, Iterable, Mapping
 import numpy as np
 import pandas as pd
 
+from hydrolog.control.base import controller_for
 from hydrolog.errors import ConfigError, LogReadError
 from hydrolog.estimation import estimate_log
 from hydrolog.io import read_log
@@ -39,8 +40,7 @@ def is_trace(log) -> bool:
 
 
 def _replay_controller(log, controller: str | None) -> str:
-    extra = log.meta.extra or {}
-    return controller or extra.get("controller") or "diarc"
+    return controller_for(log.meta.extra, controller)
 
 
 def analyze_log(log, rig, controller: str | None = None):

@@ -4,21 +4,23 @@ from __future__ import annotations
 
 import click
 
+from hydrolog.cli.options import check_output, json_option, map_option, output_option, rig_option
+
 
 @click.command()
 @click.argument("log_file", metavar="LOG", type=click.Path(dir_okay=True))
-@click.option("--rig", "rig_file", default=None, metavar="RIG", help="Rig file or name to start from (default lab4dof).")
-@click.option("--map", "map_file", default=None, metavar="MAP", help="Channel map for the reader.")
+@rig_option("Rig file or name to start from.")
+@map_option()
 @click.option("--config", "config_file", default=None, metavar="TOML", help="Estimator settings (filters, weights).")
-@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False), metavar="RIG_OUT.toml",
-              help="Rig file to write; `hydrolog estimate --rig RIG_OUT.toml` takes it.")
+@output_option("Rig file to write; `hydrolog estimate --rig RIG_OUT.toml` takes it.", required=True,
+               kind="file", metavar="RIG_OUT.toml")
 @click.option("--offsets/--no-offsets", default=False, show_default=True,
               help="Also identify constant torque offsets (nearly collinear with gravity over P2P motion).")
-@click.option("--json", "as_json", is_flag=True, help="Print the identified values as JSON.")
+@json_option("Print the identified values as JSON.")
 @click.option("--force", is_flag=True,
               help="Write the rig file even when the starting rig file cannot explain the log (the warning "
                    "goes into its header).")
-def calibrate(log_file, rig_file, map_file, config_file, output, offsets, as_json, force):
+def calibrate(log_file, rig_file, channel_map, config_file, output, offsets, as_json, force):
     """Identify link masses, friction and torque offsets from an empty-arm LOG (no payload)
     by batch least squares on the estimator's filtered regressors, and write a rig file.
 
@@ -29,15 +31,17 @@ def calibrate(log_file, rig_file, map_file, config_file, output, offsets, as_jso
     the command exits 1 (--force writes it, with the warning in its header)."""
     import datetime
 
-    from hydrolog.cli.common import dumps, rig_option_value, write_text_atomic
+    from hydrolog.cli.common import dumps, rig_option_value
     from hydrolog.errors import VerdictError
+    from hydrolog.io.atomic import write_text_atomic
     from hydrolog.estimation import load_estimator_config
     from hydrolog.estimation.calibrate import calibrate as identify, calibration_notes
     from hydrolog.estimation.verdict import misfit_text
     from hydrolog.io import read_log
     from hydrolog.rig import rig_to_toml
 
-    log = read_log(log_file, map_file)
+    check_output(output, [log_file, rig_file, channel_map, config_file], kind="file")
+    log = read_log(log_file, channel_map)
     rig = rig_option_value(rig_file)
     rig_out, rep = identify(log, rig, load_estimator_config(config_file), offsets=offsets)
     rms = ", ".join(f"{v:.2f}" for v in rep["residual_rms_Nm"])

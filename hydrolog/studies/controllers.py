@@ -31,9 +31,10 @@ from hydrolog.control.diarc import load_diarc_config
 from hydrolog.errors import ConfigError
 from hydrolog.estimation import estimate_log, load_estimator_config
 from hydrolog.estimation.calibrate import calibrate
+from hydrolog.io.atomic import write_text_atomic
 from hydrolog.metrics.tracking import tracking_figures
 from hydrolog.model.hydraulics import a_o
-from hydrolog.report.render import Section, write_text_atomic
+from hydrolog.report.render import Section
 from hydrolog.rig import load_rig, rig_to_toml
 from hydrolog.sim import load_scenario, simulate
 from hydrolog.studies.output import (figure_joint_errors_compare, fmt, recipe_value, series, table as _table,

@@ -36,8 +36,9 @@ from hydrolog.errors import ConfigError
 from hydrolog.estimation import estimate_log, load_estimator_config
 from hydrolog.estimation.calibrate import calibrate, calibration_notes
 from hydrolog.io import read_log, write_log
+from hydrolog.io.atomic import write_text_atomic
 from hydrolog.metrics.segments import covered as in_interval
-from hydrolog.report.render import Section, write_text_atomic
+from hydrolog.report.render import Section
 from hydrolog.rig import load_rig, rig_to_toml
 from hydrolog.sim import simulate
 from hydrolog.studies.output import (figure_estimate_errors, figure_payload_runs, recipe_value, series, table,
