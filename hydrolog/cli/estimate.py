@@ -37,7 +37,14 @@ def render_summary(stats: dict, source: str) -> str:
     if not stats.get("rig_calibrated", True):
         lines.append("  rig file not calibrated: the interval covers measurement noise, not the rig file's own "
                      "error (run `hydrolog calibrate` on an empty-arm log of this machine)")
-    lines.append(f"  {stats['samples_per_s']:.0f} samples/s, {stats['log_seconds_per_s']:.0f} x real time")
+    cmd = stats.get("command")
+    if cmd:
+        lines.append(f"  whole command (read, estimate, write) {cmd['wall_s']:.2f} s: "
+                     f"{cmd['log_seconds_per_s']:.0f} x real time; estimator alone "
+                     f"{stats['log_seconds_per_s']:.0f} x real time ({stats['samples_per_s']:.0f} samples/s)")
+    else:
+        lines.append(f"  estimator alone: {stats['samples_per_s']:.0f} samples/s, "
+                     f"{stats['log_seconds_per_s']:.0f} x real time")
     return "\n".join(lines)
 
 
@@ -57,6 +64,9 @@ def render_summary(stats: dict, source: str) -> str:
 def estimate(log_file, rig_file, map_file, config_file, what, output, as_json):
     """Estimate the payload mass online over LOG, as the rig's controller would see it."""
     import dataclasses
+    import time
+
+    started = time.perf_counter()   # the command's own clock: imports, read, estimate, write
 
     from hydrolog.cli.common import dumps, rig_option_value
     from hydrolog.estimation import estimate_log, load_estimator_config
@@ -70,6 +80,8 @@ def estimate(log_file, rig_file, map_file, config_file, what, output, as_json):
     res = estimate_log(log, rig, cfg)
     if output:
         write_log(res.to_trace(), output)
+    wall = max(time.perf_counter() - started, 1e-9)
+    res.stats["command"] = {"wall_s": wall, "log_seconds_per_s": log.duration / wall}
     if as_json:
         click.echo(dumps(res.stats))
     else:

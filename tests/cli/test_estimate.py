@@ -87,3 +87,14 @@ def test_trace_as_mcap_keeps_the_estimator_columns(p2p_log, tmp_path):
     d = json.loads(r.output)
     assert {"m_hat", "m_lo", "m_hi", "theta_Fc_2"} <= set(tr.frame.columns)
     assert tr.frame["m_hat"].to_numpy()[-1] == pytest.approx(d["mass_kg"], rel=1e-6)
+
+
+def test_speed_of_the_whole_command_is_reported_apart_from_the_estimators(p2p_log):
+    r = CliRunner().invoke(cli, ["estimate", str(p2p_log), "--json"])
+    d = json.loads(r.output)
+    cmd = d["command"]
+    assert cmd["wall_s"] > 0
+    # the command includes the estimator's own time, so it is never faster than the estimator
+    assert cmd["log_seconds_per_s"] <= d["log_seconds_per_s"]
+    text = CliRunner().invoke(cli, ["estimate", str(p2p_log)]).output
+    assert "whole command (read, estimate, write)" in text and "estimator alone" in text
