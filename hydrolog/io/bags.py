@@ -16,7 +16,7 @@ from pathlib import Path
 from hydrolog.errors import HydrologError, LogReadError, LogWriteError
 from hydrolog.io.channelmap import resolve_map
 from hydrolog.io.log import Log
-from hydrolog.io.rosmsg import STRING, TopicInfo, log_from_messages, messages_from_log, meta_for_file
+from hydrolog.io.rosmsg import STRING, TopicInfo, log_from_sinks, make_sinks, messages_from_log, meta_for_file
 
 
 def _kind(path: Path) -> str:
@@ -81,32 +81,50 @@ def bag_topics(path) -> list[TopicInfo]:
 
 
 def read_bag_log(path, channel_map=None) -> Log:
-    """Read a ROS 1 bag, ROS 2 bag folder or .db3 into the canonical Log."""
+    """Read a ROS 1 bag, ROS 2 bag folder or .db3 into the canonical Log: only the map's topics
+    are read, straight into columns (:mod:`hydrolog.io.roscolumns`)."""
     path = Path(path)
     cmap = resolve_map(channel_map, "ros_default")
     want = set(cmap.topics()) | ({cmap.extra_topic, cmap.meta_topic} - {None})
-    by_topic: dict[str, list] = {}
     meta_json = None
-    issues: list[str] = []
     try:
         with _reader(path) as r:
             topics = _topics(r)
             conns = [c for c in r.connections if c.topic in want]
+
+            def decoder(topic):
+                typ = types[topic]
+
+                def run(raw):
+                    try:
+                        return r.deserialize(raw, typ)
+                    except Exception as err:  # noqa: BLE001
+                        raise _wrap(path, err) from err
+                return run
+
+            types = {c.topic: c.msgtype for c in conns if c.topic != cmap.meta_topic}
+            sinks = make_sinks(cmap, types, decoder, typestore=r.typestore, ros1=not r.is2)
+            by_id = {c.id: sinks.get(c.topic) for c in conns}
             for conn, stamp, raw in (r.messages(connections=conns) if conns else ()):
-                try:
-                    msg = r.deserialize(raw, conn.msgtype)
-                except Exception as err:  # noqa: BLE001
-                    raise _wrap(path, err) from err
-                if conn.topic == cmap.meta_topic:
-                    meta_json = getattr(msg, "data", None)
-                    continue
-                by_topic.setdefault(conn.topic, []).append((stamp, msg))
+                sink = by_id[conn.id]
+                if sink is not None:
+                    sink.add(stamp, raw)
+                elif conn.topic == cmap.meta_topic:
+                    meta_json = getattr(decoder_meta(r, raw, conn.msgtype, path), "data", None)
+            for sink in sinks.values():
+                sink.flush()
     except HydrologError:
         raise
     except Exception as err:  # noqa: BLE001
         raise _wrap(path, err) from err
-    return log_from_messages(by_topic, topics, cmap, path=path, fmt=_kind(path), meta_json=meta_json,
-                             issues=issues)
+    return log_from_sinks(sinks, topics, cmap, path=path, fmt=_kind(path), meta_json=meta_json)
+
+
+def decoder_meta(reader, raw, msgtype, path):
+    try:
+        return reader.deserialize(raw, msgtype)
+    except Exception as err:  # noqa: BLE001
+        raise _wrap(path, err) from err
 
 
 def _write(log: Log, path: Path, make_writer, typestore, channel_map=None):

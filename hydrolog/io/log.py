@@ -50,6 +50,8 @@ class LogMeta:
     source : path of the file it was read from; format : reader's name ("csv", "mcap", ...)
     rig : rig name if recorded; sample_period : s (median spacing of t)
     channel_map : name or path of the map used; issues : what the reader found wrong
+    warnings : what the reader could not read at all (a file cut short: up to where it read),
+        one sentence each; commands show them as ``Warning:`` lines (docs/reading.md)
     extra : anything else a format carries (kept through round trips where it can)
     """
 
@@ -60,11 +62,13 @@ class LogMeta:
     sample_period: float | None = None
     channel_map: str | None = None
     issues: tuple[str, ...] = ()
+    warnings: tuple[str, ...] = ()
     extra: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
         d["issues"] = list(self.issues)
+        d["warnings"] = list(self.warnings)
         return d
 
     @classmethod
@@ -72,6 +76,7 @@ class LogMeta:
         known = {f.name for f in dataclasses.fields(cls)}
         kw = {k: v for k, v in d.items() if k in known}
         kw["issues"] = tuple(kw.get("issues", ()))
+        kw["warnings"] = tuple(kw.get("warnings") or ())
         kw["extra"] = dict(kw.get("extra") or {})
         return cls(**kw)
 

@@ -19,6 +19,7 @@ from hydrolog.errors import LogReadError
 from hydrolog.io.align import Stream, assemble
 from hydrolog.io.channelmap import DEFAULT_RANGES, ChannelMap, ChannelSpec, channel_kind, map_label
 from hydrolog.io.log import MissingChannelsError, Log, LogMeta
+from hydrolog.io.roscolumns import TopicSink, extra_labels, field_value, get_field, header_stamp_ns  # noqa: F401
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
 FLUID_PRESSURE = "sensor_msgs/msg/FluidPressure"
@@ -85,92 +86,63 @@ def compact(channels: Iterable[str]) -> str:
     return ", ".join(parts)
 
 
-def get_field(msg, path: str):
-    """``msg.a.b`` for objects (rosbags, mcap_ros2) and dicts (JSON)."""
-    cur = msg
-    for part in path.split("."):
-        cur = cur[part] if isinstance(cur, dict) else getattr(cur, part)
-    return cur
+def make_sinks(cmap: ChannelMap, msgtypes: dict[str, str], decoder, *, typestore=None,
+               ros1: bool = False) -> dict[str, TopicSink]:
+    """One :class:`TopicSink` per topic of the map (and the extra topic) that the file holds.
+
+    msgtypes : topic -> message type, for the topics the file has
+    decoder : (topic) -> raw bytes -> decoded message, the per-message path
+    typestore, ros1 : for the bulk path (None: per message only)
+    """
+    use_header = cmap.time.source == "header"
+    wanted: dict[str, list] = {}
+    for spec in cmap.channels:
+        if spec.topic:
+            wanted.setdefault(spec.topic, [])
+            if (spec.field, spec.select) not in wanted[spec.topic]:
+                wanted[spec.topic].append((spec.field, spec.select))
+    if cmap.extra_topic:
+        wanted.setdefault(cmap.extra_topic, [])
+    return {topic: TopicSink(topic, msgtypes[topic], w, use_header=use_header, decode=decoder(topic),
+                             typestore=typestore, ros1=ros1, extra=topic == cmap.extra_topic)
+            for topic, w in wanted.items() if topic in msgtypes}
 
 
-def header_stamp_ns(msg) -> int | None:
-    """The header stamp in ns, or None for a message without a header."""
-    try:
-        st = get_field(msg, "header.stamp")
-    except (AttributeError, KeyError, TypeError):
-        return None
-    try:
-        sec = get_field(st, "sec")
-        nsec = get_field(st, "nanosec") if not (isinstance(st, dict) and "nsec" in st) else st["nsec"]
-    except (AttributeError, KeyError, TypeError):
-        return None
-    return int(sec) * 1_000_000_000 + int(nsec)
+def log_from_sinks(sinks: dict[str, TopicSink], topics: list[TopicInfo], cmap: ChannelMap, *, path,
+                   fmt: str, meta_json: str | None = None, issues: list[str] | None = None,
+                   warnings: list[str] | None = None) -> Log:
+    """Build the canonical Log from the streamed columns of :func:`make_sinks`.
 
-
-def _value(msg, spec: ChannelSpec) -> float:
-    try:
-        f = get_field(msg, spec.field or "data")
-        if spec.select is None:
-            return float(f)
-        if isinstance(spec.select, int):
-            return float(f[spec.select]) if len(f) > spec.select else np.nan
-        names = list(get_field(msg, "name"))
-        return float(f[names.index(spec.select)]) if spec.select in names and \
-            names.index(spec.select) < len(f) else np.nan
-    except (AttributeError, KeyError, TypeError, ValueError, IndexError):
-        return np.nan
-
-
-def extra_labels(msg) -> list[str]:
-    """Column names carried by a /hydrolog/extra Float64MultiArray (layout.dim[0].label)."""
-    try:
-        dims = get_field(msg, "layout.dim")
-        label = get_field(dims[0], "label") if len(dims) else ""
-    except (AttributeError, KeyError, TypeError, IndexError):
-        return []
-    return [x for x in str(label).split(",") if x]
-
-
-def log_from_messages(by_topic: dict[str, list[tuple[int, Any]]], topics: list[TopicInfo],
-                      cmap: ChannelMap, *, path, fmt: str, meta_json: str | None = None,
-                      issues: list[str] | None = None) -> Log:
-    """Build the canonical Log from decoded messages.
-
-    by_topic : topic -> [(record time ns, decoded message), ...] in file order
     topics : everything the file holds (for messages and ``meta.extra["source_topics"]``)
     cmap : the channel map; meta_json : a stored LogMeta, if the file carries one
+    warnings : what the reader could not read (a damaged file), for ``meta.warnings``
     """
     issues = list(issues or [])
     have = {t.name for t in topics}
-    use_header = cmap.time.source == "header"
     streams: dict[str, Stream] = {}
-    stamps_cache: dict[str, np.ndarray] = {}
+    results: dict[str, tuple] = {}
 
-    def stamps(topic):
-        if topic not in stamps_cache:
-            msgs = by_topic.get(topic, [])
-            out = np.empty(len(msgs), dtype=np.int64)
-            for k, (rec, m) in enumerate(msgs):
-                h = header_stamp_ns(m) if use_header else None
-                out[k] = rec if h is None else h
-            stamps_cache[topic] = out
-        return stamps_cache[topic]
+    def columns(topic):
+        if topic not in results:
+            sink = sinks.get(topic)
+            results[topic] = sink.result() if sink is not None else (np.empty(0, np.int64), None)
+        return results[topic]
 
     missing = []
     for spec in cmap.channels:
         if not spec.topic:
             continue
-        msgs = by_topic.get(spec.topic, [])
-        if not msgs:
+        stamps, vals = columns(spec.topic)
+        if not len(stamps):
             missing.append(spec)
             continue
-        raw = np.fromiter((_value(m, spec) for _, m in msgs), float, len(msgs))
+        raw = vals[:, sinks[spec.topic].wanted.index((spec.field, spec.select))]
         if np.all(np.isnan(raw)) and spec.select is not None:
             missing.append(spec)
             continue
         lo, hi = spec.range
-        streams[spec.channel] = Stream(spec.channel, stamps(spec.topic), spec.to_si(raw), lo, hi,
-                                       spec.where())
+        streams[spec.channel] = Stream(spec.channel, stamps, spec.to_si(raw), lo, hi, spec.where())
+    results.clear()   # the streams hold what is needed
     req_missing = [s for s in missing if s.required]
     if req_missing or cmap.time.reference not in streams:
         need = req_missing or [s for s in missing if s.channel == cmap.time.reference]
@@ -185,15 +157,10 @@ def log_from_messages(by_topic: dict[str, list[tuple[int, Any]]], topics: list[T
         why = "not in the file" if s.topic not in have else f"has no element '{s.select}'"
         issues.append(f"map entry {s.channel}: {s.where()}: {why}; channel absent")
     exact_t = None
-    if cmap.extra_topic and by_topic.get(cmap.extra_topic):
-        msgs = by_topic[cmap.extra_topic]
-        labels = extra_labels(msgs[0][1])
-        ts = stamps(cmap.extra_topic)
-        data = np.full((len(msgs), len(labels)), np.nan)
-        for k, (_, m) in enumerate(msgs):
-            row = np.asarray(get_field(m, "data"), dtype=float)
-            n = min(len(row), len(labels))
-            data[k, :n] = row[:n]
+    sink = sinks.get(cmap.extra_topic) if cmap.extra_topic else None
+    ts, _ = sink.result() if sink is not None else (np.empty(0, np.int64), None)
+    if len(ts):
+        labels, data = sink.extra_table()
         for c, name in enumerate(labels):
             if name == "t":
                 exact_t = (ts, data[:, c])
@@ -225,7 +192,8 @@ def log_from_messages(by_topic: dict[str, list[tuple[int, Any]]], topics: list[T
     if period is None and len(t) > 1:
         period = float(np.median(np.diff(t)))
     meta = LogMeta.from_dict({**meta.to_dict(), "extra": extra, "sample_period": period,
-                              "issues": list(meta.issues) + [i for i in issues if i not in meta.issues]})
+                              "issues": list(meta.issues) + [i for i in issues if i not in meta.issues],
+                              "warnings": list(meta.warnings) + list(warnings or [])})
     return Log(frame, meta).validate()
 
 

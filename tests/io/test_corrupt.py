@@ -79,8 +79,10 @@ def test_truncated_file(tmp_path, good_files, name, cut):
         assert str(p) in str(err)
         _one_error_line(_cli("convert", str(p), "-o", str(tmp_path / "out.csv")), str(p))
     else:
-        assert name in ("log.csv", "log.log", "log.asc", "log.trc"), f"{name} cut {cut} read silently"
+        assert name in ("log.csv", "log.log", "log.asc", "log.trc", "log.mcap"), f"{name} cut {cut} read"
         assert len(log) < 120 or log.meta.issues
+        if name == "log.mcap" and cut == "half":    # MCAP: the complete chunks, and a warning
+            assert any("cut short" in w for w in log.meta.warnings)
 
 
 def test_mcap_flipped_byte_fails_crc(tmp_path, good_files):
