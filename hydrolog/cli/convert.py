@@ -35,3 +35,5 @@ def convert(log, output, channel_map, fmt, as_json):
             click.echo(f"  not carried by {s['format']}: {', '.join(res.dropped)}")
         for i in res.issues:
             click.echo(f"  read issue: {i}")
+    for w in res.warnings:
+        click.echo(f"Warning: {w}", err=True)

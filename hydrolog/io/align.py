@@ -91,6 +91,8 @@ def onto_clock(ts: np.ndarray, vs: np.ndarray, tr: np.ndarray, max_gap) -> tuple
     samples are at most ``max_gap`` apart; points before / after the stream hold the end
     sample for at most ``max_gap``; everything else is NaN (counted).
     """
+    if ts is tr or (len(ts) == len(tr) and np.array_equal(ts, tr)):
+        return np.array(vs, dtype=float), 0        # the reference's own clock: every stamp exact
     out = np.full(len(tr), np.nan)
     if len(ts) == 0:
         return out, len(tr)

@@ -37,7 +37,14 @@ def _reader(path: Path):
 
 def _wrap(path: Path, err: Exception) -> LogReadError:
     what = {"bag": "ROS 1 bag", "ros2": "ROS 2 bag", "db3": "ROS 2 sqlite3 file"}[_kind(path)]
-    return LogReadError(f"{path}: not a readable {what}: {type(err).__name__}: {err}")
+    hint = ""
+    if _kind(path) == "bag" and "index" in str(err).lower():
+        # rosbags reads indexed bags only; a bag whose recorder died (index_pos 0) or that was
+        # cut short (index beyond the end) needs its index rebuilt first
+        hint = ("; the bag was not closed or is cut short (its index is missing), and rosbags "
+                "reads only indexed bags: `rosbag reindex` on a copy rebuilds the index from the "
+                "chunks that are whole, then read the copy")
+    return LogReadError(f"{path}: not a readable {what}: {type(err).__name__}: {err}{hint}")
 
 
 SCAN_LIMIT = 64 * 2**20   # bytes: below this, listing scans the messages for per-topic times

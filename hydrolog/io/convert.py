@@ -19,7 +19,8 @@ class ConvertResult:
     """What :func:`convert_log` wrote.
 
     columns : columns the output carries; dropped : columns the format cannot carry
-    issues : what the reader found in the input
+    issues : what the reader found in the input; warnings : what it could not read (a damaged
+    input: docs/reading.md)
     stats : input, output, format, rows, duration_s
     """
 
@@ -27,6 +28,7 @@ class ConvertResult:
     dropped: tuple[str, ...]
     issues: tuple[str, ...]
     stats: Mapping[str, Any] = field(default_factory=dict)
+    warnings: tuple[str, ...] = ()
 
     def to_frame(self) -> pd.DataFrame:
         """One row per input column: carried or not."""
@@ -35,7 +37,7 @@ class ConvertResult:
 
     def to_dict(self) -> dict[str, Any]:
         return {**dict(self.stats), "columns": list(self.columns), "dropped": list(self.dropped),
-                "issues": list(self.issues)}
+                "issues": list(self.issues), "warnings": list(self.warnings)}
 
 
 def carried_columns(columns, fmt: str) -> list[str]:
@@ -61,6 +63,6 @@ def convert_log(src, dst, channel_map=None, format: str | None = None) -> Conver
     kept = carried_columns(log.frame.columns, fmt)
     return ConvertResult(columns=tuple(kept),
                          dropped=tuple(c for c in log.frame.columns if c not in kept),
-                         issues=tuple(log.meta.issues),
+                         issues=tuple(log.meta.issues), warnings=tuple(log.meta.warnings),
                          stats={"input": str(src), "output": str(Path(dst)), "format": fmt,
                                 "rows": len(log), "duration_s": log.duration})

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from hydrolog.errors import LogReadError
@@ -27,6 +29,77 @@ def write_csv_log(log: Log, path) -> None:
         tmp_meta.write_text(json.dumps(d, indent=2, default=str))
 
 
+def read_table(path: Path, what: str, **kw) -> tuple[pd.DataFrame, list[str]]:
+    """``pandas.read_csv`` with the damage a log file can carry skipped and named, one warning
+    each (docs/reading.md): a line with more fields than the header, and a row with a value
+    that is not a number (a garbage row); a whole column of text is still an error.
+
+    Returns (frame of float64 columns, warnings)."""
+    import warnings as pywarnings
+
+    try:
+        with pywarnings.catch_warnings(record=True) as caught:
+            pywarnings.simplefilter("always", pd.errors.ParserWarning)
+            frame = pd.read_csv(path, on_bad_lines="warn", **kw)
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError, ValueError) as err:
+        raise LogReadError(f"{path}: not a readable {what}: {err}") from err
+    except OSError as err:
+        raise LogReadError(f"{path}: {err}") from err
+    warn: list[str] = []
+    skipped = []
+    for w in caught:
+        if issubclass(w.category, pd.errors.ParserWarning):
+            skipped += [int(x) for x in re.findall(r"line (\d+)", str(w.message))]
+    if skipped:
+        warn.append(f"{path}: {len(skipped)} line(s) with more fields than the header skipped: "
+                    f"line {_few(skipped)}")
+    text = [c for c in frame.columns if not pd.api.types.is_numeric_dtype(frame[c].dtype)]
+    if not text:
+        return frame, warn
+
+    def name(c):   # a header name, or the 1-based column number of a file without header
+        return str(c + 1) if isinstance(c, (int, np.integer)) else str(c)
+
+    conv = {c: pd.to_numeric(frame[c], errors="coerce") for c in text}
+    bad = {c: conv[c].isna() & frame[c].notna() for c in text}
+    all_text = [c for c in text if bad[c].sum() > len(frame) / 2]
+    if all_text:
+        raise LogReadError(f"{path}: non-numeric column(s) {', '.join(map(name, all_text))}")
+    rows = np.zeros(len(frame), bool)
+    for c in text:
+        rows |= bad[c].to_numpy()
+    k = np.flatnonzero(rows)
+    first = next((c for c in text if len(k) and bad[c].iloc[k[0]]), None)
+    sample = str(frame[first].iloc[k[0]])[:40] if first is not None else ""
+    frame = frame.copy()
+    for c in text:
+        frame[c] = conv[c]
+    if not len(k):          # text only where pandas saw no value (an empty column)
+        return frame, warn
+    lines = _data_lines(path, len(frame), skipped, kw.get("skiprows") or 0, kw.get("header", 0) is None)
+    where = ("line " + _few(lines[i] for i in k)) if lines is not None else \
+        ("data row " + _few(i + 1 for i in k))
+    warn.append(f"{path}: {len(k)} row(s) with a value that is not a number skipped: {where} "
+                f"(first: column {name(first)} = {sample!r})")
+    frame = frame[~rows].reset_index(drop=True)
+    return frame, warn
+
+
+def _few(items, n: int = 8) -> str:
+    items = [str(i) for i in items]
+    return ", ".join(items[:n]) + (f" and {len(items) - n} more" if len(items) > n else "")
+
+
+def _data_lines(path: Path, n_rows: int, skipped: list[int], skiprows: int, no_header: bool):
+    """File line number (1-based) of each data row, or None when they cannot be told."""
+    with open(path, "rb") as f:
+        raw = f.read().split(b"\n")
+    first = skiprows + (0 if no_header else 1)
+    gone = set(skipped)
+    out = [i + 1 for i in range(first, len(raw)) if raw[i].strip() and (i + 1) not in gone]
+    return out if len(out) == n_rows else None
+
+
 def read_csv_log(path, channel_map=None) -> Log:
     """hydrolog's CSV: header row of canonical names, SI units, sidecar ``<name>.meta.json``.
 
@@ -40,15 +113,7 @@ def read_csv_log(path, channel_map=None) -> Log:
     from hydrolog.io.rosmsg import TopicInfo
 
     path = Path(path)
-    try:
-        frame = pd.read_csv(path)
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError, ValueError) as err:
-        raise LogReadError(f"{path}: not a readable CSV log: {err}") from err
-    except OSError as err:
-        raise LogReadError(f"{path}: {err}") from err
-    bad = [c for c in frame.columns if not pd.api.types.is_numeric_dtype(frame[c].dtype)]
-    if bad:
-        raise LogReadError(f"{path}: non-numeric columns {', '.join(map(str, bad))}")
+    frame, warn = read_table(path, "CSV log")
     if len(frame) == 0:
         raise LogReadError(f"{path}: the log holds no samples")
     cols = [str(c) for c in frame.columns]
@@ -67,12 +132,12 @@ def read_csv_log(path, channel_map=None) -> Log:
     if channel_map is not None:
         cmap = resolve_map(channel_map, "quarc_default")
         log = _from_rows(frame.to_numpy(float).T, None, cmap, path, "csv", meta_json, topics, [],
-                         header=cols)
+                         header=cols, warnings=warn)
     else:
         if "t" not in cols:
             raise LogReadError(f"{path}: no time column 't'")
         order = ["t"] + [c for c in cols if c != "t"]
         cmap = resolve_map(None, "quarc_default")
         log = _from_rows(frame[order].to_numpy(float).T, order, cmap, path, "csv", meta_json, topics,
-                         [])
+                         [], warnings=warn)
     return log.with_meta(channel_map=None if channel_map is None else log.meta.channel_map)

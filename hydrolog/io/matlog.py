@@ -11,7 +11,6 @@ column per signal (header row optional); its columns are the MAT rows of the sam
 
 from __future__ import annotations
 
-import io
 import json
 from pathlib import Path
 
@@ -90,7 +89,7 @@ def _matrix(data: dict, cmap: ChannelMap, path: Path) -> tuple[str, np.ndarray]:
 
 def _from_rows(rows: np.ndarray, names: list[str] | None, cmap: ChannelMap, path: Path, fmt: str,
                meta_json: str | None, topics: list[TopicInfo], issues: list[str],
-               header: list[str] | None = None) -> Log:
+               header: list[str] | None = None, warnings: list[str] | None = None) -> Log:
     """Rows (signals x steps) -> Log, via the stored row names or the map."""
     rows = np.asarray(rows, dtype=float)
     n_rows = rows.shape[0]
@@ -157,7 +156,8 @@ def _from_rows(rows: np.ndarray, names: list[str] | None, cmap: ChannelMap, path
         period = float(np.median(np.diff(tt)))
     extra = {**meta.extra, "source_topics": {x.name: x.type for x in topics}}
     meta = LogMeta.from_dict({**meta.to_dict(), "sample_period": period, "extra": extra,
-                              "issues": list(meta.issues) + [i for i in issues if i not in meta.issues]})
+                              "issues": list(meta.issues) + [i for i in issues if i not in meta.issues],
+                              "warnings": list(meta.warnings) + list(warnings or [])})
     return Log(frame, meta).validate()
 
 
@@ -198,32 +198,26 @@ def write_mat_log(log: Log, path, channel_map=None) -> None:
 
 def read_quarc_csv(path, channel_map=None) -> Log:
     """QUARC CSV: time in column 1, one column per signal, optional header row."""
-    import pandas as pd
+    from hydrolog.io.csvlog import read_table
 
     path = Path(path)
     cmap = resolve_map(channel_map, "quarc_default")
     try:
-        raw = path.read_bytes()
-        text = raw.decode("utf-8")
-        first = text.lstrip("\ufeff").split("\n", 1)[0]
-        cells = [c.strip() for c in first.split(",")]
-        try:
-            [float(c) for c in cells]
-            header = None
-        except ValueError:
-            header = cells
-        frame = pd.read_csv(io.StringIO(text.lstrip("\ufeff")), header=None,
-                            skiprows=1 if header else 0)
-    except HydrologError:
-        raise
-    except Exception as err:  # noqa: BLE001 - pandas ParserError, UnicodeDecodeError, ...
+        with open(path, "rb") as f:
+            first = f.readline(1 << 16).decode("utf-8").lstrip("\ufeff").strip()
+    except (OSError, UnicodeDecodeError) as err:
         raise LogReadError(f"{path}: not a readable QUARC CSV: {type(err).__name__}: {err}") from err
+    cells = [c.strip() for c in first.split(",")]
+    try:
+        [float(c) for c in cells]
+        header = None
+    except ValueError:
+        header = cells
+    frame, warn = read_table(path, "QUARC CSV", header=None, skiprows=1 if header else 0,
+                             encoding="utf-8-sig")
     if frame.shape[0] == 0 or frame.shape[1] < 2:
         raise LogReadError(f"{path}: not a QUARC CSV (want time in column 1 and signals after it)")
-    bad = [i + 1 for i, c in enumerate(frame.columns) if not pd.api.types.is_numeric_dtype(frame[c].dtype)]
-    if bad:
-        raise LogReadError(f"{path}: non-numeric column(s) {', '.join(map(str, bad))}")
     topics = [TopicInfo(h if header else f"column {k + 1}", "column", int(frame.shape[0]))
               for k, h in enumerate(header or [None] * frame.shape[1])]
     return _from_rows(frame.to_numpy(float).T, None, cmap, path, "quarc-csv", None, topics, [],
-                      header=header)
+                      header=header, warnings=warn)

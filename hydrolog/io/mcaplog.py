@@ -56,40 +56,59 @@ class _Scan:
 
 
 def _walk_chunk(data: bytes):
-    """The message records of one decompressed chunk, as numpy columns: (positions, channel ids,
-    log times, record lengths), file order; None when the chunk holds another record kind or
-    its records do not end at its end (the caller lets the mcap library split it then).  A
-    test checks it against the library's own split (``breakup_chunk``) on every MCAP fixture."""
+    """The records of one decompressed chunk: message records as numpy columns (positions,
+    channel ids, log times, record lengths; file order) and the (opcode, position, length) of
+    schema and channel records; None when the chunk holds another record kind or its records
+    do not end at its end (the caller lets the mcap library split it then).  A test checks it
+    against the library's own split (``breakup_chunk``) on every MCAP fixture."""
     import struct
 
     head = struct.Struct("<BQ").unpack_from
     n = len(data)
     pos = 0
     found = []
+    others = []
     add = found.append
     while pos + 9 <= n:
         op, length = head(data, pos)
-        if op != 5 or length < 22:
+        if op == 5 and length >= 22:
+            add(pos)
+        elif op in (3, 4):
+            others.append((op, pos, length))
+        else:
             return None
-        add(pos)
         pos += 9 + length
     if pos != n:
         return None
     a = np.frombuffer(data, np.uint8)
     p = np.asarray(found, np.int64)
-
+    if not len(p):
+        z = np.empty(0, np.int64)
+        return z, z, z, z, others
     rows = np.lib.stride_tricks.sliding_window_view(a, 8)   # row i: bytes i..i+7 (a view)
 
     def gather(off, width, dt):
         return rows[p + off][:, :width].copy().view(dt)[:, 0]
 
-    return p, gather(9, 2, "<u2"), gather(15, 8, "<u8").astype(np.int64), gather(1, 8, "<u8").astype(np.int64)
+    return (p, gather(9, 2, "<u2").astype(np.int64), gather(15, 8, "<u8").astype(np.int64),
+            gather(1, 8, "<u8").astype(np.int64), others)
+
+
+def _chunk_record(data: bytes, op: int, pos: int, length: int):
+    """A schema or channel record inside a chunk, parsed by the mcap library."""
+    from io import BytesIO
+
+    from mcap.data_stream import ReadDataStream
+    from mcap.records import Channel, Schema
+
+    stream = ReadDataStream(BytesIO(data[pos + 9:pos + 9 + length]))
+    return (Schema if op == 3 else Channel).read(stream)
 
 
 def _deliver(data: bytes, walked, message, blocks) -> None:
     """Hand each channel's messages of a walked chunk over: a whole (N, L) block to ``blocks``
     consumers when they are all of one length, else one by one to ``message``."""
-    p, cid, lt, length = walked
+    p, cid, lt, length, _ = walked
     a = np.frombuffer(data, np.uint8)
     for c in np.unique(cid):
         sel = np.flatnonzero(cid == c)
@@ -176,6 +195,12 @@ def _scan(path: Path, on_channel=None) -> _Scan:
             data = stream.read(n) if n else b""
             walked = _walk_chunk(data)
             if walked is not None:
+                for op, pos, length in walked[4]:
+                    r = _chunk_record(data, op, pos, length)
+                    if op == 3:
+                        sc.schemas[r.id] = r
+                    else:
+                        channel(r)
                 _deliver(data, walked, message, {c: block(c) for c in consumers
                                                  if consumers[c] is not None})
                 return

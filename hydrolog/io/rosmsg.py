@@ -175,8 +175,10 @@ def log_from_sinks(sinks: dict[str, TopicSink], topics: list[TopicInfo], cmap: C
         # belongs row for row to the reference clock (a synchronous hydrolog log)
         ref_t = np.unique(streams[cmap.time.reference].t)
         ts, tv = exact_t
-        if len(ts) == len(ref_t) and np.array_equal(np.sort(ts), ref_t):
-            frame["t"] = tv[np.argsort(ts, kind="stable")]
+        order = np.argsort(ts, kind="stable")
+        at = np.searchsorted(ts[order], ref_t)
+        if len(ts) >= len(ref_t) and np.all(at < len(ts)) and np.array_equal(ts[order][np.minimum(at, len(ts) - 1)], ref_t):
+            frame["t"] = tv[order][at]
     meta = LogMeta(start_time=t0, source=str(path), format=fmt, channel_map=map_label(cmap))
     if meta_json:
         try:
