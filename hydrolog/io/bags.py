@@ -16,7 +16,8 @@ from pathlib import Path
 from hydrolog.errors import HydrologError, LogReadError, LogWriteError
 from hydrolog.io.channelmap import resolve_map
 from hydrolog.io.log import Log
-from hydrolog.io.rosmsg import STRING, TopicInfo, log_from_sinks, make_sinks, messages_from_log, meta_for_file
+from hydrolog.io.rosmsg import (STRING, TopicInfo, log_from_sinks, make_sinks, messages_from_log,
+                                meta_for_file, wanted_topics)
 
 
 def _kind(path: Path) -> str:
@@ -92,11 +93,11 @@ def read_bag_log(path, channel_map=None) -> Log:
     are read, straight into columns (:mod:`hydrolog.io.roscolumns`)."""
     path = Path(path)
     cmap = resolve_map(channel_map, "ros_default")
-    want = set(cmap.topics()) | ({cmap.extra_topic, cmap.meta_topic} - {None})
     meta_json = None
     try:
         with _reader(path) as r:
             topics = _topics(r)
+            want = wanted_topics(cmap, topics)
             conns = [c for c in r.connections if c.topic in want]
 
             def decoder(topic):

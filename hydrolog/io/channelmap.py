@@ -23,10 +23,12 @@ import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+from hydrolog import recipes
 from hydrolog.errors import ConfigError
 
-MAPS_DIR = Path(__file__).resolve().parent.parent.parent / "recipes" / "maps"
-DBC_DIR = MAPS_DIR.parent / "dbc"
+#: the packaged maps and DBC files (names are looked up on the whole recipe search path)
+MAPS_DIR = recipes.RECIPES / "maps"
+DBC_DIR = recipes.RECIPES / "dbc"
 
 #: unit -> (SI unit, factor): value_SI = value * factor
 UNITS: dict[str, tuple[str, float]] = {
@@ -155,7 +157,10 @@ class TimeConfig:
 class ChannelMap:
     """A whole map: joints, the time rule, the channels, and format-specific extras.
 
+    column_topics : ROS/MCAP topic prefix under which every column the map does not place is one
+        named std_msgs/Float64 topic, and events are on ``<prefix>/events`` (hydrolog/io/tracetopics.py)
     extra_topic : ROS/MCAP topic of Float64MultiArray whose layout labels name further columns
+        (read only: how files written by earlier hydrolog versions carry those columns)
     meta_topic : ROS topic of std_msgs/String holding the LogMeta JSON (bags)
     dbc : DBC file (CAN maps), absolute or relative to recipes/dbc/ or to the map
     variable : MAT variable holding the QUARC matrix (None: the only 2-D numeric one)
@@ -167,6 +172,7 @@ class ChannelMap:
     time: TimeConfig = field(default_factory=TimeConfig)
     source: str = ""
     extra_topic: str | None = None
+    column_topics: str | None = None
     meta_topic: str | None = None
     dbc: str | None = None
     variable: str | None = None
@@ -192,12 +198,16 @@ class ChannelMap:
         if not self.dbc:
             return None
         p = Path(self.dbc)
-        for cand in (p, Path(self.source).parent / p if self.source else p, DBC_DIR / p,
-                     DBC_DIR / f"{p}.dbc"):
+        for cand in (p, Path(self.source).parent / p if self.source else p):
             if cand.is_file():
                 return cand
+        name = p.stem if p.suffix == ".dbc" and len(p.parts) == 1 else p
+        cand = recipes.resolve(name, "dbc")
+        if cand.is_file():
+            return cand
+        where = ", ".join(str(d / "dbc") for d, _ in recipes.search_path())
         raise ConfigError(f"{self.source or self.name}: dbc '{self.dbc}' not found "
-                          f"(looked beside the map and in {DBC_DIR})")
+                          f"(looked beside the map and in {where})")
 
     def with_dbc(self, dbc) -> "ChannelMap":
         return replace(self, dbc=str(dbc))
@@ -207,7 +217,7 @@ _SPEC_KEYS = {"channel", "unit", "topic", "field", "row", "column", "message", "
               "offset", "required", "min", "max"}
 _TIME_KEYS = {"source", "reference", "max_gap", "row", "column", "unit"}
 _TOP_KEYS = {"name", "description", "joints", "time", "channels", "extra_topic", "meta_topic", "dbc",
-             "variable"}
+             "variable", "column_topics"}
 
 
 def _expand(template, i: int, joint: str):
@@ -295,6 +305,7 @@ def parse_channel_map(data: dict, source: str = "") -> ChannelMap:
     return ChannelMap(name=str(data.get("name", Path(source).stem if source else "map")),
                       joints=tuple(joints), channels=tuple(specs), time=tcfg, source=source,
                       extra_topic=data.get("extra_topic"), meta_topic=data.get("meta_topic"),
+                      column_topics=data.get("column_topics"),
                       dbc=data.get("dbc"), variable=data.get("variable"))
 
 
@@ -304,12 +315,8 @@ def load_channel_map(path_or_name) -> ChannelMap:
         return path_or_name
     p = Path(path_or_name)
     if not p.is_file():
-        cand = MAPS_DIR / (p.name if p.suffix == ".toml" else f"{p.name}.toml")
-        if p.parent == Path(".") and cand.is_file():
-            p = cand
-        else:
-            known = ", ".join(sorted(x.stem for x in MAPS_DIR.glob("*.toml")))
-            raise ConfigError(f"{path_or_name}: no such channel map (file, or name among: {known})")
+        name = p.stem if p.suffix == ".toml" and len(p.parts) == 1 else path_or_name
+        p = recipes.find(name, "maps", "channel map")
     try:
         data = tomllib.loads(p.read_text())
     except (tomllib.TOMLDecodeError, UnicodeDecodeError, OSError) as err:
@@ -318,8 +325,8 @@ def load_channel_map(path_or_name) -> ChannelMap:
 
 
 def map_label(cmap: ChannelMap) -> str:
-    """The map's name when it is one of recipes/maps/, else its path (for LogMeta)."""
-    if not cmap.source or Path(cmap.source).resolve().parent == MAPS_DIR:
+    """The map's name when it is a packaged one, else its path (for LogMeta)."""
+    if not cmap.source or recipes.is_packaged(cmap.source):
         return cmap.name
     return cmap.source
 

@@ -7,9 +7,11 @@ path for fixed-layout messages; JSON channels with ``json``; ``mcap_ros2`` for s
 cannot parse).  A file cut short (no footer, as after a power loss) gives the messages of its
 complete chunks and a warning saying up to when (docs/reading.md).  The LogMeta comes back
 from the ``hydrolog`` metadata record.  Writing produces ROS 2
-messages per the default map (recipes/maps/ros_default.toml), serialised with a rosbags
-typestore and written with ``mcap``'s Writer (zstd chunks with CRCs), so that Foxglove,
-``mcap`` and ``rosbags`` open it.
+messages per the default map (recipes/maps/ros_default.toml), every other column (m_hat, its
+interval, theta_*, excitation, m_true...) as a named std_msgs/Float64 topic and the events on
+``/hydrolog/events`` (hydrolog/io/tracetopics.py), stamped on the log's own time base, serialised
+with a rosbags typestore and written with ``mcap``'s Writer (zstd chunks with CRCs), so that
+Foxglove, PlotJuggler, ``mcap`` and ``rosbags`` open it.
 """
 
 from __future__ import annotations
@@ -23,7 +25,8 @@ import numpy as np
 from hydrolog.errors import HydrologError, LogReadError
 from hydrolog.io.channelmap import resolve_map
 from hydrolog.io.log import Log
-from hydrolog.io.rosmsg import TopicInfo, log_from_sinks, make_sinks, messages_from_log, meta_for_file
+from hydrolog.io.rosmsg import (TopicInfo, log_from_sinks, make_sinks, messages_from_log, meta_for_file,
+                                wanted_topics)
 from hydrolog.io.atomic import atomic_file
 
 META_RECORD = "hydrolog"   # MCAP metadata record name; key "meta" holds the LogMeta JSON
@@ -319,7 +322,8 @@ def read_mcap_log(path, channel_map=None) -> Log:
     sinks: dict = {}
 
     def on_channel(schema, ch):
-        if ch.topic not in want or ch.topic in sinks:
+        if ch.topic in sinks or ch.topic == cmap.meta_topic or \
+                ch.topic not in want | wanted_topics(cmap, [TopicInfo(ch.topic, "?", 0)]):
             return None
         decode, ts = _decoder_for(schema, ch, box, issues)
         if decode is None:
