@@ -20,6 +20,7 @@ import numpy as np
 
 from hydrolog.errors import ConfigError, HydrologError, LogReadError, LogWriteError
 from hydrolog.io.align import Stream, assemble
+from hydrolog.io.canmap import map_dbc, routes_from_map
 from hydrolog.io.channelmap import ChannelMap, map_label, resolve_map
 from hydrolog.io.log import MissingChannelsError, Log, LogMeta
 from hydrolog.io.rosmsg import TRANSIENT_EXTRA, TopicInfo, compact
@@ -76,48 +77,18 @@ class _Chunked:
 
 
 def load_dbc(cmap: ChannelMap, dbc=None):
-    """The cantools database of the map (or ``dbc``), errors named."""
-    import cantools
-
-    path = Path(dbc) if dbc is not None else cmap.dbc_path()
-    if path is None:
-        raise ConfigError(f"{cmap.source or cmap.name}: a CAN map needs 'dbc'")
-    try:
-        return cantools.database.load_file(str(path), strict=False), path
-    except Exception as err:  # noqa: BLE001 - cantools parse errors of many kinds
-        raise ConfigError(f"{path}: not a readable DBC: {type(err).__name__}: {err}") from err
+    """The cantools database of the map (or ``dbc``) and its path (:func:`hydrolog.io.canmap.map_dbc`)."""
+    return map_dbc(cmap, dbc)
 
 
 def _plan(db, cmap: ChannelMap, dbc_path):
-    """frame id -> (cantools message, [(signal, channel spec)]); plus the specs not in the DBC."""
-    by_signal = {}
-    for m in db.messages:
-        for s in m.signals:
-            by_signal.setdefault(s.name, m)
+    """frame id -> (cantools message, [channel spec]) of every CAN entry of the map, resolved by
+    the one CAN resolver (:func:`hydrolog.io.canmap.routes_from_map`: strict, the rules live
+    mode uses)."""
     plan: dict[int, tuple] = {}
-    missing = []
-    for spec in cmap.channels:
-        if not spec.signal:
-            continue
-        if spec.message:
-            try:
-                m = db.get_message_by_name(spec.message)
-            except KeyError:
-                m = None
-            if m is not None and spec.signal not in [s.name for s in m.signals]:
-                m = None
-        else:
-            m = by_signal.get(spec.signal)
-        if m is None:
-            missing.append(spec)
-            continue
-        plan.setdefault(m.frame_id, (m, []))[1].append(spec)
-    req = [s for s in missing if s.required]
-    if req:
-        raise LogReadError(f"{dbc_path}: the DBC lacks signal(s) {', '.join(s.where() for s in req)} "
-                           f"that map '{cmap.name}' needs for {compact(s.channel for s in req)}; it has "
-                           f"{', '.join(sorted(by_signal)) or 'no signals'}")
-    return plan, missing
+    for r in routes_from_map(cmap, db, dbc_path):
+        plan.setdefault(r.frame_id, (db.get_message_by_frame_id(r.frame_id), []))[1].append(cmap.spec(r.channel))
+    return plan, []
 
 
 def _reader(path: Path):

@@ -2,10 +2,10 @@
 
 The DBC is the whole description of the bus: which frames carry which signals, at which
 scaling.  A *route* ties one DBC signal to one canonical channel (``q1``, ``pa3``, ``ps``,
-``qref2``, ``u4``) with the factor to SI.  Routes come from a channel map
-(``message``/``signal`` entries, :mod:`hydrolog.io.channelmap`) when one is given, else from
-the signal names themselves (a signal named like a canonical channel, in the unit its DBC
-entry states).
+``qref2``, ``u4``) with its conversion to SI.  Routes come from the one CAN resolver that the
+CAN log reader uses too (:mod:`hydrolog.io.canmap`): from a channel map's ``message``/``signal``
+entries when one is given, else from the signal names themselves (a signal named like a
+canonical channel, in the unit its DBC entry states).
 
 Sensor frames are the messages that carry ``q``, ``pa``, ``pb``, ``ps`` or ``qref``; the
 command frame is the message that carries ``u1..un``.  One sample is assembled per period,
@@ -16,7 +16,6 @@ recorded live log replays to the same commands.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Mapping
 
@@ -24,84 +23,14 @@ import numpy as np
 
 from hydrolog.control.base import Sample
 from hydrolog.errors import ConfigError, LiveError
+from hydrolog.io.canmap import Route, load_dbc, routes_from_dbc, routes_from_map  # noqa: F401 - the one resolver
 from hydrolog.io.channelmap import channel_kind
-
-#: DBC unit string -> factor to SI (value_SI = value * factor)
-UNIT_FACTORS: dict[str, float] = {
-    "rad": 1.0, "mrad": 1e-3, "deg": np.pi / 180.0,
-    "pa": 1.0, "kpa": 1e3, "mpa": 1e6, "bar": 1e5, "mbar": 1e2,
-    "v": 1.0, "mv": 1e-3, "kg": 1.0, "g": 1e-3, "s": 1.0, "ms": 1e-3,
-}
 
 SENSOR_KINDS = ("q", "pa", "pb", "ps", "qref")
 
 
-@dataclass(frozen=True)
-class Route:
-    """One DBC signal as one canonical channel.
-
-    message, signal : DBC names; channel : canonical column (``q1``...)
-    factor : float, decoded DBC value * factor = SI value
-    """
-
-    message: str
-    signal: str
-    channel: str
-    factor: float = 1.0
-
-
 class FrameError(LiveError):
     """A frame that cannot be decoded (wrong length, bad content)."""
-
-
-def routes_from_dbc(db, n: int) -> list[Route]:
-    """Routes by signal name: a DBC signal named ``q1`` (any case) is channel ``q1``.
-
-    Raises
-    ------
-    ConfigError
-        A routed signal's unit is unknown.
-    """
-    wanted = {f"{k}{i}" for k in ("q", "pa", "pb", "qref", "u") for i in range(1, n + 1)} | {"ps"}
-    routes = []
-    for msg in db.messages:
-        for sig in msg.signals:
-            ch = sig.name.lower()
-            if ch not in wanted:
-                continue
-            unit = (sig.unit or "").strip().lower()
-            if unit not in UNIT_FACTORS:
-                raise ConfigError(f"DBC signal {msg.name}.{sig.name}: unknown unit '{sig.unit}'; "
-                                  f"known: {', '.join(sorted(UNIT_FACTORS))}")
-            routes.append(Route(msg.name, sig.name, ch, UNIT_FACTORS[unit]))
-    return routes
-
-
-def routes_from_map(channel_map, db) -> list[Route]:
-    """Routes from a channel map's CAN entries (``message``, ``signal``, ``unit``, ``scale``)."""
-    where = channel_map.source or channel_map.name
-    routes = []
-    for spec in channel_map.channels:
-        if not spec.signal:
-            continue
-        if spec.message:
-            try:
-                db.get_message_by_name(spec.message).get_signal_by_name(spec.signal)
-            except KeyError:
-                raise ConfigError(f"{where}: the DBC has no signal {spec.message}.{spec.signal} "
-                                  f"(for {spec.channel})") from None
-            message = spec.message
-        else:  # found by name in whichever message carries it (the map's rule)
-            carriers = [m.name for m in db.messages if any(sg.name == spec.signal for sg in m.signals)]
-            if len(carriers) != 1:
-                raise ConfigError(f"{where}: signal {spec.signal} (for {spec.channel}) is in "
-                                  f"{len(carriers)} DBC messages{': ' + ', '.join(carriers) if carriers else ''}; "
-                                  f"name the message")
-            message = carriers[0]
-        if spec.offset != 0.0:
-            raise ConfigError(f"{where}: live mode takes no offset on {spec.channel}")
-        routes.append(Route(message, spec.signal, spec.channel, spec.scale * spec.factor))
-    return routes
 
 
 class CanCodec:
@@ -155,17 +84,10 @@ class CanCodec:
 
     @classmethod
     def from_dbc(cls, path, n: int = 4, channel_map=None) -> "CanCodec":
-        """Load a DBC file (wrapping cantools' errors into ConfigError naming the file)."""
-        import cantools
-
+        """Load a DBC file (errors are ConfigErrors naming the file: hydrolog.io.canmap)."""
         path = Path(path)
-        try:
-            db = cantools.database.load_file(str(path))
-        except FileNotFoundError:
-            raise ConfigError(f"{path}: no such DBC file") from None
-        except Exception as err:  # cantools raises ParseError, UnsupportedDatabaseFormatError...
-            raise ConfigError(f"{path}: not a readable DBC: {err}") from err
-        routes = routes_from_map(channel_map, db) if channel_map is not None else None
+        db = load_dbc(path)
+        routes = routes_from_map(channel_map, db, path) if channel_map is not None else None
         return cls(db, n=n, routes=routes, source=str(path))
 
     # ---------------------------------------------------------------- decode
@@ -192,7 +114,7 @@ class CanCodec:
         except Exception as err:  # cantools.database.errors.DecodeError and friends
             raise FrameError(f"frame {msg.name} (0x{frame_id:X}) cannot be decoded: {err}") from err
         # a named raw value (the DBC's VAL_ "NaN" of a sensor dropout) is no number: NaN
-        return {r.channel: (float(raw[r.signal]) * r.factor if isinstance(raw[r.signal], (int, float))
+        return {r.channel: (r.to_si(float(raw[r.signal])) if isinstance(raw[r.signal], (int, float))
                             else float("nan")) for r in routes}
 
     # ---------------------------------------------------------------- encode
@@ -200,7 +122,7 @@ class CanCodec:
         """Valve voltages u (n,) V -> the command frame's payload (DBC scaling, rounded)."""
         values = {s.name: 0.0 for s in self.command.signals}
         for r, ui in zip(self._u_routes, np.asarray(u, float)):
-            values[r.signal] = float(ui) / r.factor
+            values[r.signal] = r.from_si(float(ui))
         try:
             return self.command.encode(values, scaling=True, padding=True, strict=True)
         except Exception as err:  # cantools EncodeError: value outside the DBC's range
@@ -223,7 +145,7 @@ class CanCodec:
             for r in routes:
                 if r.channel in values:
                     sig = msg.get_signal_by_name(r.signal)
-                    v = float(values[r.channel]) / r.factor
+                    v = r.from_si(float(values[r.channel]))
                     lo = sig.minimum if sig.minimum is not None else -np.inf
                     hi = sig.maximum if sig.maximum is not None else np.inf
                     d[r.signal] = min(max(v, lo), hi)
