@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from hydrolog.errors import ConfigError
-from hydrolog.io.channelmap import UNITS, ChannelMap
+from hydrolog.io.channelmap import UNITS, ChannelMap, from_si, to_si
 
 #: canonical channels a DBC signal may be named after (per joint i: q, pa, pb, qref, u)
 _PER_JOINT = ("q", "pa", "pb", "qref", "u")
@@ -44,21 +44,12 @@ class Route:
     frame_id: int = 0
 
     def to_si(self, v):
-        """Decoded DBC value(s) -> SI (the same operations, in the same order, as
-        :meth:`hydrolog.io.channelmap.ChannelSpec.to_si`)."""
-        if self.scale != 1.0 or self.offset != 0.0:
-            v = v * self.scale + self.offset
-        if self.factor != 1.0:
-            v = v * self.factor
-        return v
+        """Decoded DBC value(s) -> SI (:func:`hydrolog.io.channelmap.to_si`)."""
+        return to_si(v, self.scale, self.offset, self.factor)
 
     def from_si(self, v):
         """SI value(s) -> the decoded DBC value (writers, the valve command)."""
-        if self.factor != 1.0:
-            v = v / self.factor
-        if self.scale != 1.0 or self.offset != 0.0:
-            v = (v - self.offset) / self.scale
-        return v
+        return from_si(v, self.scale, self.offset, self.factor)
 
 
 def unit_factor(unit: str | None, where: str) -> float:

@@ -53,6 +53,25 @@ DEFAULT_RANGES: dict[str, tuple[float, float]] = {
 }
 
 
+def to_si(v, scale: float, offset: float, factor: float):
+    """Stored value(s) -> SI: ``(v * scale + offset) * factor``, skipping the identities (so that
+    a value in SI comes through bit-exact).  Every reader and live mode convert with this."""
+    if scale != 1.0 or offset != 0.0:
+        v = v * scale + offset
+    if factor != 1.0:
+        v = v * factor
+    return v
+
+
+def from_si(v, scale: float, offset: float, factor: float):
+    """Inverse of :func:`to_si` (writers, the valve command)."""
+    if factor != 1.0:
+        v = v / factor
+    if scale != 1.0 or offset != 0.0:
+        v = (v - offset) / scale
+    return v
+
+
 def channel_kind(channel: str) -> str:
     """``'pa3'`` -> ``'pa'``; ``'m_true'`` -> ``'m_true'``."""
     m = re.fullmatch(r"([a-z_]+?)(\d+)", channel)
@@ -96,23 +115,13 @@ class ChannelSpec:
         """Stored values (any array) -> SI float64 array."""
         import numpy as np
 
-        v = np.asarray(values, dtype=float)
-        if self.scale != 1.0 or self.offset != 0.0:
-            v = v * self.scale + self.offset
-        if self.factor != 1.0:
-            v = v * self.factor
-        return v
+        return to_si(np.asarray(values, dtype=float), self.scale, self.offset, self.factor)
 
     def from_si(self, values):
         """Inverse of :meth:`to_si` (writers)."""
         import numpy as np
 
-        v = np.asarray(values, dtype=float)
-        if self.factor != 1.0:
-            v = v / self.factor
-        if self.scale != 1.0 or self.offset != 0.0:
-            v = (v - self.offset) / self.scale
-        return v
+        return from_si(np.asarray(values, dtype=float), self.scale, self.offset, self.factor)
 
     @property
     def range(self) -> tuple[float, float]:
