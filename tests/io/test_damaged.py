@@ -180,3 +180,15 @@ def test_csv_column_of_text_is_still_an_error(tmp_path):
     p.write_text("t,q1,note\n0,1,start\n0.1,1,moving\n0.2,1,stop\n")
     with pytest.raises(LogReadError, match="non-numeric column.*note"):
         read_log(p)
+
+
+def test_estimate_on_a_cut_mcap_is_doubtful_and_says_why(tmp_path):
+    src = SAMPLES / "load_steps.mcap"
+    p = tmp_path / "cut.mcap"
+    p.write_bytes(src.read_bytes()[: _chunk_ends(src)[-1] - 5])
+    r = CliRunner().invoke(cli, ["estimate", str(p), "--json"])
+    assert r.exit_code == 0, r.output
+    import json
+
+    d = json.loads(r.stdout)
+    assert d["verdict"] != "ok" and any("cut short" in w for w in d["warnings"])

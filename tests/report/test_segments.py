@@ -36,7 +36,8 @@ def test_table3_figures_of_the_settled_part():
     d = settled_stats(x, 5.0, x - 0.15, x + 0.15)
     assert d["avg_kg"] == pytest.approx(5.025) and d["max_kg"] == 5.2 and d["min_kg"] == 4.8
     assert d["error_avg_pct"] == pytest.approx(0.5) and d["error_max_pct"] == pytest.approx(4.0)
-    assert d["error_min_pct"] == pytest.approx(4.0)
+    assert d["error_min_pct"] == pytest.approx(-4.0)  # signed: estimate minus truth
+    assert d["abs_error_avg_pct"] == pytest.approx(0.5)
     assert d["rmse_kg"] == pytest.approx(np.sqrt(np.mean((x - 5.0) ** 2)))
     assert d["sd_kg"] == pytest.approx(x.std())
     assert d["coverage"] == pytest.approx(0.5)  # 4.8 and 5.2 miss 5.0 by more than 0.15
@@ -49,7 +50,7 @@ def test_segments_follow_m_true_and_report_a_segment_that_never_settles():
     m_hat = np.where(t < 10, 0.02, 3.0)
     m_hat[-5:] = 4.0  # never within 0.25 kg of 5
     segs = segment_figures(t, m_hat, m_hat - 0.1, m_hat + 0.1, m_true)
-    assert [(s["t_start"], s["t_end"]) for s in segs] == [(0.0, 9.5), (10.0, 19.5)]
+    assert [(s["t_start_s"], s["t_end_s"]) for s in segs] == [(0.0, 9.5), (10.0, 19.5)]
     assert segs[0]["settled"] and segs[0]["convergence_s"] == 0.0 and segs[0]["error_pct"] is None
     assert not segs[1]["settled"] and segs[1]["convergence_s"] is None and segs[1]["settled_stats"] is None
     assert segs[1]["error_pct"] == pytest.approx((4.0 - 5.0) / 5.0 * 100)
