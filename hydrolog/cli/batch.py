@@ -25,34 +25,21 @@ def _line(item, done, total) -> str:
 
 
 class _Progress:
-    """A click progress bar on a terminal; one plain line per log otherwise (CI logs)."""
+    """A batch's logs as :class:`hydrolog.cli.progress.Progress` items (failures kept)."""
 
     def __init__(self, tty: bool, quiet: bool):
-        self.tty, self.quiet = tty, quiet
-        self.bar = None
-        self.failed: list[str] = []
+        from hydrolog.cli.progress import Progress
+
+        self.p = Progress("batch", tty, quiet)
 
     def start(self, paths):
-        if self.tty:
-            self.bar = click.progressbar(length=len(paths), label="batch", file=sys.stdout, show_pos=True,
-                                         show_eta=True, item_show_func=lambda p: p)
-            self.bar.__enter__()
+        self.p.start(len(paths))
 
     def item(self, item, done, total):
-        if self.bar is not None:
-            if not item.ok:
-                self.failed.append(_line(item, done, total))
-            self.bar.update(1, item.path)
-        elif not self.quiet:
-            click.echo(_line(item, done, total))
+        self.p.step(item.path, _line(item, done, total), keep=not item.ok)
 
     def close(self):
-        if self.bar is not None:
-            self.bar.__exit__(None, None, None)
-            self.bar = None
-        for ln in self.failed:
-            click.echo(ln)
-        self.failed = []
+        self.p.close()
 
 
 @click.command()

@@ -22,9 +22,11 @@ def convert(log, output, channel_map, fmt, as_json):
     """Read LOG (any supported format) and write it as OUT.  Formats that cannot carry a column
     (CAN carries only the DBC's signals) say which columns were left out."""
     from hydrolog.cli.common import echo_json
+    from hydrolog.cli.progress import working
     from hydrolog.io.convert import convert_log
 
-    res = convert_log(log, output, channel_map=channel_map, format=fmt)
+    with working(f"convert {log}", quiet=as_json):
+        res = convert_log(log, output, channel_map=channel_map, format=fmt)
     s = res.stats
     if as_json:
         echo_json(res.to_dict())

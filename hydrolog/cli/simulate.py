@@ -46,6 +46,7 @@ def simulate(scenario, rig_name, controller, load_mass, load_schedule, duration,
     """Run SCENARIO (a file or a name in recipes/scenarios: paper_p2p, handling, load_steps,
     load_switch, paper_sim) in closed loop on the simulated rig and write the log to OUT."""
     from hydrolog.cli.common import echo_json
+    from hydrolog.cli.progress import working
     from hydrolog.io import write_log
     from hydrolog.report.tracking import log_tracking
     from hydrolog.rig import load_rig
@@ -54,9 +55,10 @@ def simulate(scenario, rig_name, controller, load_mass, load_schedule, duration,
     if load_mass is not None and load_schedule is not None:
         raise click.UsageError("give --load-mass or --load-schedule, not both")
     rig = load_rig(rig_name)
-    log = run(scenario, rig=rig, controller=controller, load_mass=load_mass, load_schedule=load_schedule,
-              duration=duration, rig_seed=rig_seed, seed=seed, ideal=ideal)
-    path = write_log(log, output)
+    with working("simulate", quiet=as_json):
+        log = run(scenario, rig=rig, controller=controller, load_mass=load_mass, load_schedule=load_schedule,
+                  duration=duration, rig_seed=rig_seed, seed=seed, ideal=ideal)
+        path = write_log(log, output)
     tracking = log_tracking(log, rig)
     if as_json:
         s = tracking.stats

@@ -16,10 +16,24 @@ def study(recipe, out_dir, jobs, as_json):
     """Run the study RECIPE (a recipes/studies/*.toml file or its name) into a folder."""
     from pathlib import Path
 
-    from hydrolog.cli.common import dumps
-    from hydrolog.studies import run_study
+    import sys
 
-    data = run_study(recipe, out_dir, jobs)
+    from hydrolog.cli.common import dumps
+    from hydrolog.cli.progress import Progress
+    from hydrolog.studies import run_study
+    from hydrolog.studies.runs import describe
+
+    progress = Progress("study", tty=sys.stdout.isatty(), quiet=as_json)
+
+    def on_run(done, total, job):
+        if done == 1:
+            progress.start(total)
+        progress.step(describe(job), f"[{done}/{total}] run done: {describe(job)}")
+
+    try:
+        data = run_study(recipe, out_dir, jobs, on_run=on_run)
+    finally:
+        progress.close()
     acc = {label: d["acceptance"] for label, d in data.get("rigs", {}).items()}
     if as_json:
         click.echo(dumps({"kind": data["kind"], "output": str(out_dir), "acceptance": acc}))

@@ -37,11 +37,12 @@ def load_recipe(path_or_name) -> dict:
     return data
 
 
-def run_study(path_or_name, out_dir, jobs: int = 2) -> dict:
-    """Run the study of a recipe into ``out_dir`` (created); returns its summary dict."""
+def run_study(path_or_name, out_dir, jobs: int = 2, on_run=None) -> dict:
+    """Run the study of a recipe into ``out_dir`` (created); returns its summary dict.
+    ``on_run(done, total, job)`` is called after each simulated run (progress)."""
     recipe = load_recipe(path_or_name)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     mod, attr = KINDS[recipe["kind"]].split(":")
     fn = getattr(importlib.import_module(mod), attr)
-    return fn(recipe, out, jobs)
+    return fn(recipe, out, jobs, on_run=on_run)

@@ -22,12 +22,12 @@ processes (``jobs``).
 from __future__ import annotations
 
 import functools
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
 from hydrolog.errors import ConfigError
+from hydrolog.studies.runs import run_all
 from hydrolog.studies.output import (figure_joint_errors_compare, fmt, recipe_value, series, table as _table,
                                      write_study)
 
@@ -46,13 +46,6 @@ def _known(recipe, keys):
     bad = sorted(k for k in recipe if not k.startswith("_") and k not in keys)
     if bad:
         raise ConfigError(f"{recipe.get('_source', 'study recipe')}: unknown key '{bad[0]}'")
-
-
-def _run_all(fn, jobs_list, jobs):
-    if jobs <= 1 or len(jobs_list) <= 1:
-        return [fn(j) for j in jobs_list]
-    with ProcessPoolExecutor(max_workers=min(jobs, len(jobs_list))) as ex:
-        return list(ex.map(fn, jobs_list))
 
 
 # ---------------------------------------------------------------- calibration, one run
@@ -184,7 +177,7 @@ def _aggregate(runs):
             "cart_max_error_cm": max(x["cartesian"]["max_error_cm"] for x in w)}
 
 
-def run_controllers(recipe: dict, out: Path, jobs: int = 2) -> dict:
+def run_controllers(recipe: dict, out: Path, jobs: int = 2, on_run=None) -> dict:
     """Section 4 on the simulated rig: Table 2's form for C1, C2, C3; controllers.md/.json."""
     _known(recipe, {"kind", "description", "scenario", "rig", "rig_seed", "seeds", "duration", "load_mass",
                     "eval_from_s", "controllers", "table1_sample_times", "table1_duration", "calibrate",
@@ -209,7 +202,7 @@ def run_controllers(recipe: dict, out: Path, jobs: int = 2) -> dict:
           for c in ctrls for s in seeds]
     jl += [dict(base, controller="diarc", seed=seeds[0], duration=t1_dur, sample_time=ts,
                 options={"gains": "table1", **model}, label="table1", estimate=False) for ts in t1_rates]
-    results = _run_all(run_job, jl, jobs)
+    results = run_all(run_job, jl, jobs, on_run)
     kept = {LABELS[r["controller"]]: r.pop("series") for r in results if "series" in r}
     main = [r for r in results if r.get("label") != "table1"]
     table = {LABELS[c]: _aggregate([r for r in main if r["controller"] == c]) for c in ctrls}
@@ -303,7 +296,7 @@ def handling_acceptance(rows) -> dict:
             "heavy_within_20pct_of_light": bool(ratio_j <= 0.2 and ratio_c <= 0.2)}
 
 
-def run_handling_tracking(recipe: dict, out: Path, jobs: int = 2) -> dict:
+def run_handling_tracking(recipe: dict, out: Path, jobs: int = 2, on_run=None) -> dict:
     """Set 2 with C2 (or the recipe's controller): joint and load-point tracking per payload."""
     _known(recipe, {"kind", "description", "scenario", "rig", "rig_seed", "seeds", "duration", "payloads",
                     "pick_time", "controller", "probe_time", "calibrate", "calibration_seed",
@@ -322,7 +315,7 @@ def run_handling_tracking(recipe: dict, out: Path, jobs: int = 2) -> dict:
         base["options"] = {"model_rig": cal["path"]}
     jl = [dict(base, seed=s, mass=m, schedule=f"0:0,{pick}:{m}", keep_series=s == seeds[0])
           for m in payloads for s in seeds]
-    results = _run_all(run_job, jl, jobs)
+    results = run_all(run_job, jl, jobs, on_run)
     kept = {f"{r['mass']:g} kg": r.pop("series") for r in results if "series" in r}
     rows = []
     for r in results:

@@ -27,12 +27,12 @@ estimate with its band, the events and the transitions on one run per scenario o
 from __future__ import annotations
 
 import json
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
 from hydrolog.errors import ConfigError
+from hydrolog.studies.runs import run_all
 from hydrolog.studies.output import (figure_estimate_errors, figure_payload_runs, recipe_value, series, table,
                                      write_study)
 from hydrolog.studies.output import fmt as _f
@@ -201,13 +201,6 @@ def run_job(job: dict) -> dict:
     return out
 
 
-def _run_all(jobs_list, jobs: int):
-    if jobs <= 1 or len(jobs_list) == 1:
-        return [run_job(j) for j in jobs_list]
-    with ProcessPoolExecutor(max_workers=jobs) as ex:
-        return list(ex.map(run_job, jobs_list))
-
-
 def _prepare(recipe, out: Path, jobs: int):
     c = _common(recipe)
     if c["log_cache"] and not Path(c["log_cache"]).is_absolute():
@@ -356,14 +349,14 @@ def _pct(x):
     return None if x is None else 100.0 * x
 
 
-def run_table3(recipe: dict, out: Path, jobs: int = 2) -> dict:
+def run_table3(recipe: dict, out: Path, jobs: int = 2, on_run=None) -> dict:
     """Paper Set 1 / Table 3 on the simulated rig; writes table3.md and table3.json."""
     c, cal, rigs = _prepare(recipe, out, jobs)
     scenario = _get(recipe, "scenario", "paper_p2p", str)
     payloads = _get(recipe, "payloads", [0.0, 2.5, 5.0, 7.5], "num_list")
     seeds = _get(recipe, "seeds", list(range(1, 11)), "int_list")
     jl = [{"scenario": scenario, "mass": m, "seed": s, "rigs": rigs, **c} for m in payloads for s in seeds]
-    results = _run_all(jl, jobs)
+    results = run_all(run_job, jl, jobs, on_run)
     data = {"kind": "table3", "recipe": recipe.get("_source"), "scenario": scenario,
             "rig_seed": c["rig_seed"], "seeds": seeds, "calibration": cal, "rigs": {}}
     from hydrolog.report.render import Section
@@ -447,7 +440,7 @@ def change_figures(run: dict, label: str, window: float = 2.0) -> list[dict]:
     return out
 
 
-def run_load_changes(recipe: dict, out: Path, jobs: int = 2) -> dict:
+def run_load_changes(recipe: dict, out: Path, jobs: int = 2, on_run=None) -> dict:
     """Scenario-1/2: detection delay and re-convergence per load change; load_changes.md/.json."""
     c, cal, rigs = _prepare(recipe, out, jobs)
     scenarios = _get(recipe, "scenarios", ["load_steps", "load_switch"], "str_list")
@@ -455,7 +448,7 @@ def run_load_changes(recipe: dict, out: Path, jobs: int = 2) -> dict:
     first = next(iter(rigs))
     jl = [{"scenario": sc, "mass": None, "seed": s, "rigs": rigs, "keep_series": first if s == seeds[0] else None,
            **c} for sc in scenarios for s in seeds]
-    results = _run_all(jl, jobs)
+    results = run_all(run_job, jl, jobs, on_run)
     data = {"kind": "load_changes", "recipe": recipe.get("_source"), "rig_seed": c["rig_seed"],
             "calibration": cal, "rigs": {}}
     from hydrolog.report.render import Section
@@ -500,7 +493,7 @@ def run_load_changes(recipe: dict, out: Path, jobs: int = 2) -> dict:
 # ---------------------------------------------------------------- handling
 
 
-def run_handling(recipe: dict, out: Path, jobs: int = 2) -> dict:
+def run_handling(recipe: dict, out: Path, jobs: int = 2, on_run=None) -> dict:
     """Set 2: error of the estimate at ``probe_time`` (40 s) and from then on; handling.md/.json."""
     c, cal, rigs = _prepare(recipe, out, jobs)
     scenario = _get(recipe, "scenario", "handling", str)
@@ -512,7 +505,7 @@ def run_handling(recipe: dict, out: Path, jobs: int = 2) -> dict:
     jl = [{"scenario": scenario, "mass": m, "seed": s, "rigs": rigs, "probe_times": [tp],
            "load_schedule": [(0.0, 0.0), (pick, m)], "keep_series": first if s == seeds[0] else None, **c}
           for m in payloads for s in seeds]
-    results = _run_all(jl, jobs)
+    results = run_all(run_job, jl, jobs, on_run)
     data = {"kind": "handling", "recipe": recipe.get("_source"), "rig_seed": c["rig_seed"],
             "calibration": cal, "probe_time_s": tp, "rigs": {}}
     from hydrolog.report.render import Section

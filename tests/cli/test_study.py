@@ -85,3 +85,14 @@ def test_bad_recipe_value_names_the_key(tmp_path):
     p.write_text('kind = "table3"\npayloads = "five"\n')
     r = CliRunner().invoke(cli, ["study", str(p), "-o", str(tmp_path / "o")])
     assert r.exit_code == 1 and "'payloads' must be a non-empty array" in r.output
+
+
+def test_study_shows_one_plain_line_per_run_off_a_terminal(tmp_path):
+    recipe = tmp_path / "tiny.toml"
+    recipe.write_text('kind = "table3"\nscenario = "paper_p2p"\npayloads = [0.0, 5.0]\nseeds = [1]\n'
+                      'duration = 3.0\ncalibration_duration = 7.0\ncalibration_seed = 100\n')
+    r = CliRunner().invoke(cli, ["study", str(recipe), "-o", str(tmp_path / "out"), "-j", "1"])
+    assert r.exit_code == 0, r.output
+    lines = [ln for ln in r.output.splitlines() if ln.startswith("[")]
+    assert lines[0].startswith("[1/2] run done: ") and "mass 0" in lines[0] and lines[1].startswith("[2/2] run done:")
+    assert all("\r" not in ln and "\x1b" not in ln for ln in lines)
