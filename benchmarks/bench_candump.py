@@ -51,6 +51,7 @@ def block_lines(n_samples: int, tmp: Path) -> tuple[list[tuple[float, str]], flo
         out.append((float(stamp[1:]), rest))
     path.unlink()
     path.with_name("block.meta.json").unlink(missing_ok=True)
+    path.with_name("block.log.meta.json").unlink(missing_ok=True)
     return out, n_samples * dt
 
 

@@ -57,6 +57,27 @@ class _Chunked:
         self.cur[self.n] = row
         self.n += 1
 
+    def extend(self, rows: np.ndarray) -> None:
+        """Append rows (m, width) at once."""
+        k = 0
+        while k < len(rows):
+            if self.n == CHUNK_ROWS:
+                self.append(rows[k])        # moves the full chunk away, then takes one row
+                k += 1
+                continue
+            m = min(CHUNK_ROWS - self.n, len(rows) - k)
+            self.cur[self.n:self.n + m] = rows[k:k + m]
+            self.n += m
+            k += m
+
+    def reset(self) -> None:
+        """Forget every row (the spill file is emptied)."""
+        if self.spill is not None:
+            self.spill.seek(0)
+            self.spill.truncate()
+        self.chunks, self.spilled, self.n = [], 0, 0
+        self.cur = np.empty((CHUNK_ROWS, self.width))
+
     def array(self) -> np.ndarray:
         """All rows, shape (n, width); held chunks are released while they are copied."""
         out = np.empty((len(self), self.width))
@@ -164,16 +185,25 @@ def read_can_log(path, channel_map=None) -> Log:
         raise LogReadError(f"{path}: while buffering decoded frames: {err}") from err
 
 
-def _read_can(path: Path, cmap: ChannelMap, plan, missing_specs, spills) -> Log:
-    """The streaming pass and the assembly of :func:`read_can_log`; decoded samples go to one
-    spill file per DBC message and are loaded back one message at a time while the table is
-    filled, so memory holds the table plus one message's samples."""
-    acc = {fid: _Chunked(1 + len(specs), spills[fid]) for fid, (_, specs) in plan.items()}
-    decoders = {fid: (m.decode, [s.signal for s in specs]) for fid, (m, specs) in plan.items()}
+def _decode_row(decode, sigs, timestamp, data):
+    """One frame's row [t, signal values...] through cantools, or None when it cannot decode."""
+    nan = float("nan")
+    try:
+        vals = decode(data, decode_choices=True)
+    except Exception:  # noqa: BLE001 - a short or malformed frame: counted, reported
+        return None
+    row = [timestamp]
+    for s in sigs:
+        v = vals.get(s, nan)
+        row.append(v if isinstance(v, (int, float)) else nan)   # choice "NaN": dropout
+    return row
+
+
+def _read_frames(path: Path, acc, decoders):
+    """python-can's LogReader over the file: (frames, unmapped id -> count, undecodable)."""
     counts: dict[int, int] = {}
     bad_decode = 0
     n_frames = 0
-    nan = float("nan")
     try:
         reader = _reader(path)
         for msg in reader:
@@ -185,22 +215,76 @@ def _read_can(path: Path, cmap: ChannelMap, plan, missing_specs, spills) -> Log:
                 continue
             if msg.is_error_frame or msg.is_remote_frame:
                 continue
-            decode, sigs = d
-            try:
-                vals = decode(msg.data, decode_choices=True)
-            except Exception:  # noqa: BLE001 - a short or malformed frame: counted, reported
+            row = _decode_row(d[0], d[1], msg.timestamp, msg.data)
+            if row is None:
                 bad_decode += 1
                 continue
-            row = [msg.timestamp]
-            for s in sigs:
-                v = vals.get(s, nan)
-                row.append(v if isinstance(v, (int, float)) else nan)   # choice "NaN": dropout
             acc[fid].append(row)
         _check_complete(reader, path)
     except HydrologError:
         raise
     except Exception as err:  # noqa: BLE001
         raise _wrap(path, err) from err
+    return n_frames, counts, bad_decode
+
+
+def _read_candump_bulk(path: Path, plan, acc, decoders):
+    """The bulk candump path (:mod:`hydrolog.io.candump`): the same figures as
+    :func:`_read_frames`, or (None, {}, 0) when the file holds what only python-can reads."""
+    from hydrolog.io import candump
+
+    bulk = {fid: candump.bulk_decoder(m, [s.signal for s in specs]) for fid, (m, specs) in plan.items()}
+    counts: dict[int, int] = {}
+    bad_decode = n_frames = 0
+    with open(path, "rb") as f:
+        try:
+            for block in candump.blocks(f):
+                times, ids, dlen, data = candump.parse_block(block)
+                n_frames += len(ids)
+                u, inv = np.unique(ids, return_inverse=True)
+                for k, fid in enumerate(u.tolist()):
+                    rows = np.flatnonzero(inv == k)
+                    if fid not in decoders:
+                        counts[fid] = counts.get(fid, 0) + len(rows)
+                        continue
+                    m = plan[fid][0]
+                    dec = bulk[fid]
+                    if dec is not None and (dlen[rows] == m.length).all():
+                        vals = dec(data[rows, :m.length])
+                        check = [_decode_row(*decoders[fid], times[r], bytes(data[r, :m.length]))
+                                 for r in rows[:4]]
+                        if all(c is not None for c in check) and \
+                                np.array_equal(np.array(check)[:, 1:], vals[:len(check)], equal_nan=True):
+                            acc[fid].extend(np.column_stack([times[rows], vals]))
+                            continue
+                        bulk[fid] = None    # never expected: cantools decides from here on
+                    for r in rows:
+                        row = _decode_row(*decoders[fid], times[r], bytes(data[r, :dlen[r]]))
+                        if row is None:
+                            bad_decode += 1
+                        else:
+                            acc[fid].append(row)
+        except candump.NotBulk:
+            return None, {}, 0
+    return n_frames, counts, bad_decode
+
+
+def _read_can(path: Path, cmap: ChannelMap, plan, missing_specs, spills) -> Log:
+    """The streaming pass and the assembly of :func:`read_can_log`; decoded samples go to one
+    spill file per DBC message and are loaded back one message at a time while the table is
+    filled, so memory holds the table plus one message's samples."""
+    acc = {fid: _Chunked(1 + len(specs), spills[fid]) for fid, (_, specs) in plan.items()}
+    decoders = {fid: (m.decode, [s.signal for s in specs]) for fid, (m, specs) in plan.items()}
+    n_frames, counts, bad_decode = None, {}, 0
+    if path.suffix.lower() == ".log":
+        try:
+            n_frames, counts, bad_decode = _read_candump_bulk(path, plan, acc, decoders)
+        except OSError as err:
+            raise _wrap(path, err) from err
+    if n_frames is None:                  # python-can's reader (every format, any candump)
+        for a in acc.values():
+            a.reset()
+        n_frames, counts, bad_decode = _read_frames(path, acc, decoders)
     if n_frames == 0:
         raise LogReadError(f"{path}: no CAN frames in the file")
     issues: list[str] = []
