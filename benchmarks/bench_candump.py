@@ -29,6 +29,9 @@ import numpy as np
 import pandas as pd
 
 
+ROOT = Path(__file__).resolve().parent.parent
+
+
 def block_lines(n_samples: int, tmp: Path) -> tuple[list[tuple[float, str]], float]:
     """candump lines of ``n_samples`` random rig samples: [(stamp, rest of line)], block length s."""
     from hydrolog.io import Log, LogMeta, write_log
@@ -87,18 +90,34 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--size-mb", type=float, default=1024.0, help="size of the candump log to make")
     ap.add_argument("--keep", action="store_true", help="keep the temporary log (prints its path)")
+    ap.add_argument("--log", type=Path, default=None, help="read this candump log instead of making one")
+    ap.add_argument("--compare", type=Path, default=None, metavar="TREE",
+                    help="also read it with the hydrolog of another source tree (e.g. a checkout of "
+                         "main before a change), in the same run")
     args = ap.parse_args(argv)
     tmp = Path(tempfile.mkdtemp(prefix="bench_candump_"))
-    path = tmp / "big.log"
+    path = args.log or tmp / "big.log"
     t0 = time.perf_counter()
-    frames = make_log(path, args.size_mb)
+    if args.log is None:
+        frames = make_log(path, args.size_mb)
+    else:
+        with open(path, "rb") as f:
+            frames = sum(chunk.count(b"\n") for chunk in iter(lambda: f.read(2**24), b""))
     size = path.stat().st_size
-    print(f"made {path} : {size / 2**20:.1f} MB, {frames} frames in {time.perf_counter() - t0:.1f} s",
-          flush=True)
+    print(f"log {path} : {size / 2**20:.1f} MB, {frames} frames ({time.perf_counter() - t0:.1f} s); "
+          f"load average {os.getloadavg()[0]:.1f}", flush=True)
+    for tree in ([args.compare] if args.compare else []):
+        env = {**os.environ, "PYTHONPATH": str(Path(tree).resolve())}
+        res = subprocess.run([sys.executable, "-c", CHILD, str(path)], capture_output=True, text=True, env=env,
+                             cwd=tmp)
+        r = json.loads(res.stdout.strip().splitlines()[-1])
+        print(f"[{tree}] read in {r['wall_s']:.1f} s: {size / 2**20 / r['wall_s']:.2f} MB/s, "
+              f"peak RSS {r['peak_rss_kb'] / 1024:.0f} MB", flush=True)
     base = subprocess.run([sys.executable, "-c", "import hydrolog.io, can, cantools, pandas, resource;"
                            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)"],
                           capture_output=True, text=True, check=True)
-    res = subprocess.run([sys.executable, "-c", CHILD, str(path)], capture_output=True, text=True)
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    res = subprocess.run([sys.executable, "-c", CHILD, str(path)], capture_output=True, text=True, env=env, cwd=tmp)
     if res.returncode != 0:
         print(res.stderr, file=sys.stderr)
         sys.exit(1)
@@ -113,10 +132,11 @@ def main(argv=None):
           f"{(peak - base_mb) / (size / 2**20):.3f} x the file")
     if r["issues"]:
         print("reader issues:", *r["issues"], sep="\n  ")
-    if args.keep:
+    if args.keep or args.log is not None:
         print(f"kept {path}")
     else:
         path.unlink()
+    if not any(tmp.iterdir()):
         tmp.rmdir()
 
 
