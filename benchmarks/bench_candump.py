@@ -82,6 +82,7 @@ wall = time.perf_counter() - t0
 print(json.dumps({"wall_s": wall, "rows": len(log), "cols": log.frame.shape[1],
                   "table_bytes": int(log.frame.memory_usage(index=False).sum()),
                   "peak_rss_kb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
+                  "cpu_s": resource.getrusage(resource.RUSAGE_SELF).ru_utime + resource.getrusage(resource.RUSAGE_SELF).ru_stime,
                   "issues": list(log.meta.issues)[:5]}))
 """
 
@@ -112,6 +113,7 @@ def main(argv=None):
                              cwd=tmp)
         r = json.loads(res.stdout.strip().splitlines()[-1])
         print(f"[{tree}] read in {r['wall_s']:.1f} s: {size / 2**20 / r['wall_s']:.2f} MB/s, "
+              f"{r['cpu_s']:.1f} CPU s: {size / 2**20 / r['cpu_s']:.2f} MB per CPU second, "
               f"peak RSS {r['peak_rss_kb'] / 1024:.0f} MB", flush=True)
     base = subprocess.run([sys.executable, "-c", "import hydrolog.io, can, cantools, pandas, resource;"
                            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)"],
@@ -126,7 +128,9 @@ def main(argv=None):
     base_mb = int(base.stdout.strip()) / 1024
     table = r["table_bytes"] / 2**20
     print(f"read {r['rows']} rows x {r['cols']} columns in {r['wall_s']:.1f} s: "
-          f"{size / 2**20 / r['wall_s']:.2f} MB/s, {frames / r['wall_s']:.0f} frames/s")
+          f"{size / 2**20 / r['wall_s']:.2f} MB/s, {frames / r['wall_s']:.0f} frames/s; "
+          f"{r['cpu_s']:.1f} CPU s (imports included): {size / 2**20 / r['cpu_s']:.2f} MB per CPU second; "
+          f"load average now {os.getloadavg()[0]:.1f}")
     print(f"peak RSS {peak:.0f} MB (interpreter and imports alone {base_mb:.0f} MB); decoded table "
           f"{table:.0f} MB; peak above imports = {(peak - base_mb) / max(table, 1e-9):.2f} x the table, "
           f"{(peak - base_mb) / (size / 2**20):.3f} x the file")

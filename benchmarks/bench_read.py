@@ -8,7 +8,8 @@ The files: ``hydrolog simulate paper_p2p --load-mass 5 --duration 60`` (a 60 s s
 40 Hz), tiled end to end to one hour with continuous time and written as hydrolog CSV; then
 ``hydrolog convert`` makes the MCAP, the ROS 1 bag and the ROS 2 sqlite3 bag of it.  Each file
 is timed as one whole ``hydrolog estimate FILE --json`` process (interpreter start, imports,
-read, estimate, output) under ``/usr/bin/time -v`` for the wall time and the peak RSS; beside it,
+read, estimate, output) under ``/usr/bin/time -v`` for the wall time and the peak RSS (with the
+estimator's own time from its JSON), and as a process that only reads it (``read_log``); beside it,
 in the same run, rosbags' deserialize-all loop (``AnyReader`` open, ``deserialize`` every
 message) on the same file, also as a whole process: the ratio of the two is what a shared
 machine's load does not change much.  The load average is printed with the figures.
@@ -29,6 +30,12 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 FILES = {"csv": "hour.csv", "mcap": "hour.mcap", "bag": "hour.bag", "ros2-sqlite3": "hour_ros2"}
+
+READ_ONLY = """
+import sys
+from hydrolog.io import read_log
+read_log(sys.argv[1])
+"""
 
 ROSBAGS_LOOP = """
 import sys
@@ -127,24 +134,31 @@ def main(argv=None) -> None:
         load0 = os.getloadavg()[0]
         wall, rss, stdout = timed([py, "-m", "hydrolog.cli.main", "estimate", str(p), "--json"])
         stats = json.loads(stdout)
+        rwall, rrss, _ = timed([py, "-c", READ_ONLY, str(p)])
         rb = (None, None)
         if fmt != "csv" and not args.no_rosbags:
             rbw, rbr, _ = timed([py, "-c", ROSBAGS_LOOP, str(p)])
             rb = (rbw, rbr)
         load1 = os.getloadavg()[0]
+        est_own = stats["log_seconds"] / stats["log_seconds_per_s"] if "log_seconds" in stats else \
+            (stats["command"]["log_seconds_per_s"] * stats["command"]["wall_s"]) / stats["log_seconds_per_s"]
         run = {"file": str(p), "size_mb": size_mb(p), "estimate_wall_s": wall, "estimate_peak_rss_mb": rss,
+               "read_wall_s": rwall, "read_peak_rss_mb": rrss, "estimator_own_s": est_own,
                "rosbags_wall_s": rb[0], "rosbags_peak_rss_mb": rb[1], "load": [load0, load1],
                "mass_kg": stats["mass_kg"], "ci95_kg": stats["ci95_kg"],
                "segments_mass_kg": [s["mass_kg"] for s in stats["segments"]], "stats": stats}
         out["runs"][fmt] = run
         ratio = f"{wall / rb[0]:.2f}" if rb[0] else "-"
-        rows.append(f"| 1 h {fmt} ({run['size_mb']:.0f} MB) | {wall:.1f} s | {rss:.0f} MB | "
-                    + (f"{rb[0]:.1f} s | {rb[1]:.0f} MB | {ratio}" if rb[0] else "- | - | -")
+        rratio = f"{rwall / rb[0]:.2f}" if rb[0] else "-"
+        rows.append(f"| 1 h {fmt} ({run['size_mb']:.0f} MB) | {wall:.1f} s | {rss:.0f} MB | {est_own:.1f} s | "
+                    f"{rwall:.1f} s | {rrss:.0f} MB | "
+                    + (f"{rb[0]:.1f} s | {rb[1]:.0f} MB | {ratio} | {rratio}" if rb[0] else "- | - | - | -")
                     + f" | {load0:.1f}-{load1:.1f} |")
         print(rows[-1], f"  mass {stats['mass_kg']!r} kg", flush=True)
     print(f"\nmachine: {out['machine']}, Python {out['python']}")
-    print("| file | `hydrolog estimate` | peak RSS | rosbags loop | its peak RSS | ratio | load |")
-    print("|---|---|---|---|---|---|---|")
+    print("| file | `hydrolog estimate` | peak RSS | of which the estimator | read alone | peak RSS | "
+          "rosbags loop | its peak RSS | estimate / loop | read / loop | load |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     print("\n".join(rows))
     if args.json:
         args.json.write_text(json.dumps(out, indent=1, default=str))

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-BLOCK = 8 * 2**20          # bytes of whole lines parsed together
+BLOCK = 2 * 2**20          # bytes of whole lines parsed together (its arrays: a few times this)
 
 _HEX = np.full(256, 255, np.uint8)
 for _k, _c in enumerate(b"0123456789abcdef"):
