@@ -52,15 +52,10 @@ def simulate(scenario, rig_file, controller, load_mass, load_schedule, duration,
     from hydrolog.rig import load_rig
     from hydrolog.sim import simulate as run
 
-    from hydrolog.sim import load_scenario
-    from hydrolog.sim.budget import check_fits
-
     rig = load_rig(rig_file)
     check_payload(rig, load_mass, load_schedule)
-    sc = load_scenario(scenario)
-    check_fits(sc.duration if duration is None else duration, rig.sample_time)
     check_output(output, [scenario, rig_file])
-    log = run(sc, rig=rig, controller=controller, load_mass=load_mass, load_schedule=load_schedule,
+    log = run(scenario, rig=rig, controller=controller, load_mass=load_mass, load_schedule=load_schedule,
               duration=duration, rig_seed=rig_seed, seed=seed, ideal=ideal)
     path = write_log(log, output)
     tracking = log_tracking(log, rig)

@@ -21,6 +21,7 @@ from hydrolog.control.base import Sample, make_controller
 from hydrolog.errors import ConfigError
 from hydrolog.io.log import Log, LogMeta, joint_columns
 from hydrolog.rig import Rig, load_rig
+from hydrolog.sim.budget import check_fits
 from hydrolog.sim.perturb import LAB_RIG_SEED, PhysicalRig, nominal_rig, perturb_rig
 from hydrolog.sim.plant import DEFAULT_DT, Plant
 from hydrolog.sim.scenario import Scenario, load_scenario, parse_schedule, validate_scenario
@@ -96,8 +97,7 @@ def simulate(scenario, rig=None, controller="pid", load_mass=None, load_schedule
     validate_scenario(sc, rig)
     schedule = resolve_schedule(sc, load_mass, load_schedule)
     T = sc.duration if duration is None else float(duration)
-    if not T > 0:
-        raise ConfigError(f"--duration must be positive, got {duration}")
+    check_fits(T, rig.sample_time)  # finite, positive, and its log fits in memory (sim/budget.py)
     if ideal:
         physical = nominal_rig(rig)
     else:

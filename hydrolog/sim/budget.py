@@ -12,6 +12,7 @@ rest of the machine; the message states the limit and the longest run that fits.
 
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
 
@@ -62,6 +63,8 @@ def check_fits(duration: float, sample_time: float, what: str = "--duration",
         The run needs more than SHARE of the available memory; the message gives both figures
         and the longest duration that fits.
     """
+    if not (math.isfinite(duration) and duration > 0):
+        raise ConfigError(f"{what} must be a finite duration > 0 s, got {duration}")
     n = int(duration / sample_time) + 1
     need = n * bytes_per_sample
     avail = available_memory() if available is None else available

@@ -175,6 +175,8 @@ def _cases():
         "convert --format bogus": ["convert", L, "-o", "{d}/x", "--format", "zip"],
         "batch folder of junk": ["batch", "{d}/folder", "-o", "{d}/b"],
         "report junk": ["report", "{d}/junk.mcap", "-o", "{d}/rep"],
+        "recipes copy unknown": ["recipes", "copy", "no_such_recipe", "{d}/folder"],
+        "recipes copy into a file": ["recipes", "copy", "lab4dof", "{d}/afile"],
     }
     return cases
 
