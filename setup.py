@@ -9,4 +9,6 @@ setup(
     packages=find_packages(include=["hydrolog", "hydrolog.*"]) + ["hydrolog._recipes"],
     package_dir={"hydrolog._recipes": "recipes"},
     package_data={"hydrolog._recipes": ["*/*.toml", "*/*.dbc"]},
+    # the data folders are named by package_data alone (not scanned as would-be packages)
+    include_package_data=False,
 )
