@@ -23,11 +23,9 @@ DOC = ROOT / "docs" / "layers.md"
 SECTION = "## The layers, bottom to top"
 _REGISTRY = re.compile(r"^(hydrolog(?:\.\w+)+):\w+$")
 
-#: known violations still to be removed (kind, description); this list only shrinks
-ALLOWED: set[tuple[str, str]] = {
-    ('private name', 'hydrolog.io.convert -> hydrolog.io.canlog._plan'),
-    ('private name', 'hydrolog.io.csvlog -> hydrolog.io.matlog._from_rows'),
-}
+#: known violations still to be removed (kind, description); it only shrinks, and it is empty:
+#: a new violation is fixed, not listed (docs/layers.md, "Where a new module goes")
+ALLOWED: set[tuple[str, str]] = set()
 
 
 # ---------------------------------------------------------------- the code's imports

@@ -47,22 +47,19 @@ def simulate(scenario, rig_file, controller, load_mass, load_schedule, duration,
     """Run SCENARIO (a file or a name in recipes/scenarios: paper_p2p, handling, load_steps,
     load_switch, paper_sim) in closed loop on the simulated rig and write the log to OUT."""
     from hydrolog.cli.common import echo_json
+    from hydrolog.cli.progress import working
     from hydrolog.io import write_log
     from hydrolog.metrics.tracking import log_tracking
     from hydrolog.rig import load_rig
     from hydrolog.sim import simulate as run
 
-    from hydrolog.sim import load_scenario
-    from hydrolog.sim.budget import check_fits
-
     rig = load_rig(rig_file)
     check_payload(rig, load_mass, load_schedule)
-    sc = load_scenario(scenario)
-    check_fits(sc.duration if duration is None else duration, rig.sample_time)
     check_output(output, [scenario, rig_file])
-    log = run(sc, rig=rig, controller=controller, load_mass=load_mass, load_schedule=load_schedule,
-              duration=duration, rig_seed=rig_seed, seed=seed, ideal=ideal)
-    path = write_log(log, output)
+    with working("simulate", quiet=as_json):
+        log = run(scenario, rig=rig, controller=controller, load_mass=load_mass, load_schedule=load_schedule,
+                  duration=duration, rig_seed=rig_seed, seed=seed, ideal=ideal)
+        path = write_log(log, output)
     tracking = log_tracking(log, rig)
     if as_json:
         s = tracking.stats

@@ -14,8 +14,8 @@ from hydrolog.errors import HydrologError, LogReadError, LogWriteError
 from hydrolog.io.atomic import atomic_file, atomic_folder
 from hydrolog.io.channelmap import resolve_map
 from hydrolog.io.log import Log
-from hydrolog.io.rosmsg import (STRING, TopicInfo, log_from_messages, messages_from_log, meta_for_file,
-                                wanted_topics)
+from hydrolog.io.rosmsg import (STRING, TopicInfo, log_from_sinks, make_sinks, messages_from_log,
+                                meta_for_file, wanted_topics)
 
 
 def _kind(path: Path) -> str:
@@ -36,7 +36,14 @@ def _reader(path: Path):
 
 def _wrap(path: Path, err: Exception) -> LogReadError:
     what = {"bag": "ROS 1 bag", "ros2": "ROS 2 bag", "db3": "ROS 2 sqlite3 file"}[_kind(path)]
-    return LogReadError(f"{path}: not a readable {what}: {type(err).__name__}: {err}")
+    hint = ""
+    if _kind(path) == "bag" and "index" in str(err).lower():
+        # rosbags reads indexed bags only; a bag whose recorder died (index_pos 0) or that was
+        # cut short (index beyond the end) needs its index rebuilt first
+        hint = ("; the bag was not closed or is cut short (its index is missing), and rosbags "
+                "reads only indexed bags: `rosbag reindex` on a copy rebuilds the index from the "
+                "chunks that are whole, then read the copy")
+    return LogReadError(f"{path}: not a readable {what}: {type(err).__name__}: {err}{hint}")
 
 
 SCAN_LIMIT = 64 * 2**20   # bytes: below this, listing scans the messages for per-topic times
@@ -80,32 +87,50 @@ def bag_topics(path) -> list[TopicInfo]:
 
 
 def read_bag_log(path, channel_map=None) -> Log:
-    """Read a ROS 1 bag, ROS 2 bag folder or .db3 into the canonical Log."""
+    """Read a ROS 1 bag, ROS 2 bag folder or .db3 into the canonical Log: only the map's topics
+    are read, straight into columns (:mod:`hydrolog.io.roscolumns`)."""
     path = Path(path)
     cmap = resolve_map(channel_map, "ros_default")
-    by_topic: dict[str, list] = {}
     meta_json = None
-    issues: list[str] = []
     try:
         with _reader(path) as r:
             topics = _topics(r)
             want = wanted_topics(cmap, topics)
             conns = [c for c in r.connections if c.topic in want]
+
+            def decoder(topic):
+                typ = types[topic]
+
+                def run(raw):
+                    try:
+                        return r.deserialize(raw, typ)
+                    except Exception as err:  # noqa: BLE001
+                        raise _wrap(path, err) from err
+                return run
+
+            types = {c.topic: c.msgtype for c in conns if c.topic != cmap.meta_topic}
+            sinks = make_sinks(cmap, types, decoder, typestore=r.typestore, ros1=not r.is2)
+            by_id = {c.id: sinks.get(c.topic) for c in conns}
             for conn, stamp, raw in (r.messages(connections=conns) if conns else ()):
-                try:
-                    msg = r.deserialize(raw, conn.msgtype)
-                except Exception as err:  # noqa: BLE001
-                    raise _wrap(path, err) from err
-                if conn.topic == cmap.meta_topic:
-                    meta_json = getattr(msg, "data", None)
-                    continue
-                by_topic.setdefault(conn.topic, []).append((stamp, msg))
+                sink = by_id[conn.id]
+                if sink is not None:
+                    sink.add(stamp, raw)
+                elif conn.topic == cmap.meta_topic:
+                    meta_json = getattr(decoder_meta(r, raw, conn.msgtype, path), "data", None)
+            for sink in sinks.values():
+                sink.flush()
     except HydrologError:
         raise
     except Exception as err:  # noqa: BLE001
         raise _wrap(path, err) from err
-    return log_from_messages(by_topic, topics, cmap, path=path, fmt=_kind(path), meta_json=meta_json,
-                             issues=issues)
+    return log_from_sinks(sinks, topics, cmap, path=path, fmt=_kind(path), meta_json=meta_json)
+
+
+def decoder_meta(reader, raw, msgtype, path):
+    try:
+        return reader.deserialize(raw, msgtype)
+    except Exception as err:  # noqa: BLE001
+        raise _wrap(path, err) from err
 
 
 def _write(log: Log, path: Path, make_writer, typestore, channel_map=None):

@@ -6,12 +6,12 @@ Files written by hydrolog carry two more variables, ``hydrolog_columns`` (the ro
 comma-separated) and ``hydrolog_meta`` (the LogMeta JSON), so that any column (traces)
 round-trips bit-exact.  MAT v7.3 files are HDF5, which scipy.io does not read: the error says
 to re-save them with ``save -v7`` or export CSV.  A QUARC CSV has time in column 1 and one
-column per signal (header row optional); its columns are the MAT rows of the same map.
+column per signal (header row optional); its columns are the MAT rows of the same map
+(:func:`hydrolog.io.csvlog.read_quarc_csv` reads it through :func:`log_from_rows`).
 """
 
 from __future__ import annotations
 
-import io
 import json
 from pathlib import Path
 
@@ -19,10 +19,10 @@ import numpy as np
 
 from hydrolog.errors import HydrologError, LogReadError
 from hydrolog.io.align import Stream, assemble
+from hydrolog.io.atomic import atomic_file
 from hydrolog.io.channelmap import UNITS, ChannelMap, map_label, resolve_map
 from hydrolog.io.log import MissingChannelsError, Log, LogMeta, canonical_order
 from hydrolog.io.rosmsg import TRANSIENT_EXTRA, TopicInfo, compact
-from hydrolog.io.atomic import atomic_file
 
 COLUMNS_VAR = "hydrolog_columns"
 META_VAR = "hydrolog_meta"
@@ -88,9 +88,9 @@ def _matrix(data: dict, cmap: ChannelMap, path: Path) -> tuple[str, np.ndarray]:
                        f"'{cmap.name}' names '{cmap.variable}'); numeric 2-D variables: {names}")
 
 
-def _from_rows(rows: np.ndarray, names: list[str] | None, cmap: ChannelMap, path: Path, fmt: str,
-               meta_json: str | None, topics: list[TopicInfo], issues: list[str],
-               header: list[str] | None = None) -> Log:
+def log_from_rows(rows: np.ndarray, names: list[str] | None, cmap: ChannelMap, path: Path, fmt: str,
+                  meta_json: str | None, topics: list[TopicInfo], issues: list[str],
+                  header: list[str] | None = None, warnings: list[str] | None = None) -> Log:
     """Rows (signals x steps) -> Log, via the stored row names or the map."""
     rows = np.asarray(rows, dtype=float)
     n_rows = rows.shape[0]
@@ -157,7 +157,8 @@ def _from_rows(rows: np.ndarray, names: list[str] | None, cmap: ChannelMap, path
         period = float(np.median(np.diff(tt)))
     extra = {**meta.extra, "source_topics": {x.name: x.type for x in topics}}
     meta = LogMeta.from_dict({**meta.to_dict(), "sample_period": period, "extra": extra,
-                              "issues": list(meta.issues) + [i for i in issues if i not in meta.issues]})
+                              "issues": list(meta.issues) + [i for i in issues if i not in meta.issues],
+                              "warnings": list(meta.warnings) + list(warnings or [])})
     return Log(frame, meta).validate()
 
 
@@ -178,7 +179,7 @@ def read_mat_log(path, channel_map=None) -> Log:
         issues.append(f"{var}: {mat.shape[0]} x {mat.shape[1]} with time down column 1: read as one "
                       "row per step (transposed from the QUARC layout)")
         mat = mat.T
-    return _from_rows(mat, names, cmap, path, "mat", _text(data.get(META_VAR)), topics, issues)
+    return log_from_rows(mat, names, cmap, path, "mat", _text(data.get(META_VAR)), topics, issues)
 
 
 def write_mat_log(log: Log, path, channel_map=None) -> None:
@@ -194,36 +195,3 @@ def write_mat_log(log: Log, path, channel_map=None) -> None:
     with atomic_file(path) as tmp, open(tmp, "wb") as f:
         scipy.io.savemat(f, {"data": rows, COLUMNS_VAR: ",".join(cols),
                              META_VAR: json.dumps(d, default=str)}, format="5", do_compression=True)
-
-
-def read_quarc_csv(path, channel_map=None) -> Log:
-    """QUARC CSV: time in column 1, one column per signal, optional header row."""
-    import pandas as pd
-
-    path = Path(path)
-    cmap = resolve_map(channel_map, "quarc_default")
-    try:
-        raw = path.read_bytes()
-        text = raw.decode("utf-8")
-        first = text.lstrip("\ufeff").split("\n", 1)[0]
-        cells = [c.strip() for c in first.split(",")]
-        try:
-            [float(c) for c in cells]
-            header = None
-        except ValueError:
-            header = cells
-        frame = pd.read_csv(io.StringIO(text.lstrip("\ufeff")), header=None,
-                            skiprows=1 if header else 0)
-    except HydrologError:
-        raise
-    except Exception as err:  # noqa: BLE001 - pandas ParserError, UnicodeDecodeError, ...
-        raise LogReadError(f"{path}: not a readable QUARC CSV: {type(err).__name__}: {err}") from err
-    if frame.shape[0] == 0 or frame.shape[1] < 2:
-        raise LogReadError(f"{path}: not a QUARC CSV (want time in column 1 and signals after it)")
-    bad = [i + 1 for i, c in enumerate(frame.columns) if not pd.api.types.is_numeric_dtype(frame[c].dtype)]
-    if bad:
-        raise LogReadError(f"{path}: non-numeric column(s) {', '.join(map(str, bad))}")
-    topics = [TopicInfo(h if header else f"column {k + 1}", "column", int(frame.shape[0]))
-              for k, h in enumerate(header or [None] * frame.shape[1])]
-    return _from_rows(frame.to_numpy(float).T, None, cmap, path, "quarc-csv", None, topics, [],
-                      header=header)

@@ -162,6 +162,8 @@ def check_log(log: Log, rig) -> Plausibility:
         return Plausibility((Finding("samples", "unusable", "the log holds no samples: nothing to estimate from"),),
                             bad, (), bounds)
     t = log.t
+    for w in log.meta.warnings:     # what the reader could not read (docs/reading.md): doubtful
+        findings.append(Finding("read", "doubtful", w))
     _check_time(log, t, rig, findings, bad, bounds)
     n = rig.n
     q_cols = [f"q{i}" for i in range(1, n + 1) if f"q{i}" in cols]

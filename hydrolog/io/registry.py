@@ -22,7 +22,7 @@ from hydrolog.io.log import Log
 #: format -> "module:function" (imported only when used)
 READERS = {
     "csv": "hydrolog.io.csvlog:read_csv_log",
-    "quarc-csv": "hydrolog.io.matlog:read_quarc_csv",
+    "quarc-csv": "hydrolog.io.csvlog:read_quarc_csv",
     "mcap": "hydrolog.io.mcaplog:read_mcap_log",
     "bag": "hydrolog.io.bags:read_bag_log",
     "ros2": "hydrolog.io.bags:read_bag_log",

@@ -27,7 +27,6 @@ estimate with its band, the events and the transitions on one run per scenario o
 from __future__ import annotations
 
 import json
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -44,6 +43,7 @@ from hydrolog.sim import simulate
 from hydrolog.studies.output import (figure_estimate_errors, figure_payload_runs, recipe_value, series, table,
                                      write_study)
 from hydrolog.studies.output import fmt as _f
+from hydrolog.studies.runs import run_all
 
 # ---------------------------------------------------------------- recipe helpers
 
@@ -196,13 +196,6 @@ def run_job(job: dict) -> dict:
     return out
 
 
-def _run_all(jobs_list, jobs: int):
-    if jobs <= 1 or len(jobs_list) == 1:
-        return [run_job(j) for j in jobs_list]
-    with ProcessPoolExecutor(max_workers=jobs) as ex:
-        return list(ex.map(run_job, jobs_list))
-
-
 def _prepare(recipe, out: Path, jobs: int):
     c = _common(recipe)
     if c["log_cache"] and not Path(c["log_cache"]).is_absolute():
@@ -351,14 +344,14 @@ def _pct(x):
     return None if x is None else 100.0 * x
 
 
-def run_table3(recipe: dict, out: Path, jobs: int = 2) -> dict:
+def run_table3(recipe: dict, out: Path, jobs: int = 2, on_run=None) -> dict:
     """Paper Set 1 / Table 3 on the simulated rig; writes table3.md and table3.json."""
     c, cal, rigs = _prepare(recipe, out, jobs)
     scenario = _get(recipe, "scenario", "paper_p2p", str)
     payloads = _get(recipe, "payloads", [0.0, 2.5, 5.0, 7.5], "num_list")
     seeds = _get(recipe, "seeds", list(range(1, 11)), "int_list")
     jl = [{"scenario": scenario, "mass": m, "seed": s, "rigs": rigs, **c} for m in payloads for s in seeds]
-    results = _run_all(jl, jobs)
+    results = run_all(run_job, jl, jobs, on_run)
     data = {"kind": "table3", "recipe": recipe.get("_source"), "scenario": scenario,
             "rig_seed": c["rig_seed"], "seeds": seeds, "calibration": cal, "rigs": {}}
     title = f"Table 3 on the simulated rig: {scenario}, {len(seeds)} noise seeds per payload"
@@ -440,7 +433,7 @@ def change_figures(run: dict, label: str, window: float = 2.0) -> list[dict]:
     return out
 
 
-def run_load_changes(recipe: dict, out: Path, jobs: int = 2) -> dict:
+def run_load_changes(recipe: dict, out: Path, jobs: int = 2, on_run=None) -> dict:
     """Scenario-1/2: detection delay and re-convergence per load change; load_changes.md/.json."""
     c, cal, rigs = _prepare(recipe, out, jobs)
     scenarios = _get(recipe, "scenarios", ["load_steps", "load_switch"], "str_list")
@@ -448,7 +441,7 @@ def run_load_changes(recipe: dict, out: Path, jobs: int = 2) -> dict:
     first = next(iter(rigs))
     jl = [{"scenario": sc, "mass": None, "seed": s, "rigs": rigs, "keep_series": first if s == seeds[0] else None,
            **c} for sc in scenarios for s in seeds]
-    results = _run_all(jl, jobs)
+    results = run_all(run_job, jl, jobs, on_run)
     data = {"kind": "load_changes", "recipe": recipe.get("_source"), "rig_seed": c["rig_seed"],
             "calibration": cal, "rigs": {}}
     title = f"Load changes on the simulated rig ({', '.join(scenarios)}; {len(seeds)} seeds)"
@@ -491,7 +484,7 @@ def run_load_changes(recipe: dict, out: Path, jobs: int = 2) -> dict:
 # ---------------------------------------------------------------- handling
 
 
-def run_handling(recipe: dict, out: Path, jobs: int = 2) -> dict:
+def run_handling(recipe: dict, out: Path, jobs: int = 2, on_run=None) -> dict:
     """Set 2: error of the estimate at ``probe_time`` (40 s) and from then on; handling.md/.json."""
     c, cal, rigs = _prepare(recipe, out, jobs)
     scenario = _get(recipe, "scenario", "handling", str)
@@ -503,7 +496,7 @@ def run_handling(recipe: dict, out: Path, jobs: int = 2) -> dict:
     jl = [{"scenario": scenario, "mass": m, "seed": s, "rigs": rigs, "probe_times": [tp],
            "load_schedule": [(0.0, 0.0), (pick, m)], "keep_series": first if s == seeds[0] else None, **c}
           for m in payloads for s in seeds]
-    results = _run_all(jl, jobs)
+    results = run_all(run_job, jl, jobs, on_run)
     data = {"kind": "handling", "recipe": recipe.get("_source"), "rig_seed": c["rig_seed"],
             "calibration": cal, "probe_time_s": tp, "rigs": {}}
     title = f"Handling (Set 2) on the simulated rig: {scenario}"
