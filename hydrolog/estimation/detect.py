@@ -19,6 +19,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from hydrolog.compiled import jit
+
 
 @dataclass
 class DetectorState:
@@ -30,6 +32,30 @@ class DetectorState:
     quiet: float = 0.0
 
 
+def detect_scalar(dm_f: float, above: float, quiet: float, dm: float, dt: float, m_hat: float,
+                  tau: float, threshold_kg: float, threshold_rel: float, hold: float,
+                  refractory: float):
+    """One detector step on the state as scalars (dm_f kg, above s, quiet s); the one source of
+    :func:`detect_step` and of its compiled form :data:`detect_scalar_c`.
+
+    Returns (dm_f, above, quiet, fired).
+    """
+    a = math.exp(-dt / tau)
+    dm_f = a * dm_f + (1.0 - a) * dm
+    quiet += dt
+    thr = max(threshold_kg, threshold_rel * abs(m_hat))  # eq. 38: F_Min, F_Max
+    if abs(dm_f) > thr:
+        above += dt
+    else:
+        above = 0.0
+    if above >= hold and quiet >= refractory:
+        return 0.0, 0.0, 0.0, True
+    return dm_f, above, quiet, False
+
+
+detect_scalar_c = jit(detect_scalar)
+
+
 def detect_step(state: DetectorState, dm: float, dt: float, m_hat: float, *, tau: float,
                 threshold_kg: float, threshold_rel: float, hold: float,
                 refractory: float) -> bool:
@@ -38,20 +64,10 @@ def detect_step(state: DetectorState, dm: float, dt: float, m_hat: float, *, tau
     dm : kg, this sample's payload residual; dt : s since the previous sample; m_hat : kg.
     ``state`` is updated in place.
     """
-    a = math.exp(-dt / tau)
-    state.dm_f = a * state.dm_f + (1.0 - a) * dm
-    state.quiet += dt
-    thr = max(threshold_kg, threshold_rel * abs(m_hat))  # eq. 38: F_Min, F_Max
-    if abs(state.dm_f) > thr:
-        state.above += dt
-    else:
-        state.above = 0.0
-    if state.above >= hold and state.quiet >= refractory:
-        state.above = 0.0
-        state.quiet = 0.0
-        state.dm_f = 0.0
-        return True
-    return False
+    state.dm_f, state.above, state.quiet, fired = detect_scalar(
+        state.dm_f, state.above, state.quiet, dm, dt, m_hat, tau, threshold_kg, threshold_rel,
+        hold, refractory)
+    return fired
 
 
 class LoadChangeDetector:

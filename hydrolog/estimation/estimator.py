@@ -50,13 +50,14 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from hydrolog.compiled import jit
 from hydrolog.errors import EstimationError
 from hydrolog.estimation.batch import excitation_report
 from hydrolog.estimation.config import ESTIMATE_SETS, EstimatorConfig, load_estimator_config
-from hydrolog.estimation.detect import LoadChangeDetector
+from hydrolog.estimation.detect import LoadChangeDetector, detect_scalar_c
 from hydrolog.estimation.filters import FirstOrderFilter, foh_coeffs, lowpass_array
 from hydrolog.estimation.regressor import BodyTerms
-from hydrolog.estimation.rls import RLS
+from hydrolog.estimation.rls import _NONE, RLS, rls_step as rls_step_c
 from hydrolog.estimation.verdict import judge, model_fit
 from hydrolog.io.plausibility import check_log
 from hydrolog.metrics.segments import estimate_summary
@@ -145,6 +146,157 @@ def filtered_regressor(x, xf, sigma: float):
     Phi[_VISCOUS] = xf[:, 48:52]
     Phi[_OFFSETS] = xf[:, 52:56]
     return xf[:, 0:4], Phi
+
+
+def _block_statistics(yE, PhiE, g, theta, dts, lams, m_max, detect, det, st, B, tau,
+                      threshold_kg, threshold_rel, hold, refractory):
+    """Per-sample part of one RLS block: a priori residuals, eq. 37's detection and the
+    interval statistics (plain loops, compiled as :data:`block_statistics`).
+
+    yE : (k, 4); PhiE : (k, 4, n); g : (k,) payload column's squared norm; theta : (n,) the
+    estimate at the block's start; dts, lams : (k,) s and forgetting factors; m_max : kg.
+    ``det`` (dm_f, above, quiet) is the detector's state and ``st`` (s2, u2, bsum, bn, b2,
+    kappa, s2 set, b2 set) the residual variance, payload-score variance and batch means
+    (block length B samples), both updated in place.  Every sample's payload residual
+    ``dm = phi_t^T e / phi_t^T phi_t`` (eq. 37, in kg) feeds the detector, clipped to what keeps
+    the payload in [0, m_max] (a residual asking for more is model error).
+
+    Returns (index of the first sample that declared a load change or -1, its dm, the last dm).
+    """
+    k, m, n = PhiE.shape
+    m_hat = theta[0]
+    j_ev = -1
+    dm_ev = 0.0
+    dmj = 0.0
+    s2, u2, bsum, bn, b2, kappa = st[0], st[1], st[2], st[3], st[4], st[5]
+    s2_set, b2_set = st[6] != 0.0, st[7] != 0.0
+    for j in range(k):
+        uj = 0.0
+        eej = 0.0
+        for i in range(m):
+            ph = 0.0
+            for c in range(n):
+                ph += PhiE[j, i, c] * theta[c]
+            e = yE[j, i] - ph  # a priori residual
+            uj += PhiE[j, i, 0] * e  # payload score
+            eej += e * e
+        eej = eej / 4.0
+        dmj = uj / g[j] if g[j] > 1e-9 else 0.0  # eq. 37's residual, in kg
+        lam = lams[j]
+        dm_eff = min(max(dmj, -m_hat), m_max - m_hat)
+        if detect:
+            det[0], det[1], det[2], fired = detect_scalar_c(det[0], det[1], det[2], dm_eff, dts[j], m_hat,
+                                                            tau, threshold_kg, threshold_rel, hold, refractory)
+            if fired and j_ev < 0:
+                j_ev, dm_ev = j, dmj
+        # interval statistics: residual variance and batch-means autocorrelation time
+        if not s2_set:
+            s2, u2 = eej, uj * uj
+            s2_set = True
+        else:
+            s2 = lam * s2 + (1.0 - lam) * eej
+            u2 = lam * u2 + (1.0 - lam) * uj * uj
+        bsum += uj
+        bn += 1.0
+        if bn == B:
+            bm = bsum / B
+            lb = lam**B
+            if b2_set:
+                b2 = lb * b2 + (1.0 - lb) * bm * bm
+            else:
+                b2 = bm * bm
+                b2_set = True
+            bsum, bn = 0.0, 0.0
+            if u2 > 0:
+                kappa = min(max(B * b2 / u2, 1.0), float(B))
+    st[0], st[1], st[2], st[3], st[4], st[5] = s2, u2, bsum, bn, b2, kappa
+    st[6] = 1.0 if s2_set else 0.0
+    st[7] = 1.0 if b2_set else 0.0
+    return j_ev, dm_ev, dmj
+
+
+block_statistics_c = jit(_block_statistics)
+
+
+def _learn_blocks(k, yE, PhiE, g, PhiX, dts, lams, theta, P, P0, bound, lo, hi, SX, det, st, sc,
+                  m_max, detect, B, tau, threshold_kg, threshold_rel, hold, refractory,
+                  ci_floor_kg, ci_floor_rel, tol_X, out, ev_j, ev_dm, ev_m):
+    """RLS, detection and the interval on consecutive blocks of k samples (the body of
+    :meth:`PayloadEstimator._learn_rows`; plain loops, compiled as :data:`learn_blocks`).
+
+    yE : (nb k, 4); PhiE : (nb k, 4, n); g : (nb k,); PhiX : (nb k, 4, 17 - n); dts, lams :
+    (nb k,).  The state is updated in place: theta (n,), P (n, n) (eq. 34-36, bounds
+    ``bound``, ``lo``, ``hi`` of shape (0,) for none; P0 (n,) the initial gains of eq. 38),
+    SX (n, 17 - n) the cross information, det and st (:func:`_block_statistics`) and sc
+    (R00, last dm, tolerance half-width kg).  Per block b, ``out[b]`` gets m_hat, m_lo, m_hi
+    (kg), excitation and theta (n,), and ``ev_j[b]`` the sample of a detected load change
+    (-1: none) with its residual ``ev_dm[b]`` and the estimate before it ``ev_m[b]`` (kg).
+    """
+    n = theta.shape[0]
+    nx = SX.shape[1]
+    nb = yE.shape[0] // k
+    m = yE.shape[1]
+    has_bound = bound.shape[0] != 0
+    has_tol = False
+    for i in range(nx):
+        if tol_X[i] != 0.0:
+            has_tol = True
+    for b in range(nb):
+        a0 = b * k
+        a1 = a0 + k
+        m_before = theta[0]
+        j_ev, dm_ev, sc[1] = block_statistics_c(yE[a0:a1], PhiE[a0:a1], g[a0:a1], theta, dts[a0:a1],
+                                                lams[a0:a1], m_max, detect, det, st, B, tau,
+                                                threshold_kg, threshold_rel, hold, refractory)
+        ev_j[b], ev_dm[b], ev_m[b] = j_ev, dm_ev, m_before
+        lam_b = 1.0
+        for j in range(a0, a1):
+            lam_b *= lams[j]
+        if j_ev >= 0:
+            for i in range(n):  # eq. 38: Gamma_1 <- Gamma_bar_1
+                P[0, i] = 0.0
+                P[i, 0] = 0.0
+            P[0, 0] = P0[0]
+            sc[0] = 1.0 / P0[0]
+            for i in range(nx):
+                SX[0, i] = 0.0  # the payload's past cross information goes with its gain
+        lam0 = 1.0 if (has_bound and P[0, 0] > bound[0]) else lam_b  # payload's forgetting
+        rls_step_c(theta, P, np.ascontiguousarray(PhiE[a0:a1]).reshape(k * m, n),
+                   np.ascontiguousarray(yE[a0:a1]).reshape(k * m), lam_b, bound, lo, hi)
+        gs = 0.0
+        for j in range(a0, a1):
+            gs += g[j]
+        sc[0] = lam0 * sc[0] + gs
+        for r in range(n):
+            for c in range(nx):
+                acc = 0.0
+                for j in range(a0, a1):
+                    for i in range(m):
+                        acc += PhiE[j, i, r] * PhiX[j, i, c]
+                SX[r, c] = SX[r, c] * lam_b + acc
+        P00 = P[0, 0]
+        var = st[5] * st[0] * P00 / (1.0 + lams[a1 - 1])
+        m_hat = theta[0]
+        sysm = ci_floor_kg + ci_floor_rel * m_hat
+        var_tol = 0.0
+        if has_tol:
+            for c in range(nx):
+                sens = 0.0
+                for r in range(n):
+                    sens += P[0, r] * SX[r, c]
+                var_tol += (-sens * tol_X[c]) ** 2  # kg per unit of each fixed parameter
+            var_tol = var_tol / 3.0  # uniform within +-h
+        sc[2] = Z95 * math.sqrt(var_tol)
+        half = Z95 * math.sqrt(var + sysm * sysm + var_tol)
+        out[b, 0] = m_hat
+        out[b, 1] = max(m_hat - half, 0.0)
+        out[b, 2] = min(m_hat + half, m_max)
+        out[b, 3] = min(1.0, 1.0 / (sc[0] * P00)) if P00 > 0 else 0.0
+        for i in range(n):
+            out[b, 4 + i] = theta[i]
+
+
+learn_blocks = jit(_learn_blocks)
 
 
 @dataclass(frozen=True)
@@ -238,12 +390,8 @@ class PayloadEstimator:
         self.ci95 = (0.0, self.m_max)
         self.excitation = 0.0
         self._R00 = 1.0 / self.rls.P0[0]
-        self._s2 = None
-        self._u2 = None
-        self._b2 = None
-        self._bsum = 0.0
-        self._bn = 0
-        self.kappa = float(self._block)
+        # interval statistics (see block_statistics): s2, u2, bsum, bn, b2, kappa, s2 set, b2 set
+        self._st = np.array([0.0, 0.0, 0.0, 0.0, 0.0, float(self._block), 0.0, 0.0])
         self.last_dm = 0.0
         self._buf = []
         self._buf_event = None
@@ -361,7 +509,8 @@ class PayloadEstimator:
 
         ts, dts : (k,) s; Y : (k, 4) N m; Ph : (k, 4, 17).  Returns the event dict or None.
         """
-        return self._learn_rows(ts, dts, *self.rows(Y, Ph))
+        events = self._learn_rows(ts, dts, *self.rows(Y, Ph))[1]
+        return events[0] if events else None
 
     def rows(self, Y, Ph):
         """The weighted rows RLS learns from: torques minus the fixed parameters' part.
@@ -380,73 +529,56 @@ class PayloadEstimator:
         phi0 = PhiE[:, :, 0]
         return yE, PhiE, np.einsum("ki,ki->k", phi0, phi0), Ph[:, :, self.X] * w[:, :, None]
 
-    def _learn_rows(self, ts, dts, yE, PhiE, g, PhiX):
+    def _learn_rows(self, ts, dts, yE, PhiE, g, PhiX, k=None):
+        """RLS, detection and the interval (:meth:`_learn_block`) on consecutive blocks of
+        ``k`` samples (one block of all of them by default), in :func:`learn_blocks`.
+
+        ts, dts : (nb k,) s; yE, PhiE, g, PhiX : :meth:`rows` of these samples.  Returns the
+        per-block state (nb, 4 + n): m_hat, m_lo, m_hi (kg), excitation, theta (n,), and the
+        load-change events found (also appended to ``events``).
+        """
         cfg = self.cfg
         rls = self.rls
-        k = len(ts)
-        E = yE - PhiE @ rls.theta  # a priori residuals, (k, 4)
-        u = np.einsum("ki,ki->k", PhiE[:, :, 0], E)  # payload score per sample
-        ee = np.einsum("ki,ki->k", E, E) / 4.0
-        dm = np.where(g > 1e-9, u / np.where(g > 1e-9, g, 1.0), 0.0)  # eq. 37's residual, in kg
-        lams = np.exp(-dts / self._T) if self._T > 0 else np.ones(k)
-        m_hat = float(rls.theta[0])
-        event = None
-        s2, u2, bsum, bn, b2, kappa = self._s2, self._u2, self._bsum, self._bn, self._b2, self.kappa
-        B = self._block
-        det = self.detector
-        for j in range(k):
-            lam = float(lams[j])
-            uj = float(u[j])
-            dmj = float(dm[j])
-            self.last_dm = dmj
-            # the payload cannot leave [0, m_max]: a residual asking for that is model error
-            dm_eff = min(max(dmj, -m_hat), self.m_max - m_hat)
-            if cfg.detect and det.step(dm_eff, float(dts[j]), m_hat) and event is None:  # eq. 37
-                event = {"t": float(ts[j]), "kind": "load_change", "residual_kg": dmj, "m_before_kg": m_hat}
-            # interval statistics: residual variance and batch-means autocorrelation time
-            if s2 is None:
-                s2, u2 = float(ee[j]), uj * uj
-            else:
-                s2 = lam * s2 + (1.0 - lam) * float(ee[j])
-                u2 = lam * u2 + (1.0 - lam) * uj * uj
-            bsum += uj
-            bn += 1
-            if bn == B:
-                bm = bsum / B
-                lb = lam**B
-                b2 = bm * bm if b2 is None else lb * b2 + (1.0 - lb) * bm * bm
-                bsum, bn = 0.0, 0
-                if u2 > 0:
-                    kappa = min(max(B * b2 / u2, 1.0), float(B))
-        self._s2, self._u2, self._bsum, self._bn, self._b2, self.kappa = s2, u2, bsum, bn, b2, kappa
-        lam_b = float(np.prod(lams))
-        if event is not None:
-            self.events.append(event)
-            rls.reset_gain(0)  # eq. 38: Gamma_1 <- Gamma_bar_1
-            self._R00 = 1.0 / rls.P0[0]
-            self._SX[0] = 0.0  # the payload's past cross information goes with its gain
-        lam0 = 1.0 if (rls.bound is not None and rls.P[0, 0] > rls.bound[0]) else lam_b  # payload's
-        rls.update(PhiE.reshape(-1, PhiE.shape[-1]), yE.reshape(-1), lam_b)
-        self.n_updates += k
-        self._R00 = lam0 * self._R00 + float(g.sum())
-        self._SX *= lam_b
-        self._SX += np.einsum("kin,kim->nm", PhiE, PhiX)
-        P00 = float(rls.P[0, 0])
-        lam = float(lams[-1])
-        var = self.kappa * self._s2 * P00 / (1.0 + lam)
-        m_hat = float(rls.theta[0])
-        sysm = cfg.ci_floor_kg + cfg.ci_floor_rel * m_hat
-        var_tol = 0.0
-        if self.tol_X.any():
-            sens = -(rls.P[0] @ self._SX)  # kg per unit of each fixed parameter (module notes)
-            var_tol = float(np.sum((sens * self.tol_X) ** 2)) / 3.0  # uniform within +-h
-        self.ci_tol_kg = Z95 * math.sqrt(var_tol)
-        half = Z95 * math.sqrt(var + sysm * sysm + var_tol)
-        self.m_hat = m_hat
-        self.ci95 = (max(m_hat - half, 0.0), min(m_hat + half, self.m_max))
-        self.theta_hat[self.E] = rls.theta
-        self.excitation = min(1.0, 1.0 / (self._R00 * P00)) if P00 > 0 else 0.0
-        return event
+        k = len(ts) if k is None else int(k)
+        nb = len(ts) // k
+        dts = np.ascontiguousarray(dts, float)
+        lams = np.exp(-dts / self._T) if self._T > 0 else np.ones(len(dts))
+        out = np.empty((nb, 4 + len(self.E)))
+        ev_j = np.empty(nb, np.int64)
+        ev_dm = np.empty(nb)
+        ev_m = np.empty(nb)
+        ds = self.detector.state
+        det = np.array([ds.dm_f, ds.above, ds.quiet])
+        sc = np.array([self._R00, self.last_dm, self.ci_tol_kg])
+        kw = self.detector.kw
+        learn_blocks(k, np.ascontiguousarray(yE, float), np.ascontiguousarray(PhiE, float),
+                     np.ascontiguousarray(g, float), np.ascontiguousarray(PhiX, float), dts, lams,
+                     rls.theta, rls.P, rls.P0, _NONE if rls.bound is None else rls.bound,
+                     _NONE if rls.lo is None else rls.lo, _NONE if rls.hi is None else rls.hi,
+                     self._SX, det, self._st, sc, self.m_max, bool(cfg.detect), self._block,
+                     kw["tau"], kw["threshold_kg"], kw["threshold_rel"], kw["hold"], kw["refractory"],
+                     cfg.ci_floor_kg, cfg.ci_floor_rel, self.tol_X, out, ev_j, ev_dm, ev_m)
+        ds.dm_f, ds.above, ds.quiet = float(det[0]), float(det[1]), float(det[2])
+        self._R00, self.last_dm, self.ci_tol_kg = float(sc[0]), float(sc[1]), float(sc[2])
+        rls.n_updates += nb
+        self.n_updates += nb * k
+        events = []
+        for b in np.nonzero(ev_j >= 0)[0]:  # eq. 37
+            events.append({"t": float(ts[b * k + ev_j[b]]), "kind": "load_change",
+                           "residual_kg": float(ev_dm[b]), "m_before_kg": float(ev_m[b])})
+        self.events.extend(events)
+        if nb:
+            last = out[-1]
+            self.m_hat = float(last[0])
+            self.ci95 = (float(last[1]), float(last[2]))
+            self.excitation = float(last[3])
+            self.theta_hat[self.E] = last[4:]
+        return out, events
+
+    @property
+    def kappa(self) -> float:
+        """The batch-means integrated autocorrelation time of the payload score (module notes)."""
+        return float(self._st[5])
 
     def finish(self):
         """Learn from a partly filled block (at the end of a log); returns an event or None."""
@@ -642,6 +774,10 @@ def log_regressors(est: PayloadEstimator, t, q, pa, pb):
     return y, Phi, good, start, learnable
 
 
+#: blocks learnt per call of the compiled loop: bounds the weighted rows held at once
+_CHUNK_BLOCKS = 512
+
+
 def run_vectorised(est: PayloadEstimator, t, q, pa, pb, keep_regressor=False):
     """The same trace as :func:`run_per_sample`: filters and regressors computed per run of
     good samples at once (scipy.signal.lfilter), RLS stepping per block of samples."""
@@ -658,12 +794,8 @@ def run_vectorised(est: PayloadEstimator, t, q, pa, pb, keep_regressor=False):
         changed[i] = True
 
     k = est._k
-    yE = np.zeros((N, 4))
-    PhiE = np.zeros((N, 4, len(est.E)))
-    gE = np.zeros(N)
-    PhiX = np.zeros((N, 4, len(est.X)))
-    if learnable.any():
-        yE[learnable], PhiE[learnable], gE[learnable], PhiX[learnable] = est.rows(y[learnable], Phi[learnable])
+    chunk = k * _CHUNK_BLOCKS
+    nE = len(est.E)
     prev_end = 0
     for i, j in _runs(est, t, good):
         bad = np.arange(prev_end, i)
@@ -680,14 +812,21 @@ def run_vectorised(est: PayloadEstimator, t, q, pa, pb, keep_regressor=False):
         lrn = np.nonzero(learnable[i:j])[0] + i
         if len(lrn):
             dts = snap_steps(t[lrn] - t[lrn - 1], est.ts)
-            for b0 in range(0, len(lrn), k):
-                sl = slice(b0, b0 + k)
-                idx = lrn[sl]
-                if len(idx) == k:
-                    est._learn_rows(t[idx], dts[sl], yE[idx], PhiE[idx], gE[idx], PhiX[idx])
-                    rec(int(idx[-1]))
-                else:  # a partial block waits for the next restart or the end, as per sample
-                    est._buf = [(float(t[m]), float(dts[b0 + n]), y[m], Phi[m]) for n, m in enumerate(idx)]
+            full = len(lrn) // k * k
+            for c0 in range(0, full, chunk):  # whole blocks, a bounded number at a time
+                idx = lrn[c0:min(c0 + chunk, full)]
+                res, _ = est._learn_rows(t[idx], dts[c0:c0 + len(idx)], *est.rows(y[idx], Phi[idx]), k=k)
+                ends = idx[k - 1::k]
+                out["m_hat"][ends] = res[:, 0]
+                out["m_lo"][ends] = res[:, 1]
+                out["m_hi"][ends] = res[:, 2]
+                out["excitation"][ends] = res[:, 3]
+                th = np.repeat(est.theta_hat[None], len(ends), 0)
+                th[:, est.E] = res[:, 4:4 + nE]
+                out["theta"][ends] = th
+                changed[ends] = True
+            if full < len(lrn):  # a partial block waits for the next restart or the end, as per sample
+                est._buf = [(float(t[m]), float(dts[full + n]), y[m], Phi[m]) for n, m in enumerate(lrn[full:])]
         est._t_prev = float(t[j - 1])
         est._t_seen = float(t[j - 1])
         est._just_started = False

@@ -24,6 +24,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from hydrolog.compiled import jit
+
+_NONE = np.zeros(0)  # "no bound" for the compiled step (numba needs one array type)
+
 
 def project_box(theta, P, lo, hi):
     """Eq. 36: put ``theta`` back into [lo, hi] along the P-metric normal of each violated face.
@@ -94,6 +98,79 @@ def rls_update(theta, P, phi, y, lam, P_bar=None, lo=None, hi=None):
     return theta, P, e
 
 
+def _project_box_loop(theta, P, lo, hi):
+    """Eq. 36 as :func:`project_box`, in place, in loops (the compiled step's form)."""
+    n = theta.shape[0]
+    inside = True
+    for i in range(n):
+        if theta[i] > hi[i] or theta[i] < lo[i]:
+            inside = False
+    if inside:
+        return
+    for _ in range(n):
+        worst, i = -1.0, -1
+        for r in range(n):
+            v = 0.0
+            if theta[r] > hi[r]:
+                v = theta[r] - hi[r]
+            elif theta[r] < lo[r]:
+                v = lo[r] - theta[r]
+            if v > 0.0 and (i < 0 or v > worst):
+                worst, i = v, r
+        if i < 0:
+            break
+        bound = hi[i] if theta[i] > hi[i] else lo[i]
+        if P[i, i] > 0:
+            c = (theta[i] - bound) / P[i, i]
+            for r in range(n):
+                theta[r] = theta[r] - P[r, i] * c  # eq. 36
+        theta[i] = bound
+    for r in range(n):
+        theta[r] = min(max(theta[r], lo[r]), hi[r])
+
+
+_project_box_c = jit(_project_box_loop)
+
+
+def _rls_step(theta, P, phi, y, lam, P_bar, lo, hi):
+    """:func:`rls_update` in place on ``theta`` (n,) and ``P`` (n, n), the same arithmetic in
+    the same order, compiled by :func:`hydrolog.compiled.jit` (plain Python without numba).
+
+    ``P_bar``, ``lo``, ``hi`` of shape (0,) mean "none".  Returns the a priori residual (m,).
+    """
+    n = theta.shape[0]
+    if lam != 1.0:
+        if P_bar.shape[0] == 0:
+            for i in range(n):
+                for j in range(n):
+                    P[i, j] = P[i, j] / lam
+        else:
+            d = np.empty(n)
+            for i in range(n):
+                d[i] = 1.0 if P[i, i] > P_bar[i] else lam ** -0.5  # covariance bound, eq. 34
+            for i in range(n):
+                for j in range(n):
+                    P[i, j] = P[i, j] * (d[i] * d[j])
+    phiT = np.ascontiguousarray(phi.T)
+    PhT = np.dot(P, phiT)  # (n, m)
+    S = np.dot(phi, PhT)
+    for i in range(S.shape[0]):
+        S[i, i] += 1.0
+    K = np.linalg.solve(S, np.ascontiguousarray(PhT.T)).T  # (n, m), S symmetric
+    e = y - np.dot(phi, theta)
+    theta += np.dot(np.ascontiguousarray(K), e)  # eq. 35
+    Pn = P - np.dot(np.ascontiguousarray(K), np.ascontiguousarray(PhT.T))  # eq. 34
+    for i in range(n):
+        for j in range(n):
+            P[i, j] = 0.5 * (Pn[i, j] + Pn[j, i])
+    if lo.shape[0] != 0:
+        _project_box_c(theta, P, lo, hi)
+    return e
+
+
+rls_step = jit(_rls_step)
+
+
 class RLS:
     """Stateful RLS: holds theta and P, applies :func:`rls_update`, resets gains (eq. 38).
 
@@ -120,9 +197,9 @@ class RLS:
 
     def update(self, phi, y, lam=None):
         """One step; returns the a priori residual, shape (m,)."""
-        self.theta, self.P, e = rls_update(self.theta, self.P, phi, y,
-                                           self.lam if lam is None else lam,
-                                           self.bound, self.lo, self.hi)
+        e = rls_step(self.theta, self.P, np.ascontiguousarray(phi, float), np.ascontiguousarray(y, float),
+                     float(self.lam if lam is None else lam), _NONE if self.bound is None else self.bound,
+                     _NONE if self.lo is None else self.lo, _NONE if self.hi is None else self.hi)
         self.n_updates += 1
         return e
 

@@ -1,6 +1,9 @@
 """PayloadEstimator and estimate_log on synthetic logs made from the model."""
 
 import dataclasses
+import json
+import os
+import subprocess
 import sys
 from pathlib import Path
 
@@ -10,6 +13,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from synth import synth_log  # noqa: E402
 
+from hydrolog.compiled import HAVE_NUMBA
 from hydrolog.errors import LogReadError
 from hydrolog.estimation import EstimatorConfig, PayloadEstimator, estimate_log
 from hydrolog.estimation.batch import batch_ls
@@ -169,3 +173,39 @@ def test_jittered_time_stamps_give_the_same_trace_on_both_paths(rig):
     np.testing.assert_allclose(a.m_hat, b.m_hat, rtol=0, atol=1e-11)
     np.testing.assert_allclose(a.theta, b.theta, rtol=1e-11, atol=1e-10)
     assert a.stats["gaps"] == 0 and abs(a.stats["mass_kg"] - 2.5) < 0.2
+
+
+_COMPILED_RUN = """
+import json, sys
+{block}
+from hydrolog.compiled import HAVE_NUMBA
+from hydrolog.estimation import estimate_log
+from hydrolog.io import read_log
+from hydrolog.rig import load_rig
+r = estimate_log(read_log("sample_logs/load_steps.mcap"), load_rig("lab4dof"))
+print(json.dumps({{"numba": HAVE_NUMBA, "m_hat": r.m_hat.tolist(), "m_lo": r.m_lo.tolist(),
+                  "m_hi": r.m_hi.tolist(), "theta": r.theta[-1].tolist(), "events": r.events}}))
+"""
+
+
+@pytest.mark.skipif(not HAVE_NUMBA, reason="numba not installed: only the plain path exists")
+def test_compiled_block_loop_equals_plain_python():
+    """The RLS block loop (learn_blocks, rls_step) compiled by numba against the same source
+    with numba blocked, on the load-step sample log (its gain resets included)."""
+    repo = Path(__file__).resolve().parents[2]
+    out = {}
+    for blocked in (True, False):
+        code = _COMPILED_RUN.format(block="sys.modules['numba'] = None" if blocked else "")
+        env = dict(os.environ, PYTHONPATH=str(repo) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+        res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
+                             cwd=repo, timeout=600)
+        assert res.returncode == 0, res.stderr
+        out[blocked] = json.loads(res.stdout.strip().splitlines()[-1])
+    plain, compiled = out[True], out[False]
+    assert plain["numba"] is False and compiled["numba"] is True
+    assert len(compiled["events"]) == len(plain["events"]) >= 1
+    for key in ("m_hat", "m_lo", "m_hi", "theta"):
+        np.testing.assert_allclose(compiled[key], plain[key], rtol=1e-9, atol=1e-12)
+    for a, b in zip(compiled["events"], plain["events"]):
+        assert a["t"] == b["t"]
+        np.testing.assert_allclose(a["residual_kg"], b["residual_kg"], rtol=1e-9)

@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hydrolog.estimation.batch import batch_ls, vif
-from hydrolog.estimation.rls import RLS, project_box, rls_update
+from hydrolog.estimation.rls import _NONE, RLS, _project_box_loop, _rls_step, project_box, rls_step, rls_update
 
 
 def _data(seed, K=400, n=5, m=4, noise=0.1):
@@ -25,8 +25,8 @@ def test_class_equals_plain_function():
     for k in range(len(y)):
         r.update(Phi[k], y[k])
         th, P, _ = rls_update(th, P, Phi[k], y[k], 0.99, np.full(n, 100.0), np.zeros(n), np.full(n, 10.0))
-    np.testing.assert_allclose(r.theta, th, rtol=0, atol=0)
-    np.testing.assert_allclose(r.P, P, rtol=0, atol=0)
+    np.testing.assert_allclose(r.theta, th, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(r.P, P, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(r.theta, theta_true, atol=0.05)
 
 
@@ -96,3 +96,47 @@ def test_vif_sees_collinearity():
     assert vif(A) == pytest.approx(1.0, abs=0.02)
     B = np.stack([a, a + 0.01 * rng.normal(size=500)], 1)
     assert vif(B) > 1000
+
+
+@pytest.mark.parametrize("step", [rls_step, _rls_step], ids=["compiled", "plain"])
+@pytest.mark.parametrize("bounded", [True, False])
+def test_in_place_step_equals_the_textbook_update(step, bounded):
+    """The in-place loop form (compiled, and its plain-Python source) against rls_update on
+    blocks of 32 rows, with the covariance bound and the box active (estimates pushed out of
+    it) or with neither."""
+    rng = np.random.default_rng(7)
+    n, m = 9, 32
+    theta_true = rng.uniform(-1.0, 3.0, n)
+    P_bar, lo, hi = np.full(n, 50.0), np.zeros(n), np.full(n, 2.0)
+    th1, P1 = np.zeros(n), np.diag(np.full(n, 50.0))
+    th2, P2 = th1.copy(), P1.copy()
+    for k in range(200):
+        phi = rng.normal(size=(m, n)) * (0.01 if k % 50 < 10 else 1.0)  # weak stretches wind P up
+        y = phi @ theta_true + 0.1 * rng.normal(size=m)
+        if bounded:
+            th1, P1, e1 = rls_update(th1, P1, phi, y, 0.97, P_bar, lo, hi)
+            e2 = step(th2, P2, phi, y, 0.97, P_bar, lo, hi)
+        else:
+            th1, P1, e1 = rls_update(th1, P1, phi, y, 0.97)
+            e2 = step(th2, P2, phi, y, 0.97, _NONE, _NONE, _NONE)
+        np.testing.assert_allclose(e2, e1, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(th2, th1, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(P2, P1, rtol=1e-9, atol=1e-12)
+    if bounded:
+        assert (th1 == hi).any() or (th1 == lo).any()  # the box was active
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 10_000))
+def test_loop_projection_equals_project_box(seed):
+    rng = np.random.default_rng(seed)
+    n = 6
+    A = rng.normal(size=(n, n))
+    P = A @ A.T + 0.1 * np.eye(n)
+    lo, hi = np.full(n, -1.0), np.full(n, 1.0)
+    lo[0] = -np.inf
+    theta = rng.normal(scale=2.0, size=n)
+    ref = project_box(theta.copy(), P, lo, hi)
+    got = theta.copy()
+    _project_box_loop(got, P, lo, hi)
+    np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-12)
