@@ -57,7 +57,7 @@ from hydrolog.estimation.config import ESTIMATE_SETS, EstimatorConfig, load_esti
 from hydrolog.estimation.detect import LoadChangeDetector, detect_scalar_c
 from hydrolog.estimation.filters import FirstOrderFilter, foh_coeffs, lowpass_array
 from hydrolog.estimation.regressor import BodyTerms
-from hydrolog.estimation.rls import _NONE, RLS, rls_step as rls_step_c
+from hydrolog.estimation.rls import NO_BOUND, RLS, rls_step as rls_step_c
 from hydrolog.estimation.verdict import judge, model_fit
 from hydrolog.io.plausibility import check_log
 from hydrolog.metrics.segments import estimate_summary
@@ -553,8 +553,8 @@ class PayloadEstimator:
         kw = self.detector.kw
         learn_blocks(k, np.ascontiguousarray(yE, float), np.ascontiguousarray(PhiE, float),
                      np.ascontiguousarray(g, float), np.ascontiguousarray(PhiX, float), dts, lams,
-                     rls.theta, rls.P, rls.P0, _NONE if rls.bound is None else rls.bound,
-                     _NONE if rls.lo is None else rls.lo, _NONE if rls.hi is None else rls.hi,
+                     rls.theta, rls.P, rls.P0, NO_BOUND if rls.bound is None else rls.bound,
+                     NO_BOUND if rls.lo is None else rls.lo, NO_BOUND if rls.hi is None else rls.hi,
                      self._SX, det, self._st, sc, self.m_max, bool(cfg.detect), self._block,
                      kw["tau"], kw["threshold_kg"], kw["threshold_rel"], kw["hold"], kw["refractory"],
                      cfg.ci_floor_kg, cfg.ci_floor_rel, self.tol_X, out, ev_j, ev_dm, ev_m)

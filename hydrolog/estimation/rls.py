@@ -26,7 +26,8 @@ import numpy as np
 
 from hydrolog.compiled import jit
 
-_NONE = np.zeros(0)  # "no bound" for the compiled step (numba needs one array type)
+#: "no bound" for the compiled step (shape (0,): numba needs one array type)
+NO_BOUND = np.zeros(0)
 
 
 def project_box(theta, P, lo, hi):
@@ -198,8 +199,8 @@ class RLS:
     def update(self, phi, y, lam=None):
         """One step; returns the a priori residual, shape (m,)."""
         e = rls_step(self.theta, self.P, np.ascontiguousarray(phi, float), np.ascontiguousarray(y, float),
-                     float(self.lam if lam is None else lam), _NONE if self.bound is None else self.bound,
-                     _NONE if self.lo is None else self.lo, _NONE if self.hi is None else self.hi)
+                     float(self.lam if lam is None else lam), NO_BOUND if self.bound is None else self.bound,
+                     NO_BOUND if self.lo is None else self.lo, NO_BOUND if self.hi is None else self.hi)
         self.n_updates += 1
         return e
 

@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hydrolog.estimation.batch import batch_ls, vif
-from hydrolog.estimation.rls import _NONE, RLS, _project_box_loop, _rls_step, project_box, rls_step, rls_update
+from hydrolog.estimation.rls import NO_BOUND, RLS, _project_box_loop, _rls_step, project_box, rls_step, rls_update
 
 
 def _data(seed, K=400, n=5, m=4, noise=0.1):
@@ -118,7 +118,7 @@ def test_in_place_step_equals_the_textbook_update(step, bounded):
             e2 = step(th2, P2, phi, y, 0.97, P_bar, lo, hi)
         else:
             th1, P1, e1 = rls_update(th1, P1, phi, y, 0.97)
-            e2 = step(th2, P2, phi, y, 0.97, _NONE, _NONE, _NONE)
+            e2 = step(th2, P2, phi, y, 0.97, NO_BOUND, NO_BOUND, NO_BOUND)
         np.testing.assert_allclose(e2, e1, rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(th2, th1, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(P2, P1, rtol=1e-9, atol=1e-12)
