@@ -27,6 +27,7 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "calibrate": ("hydrolog.cli.calibrate", "calibrate", "Identify link masses, friction and offsets from an empty-arm log."),
     "study": ("hydrolog.cli.study", "study", "Run a paper experiment (recipes/studies/*.toml)."),
     "replay": ("hydrolog.cli.replay", "replay", "Open-loop replay: what a controller and the estimator would have done."),
+    "tune": ("hydrolog.cli.tune", "tune", "Derive DIARC (and PID) gains from a rig file, with how each was found."),
 }
 
 

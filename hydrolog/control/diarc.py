@@ -105,6 +105,37 @@ class DiarcConfig:
     start_seed: bool = True
     project_theta: bool = True
     source: str = ""
+    #: the rig (its ``name``) the file's gain sets were tuned on; "" for a set meant for any rig.
+    #: On another rig the controller derives its gains from that rig's file instead
+    #: (:func:`for_rig`, docs/tuning.md)
+    rig: str = ""
+
+    def with_derived(self, rig) -> "DiarcConfig":
+        """The same config with the gains and bounds derived from ``rig``'s file (gain set
+        ``derived``: hydrolog.control.tuning.derive_diarc, docs/tuning.md)."""
+        from hydrolog.control.tuning import derive_diarc
+
+        g = derive_diarc(rig, self.beta_min_ratio, self.theta_max_scale)
+        gains = DiarcGains(k1=g.k1, k2=g.k2, k3=g.k3, gamma1=g.gamma1, gamma2=g.gamma2)
+        sets = tuple((k, v) for k, v in self.sets if k != "derived") + (("derived", gains),)
+        return dataclasses.replace(self, gain_set="derived", gains=gains, sets=sets, d1_max=g.d1_max,
+                                   d2_max=g.d2_max, rig=rig.name)
+
+    def for_rig(self, rig, gain_set: str | None = None) -> "DiarcConfig":
+        """The config the controller runs on ``rig``.
+
+        ``gain_set`` named: that set (``derived`` without such a table in the file: derived from
+        ``rig``).  Otherwise the file's own set when the file names no rig or names this one
+        (``rig = "..."`` at its top, compared with the rig file's ``name``); on any other rig
+        the set derived from ``rig``'s file, since a hand-tuned set does not carry over.
+        """
+        if gain_set is not None:
+            if gain_set == "derived" and "derived" not in dict(self.sets):
+                return self.with_derived(rig)
+            return self.with_gain_set(gain_set)
+        if self.rig and self.rig != rig.name:
+            return self.with_derived(rig)
+        return self
 
     def with_gain_set(self, name: str) -> "DiarcConfig":
         """The same config with gain set ``name`` (``table1`` or ``retuned``)."""
@@ -145,6 +176,9 @@ def load_diarc_config(path=None) -> DiarcConfig:
 
     data, p = read_toml(path if path is not None else DEFAULT_CONFIG, "controllers", "controller config")
     name = data.get("gains", "retuned")
+    tuned_on = data.get("rig", "")
+    if not isinstance(tuned_on, str):
+        raise ConfigError(f"{p}: 'rig' must be the name of the rig the gains were tuned on, got {tuned_on!r}")
     sets = []
     for key, tab in data.items():
         if isinstance(tab, dict) and key != "common":
@@ -181,7 +215,9 @@ def load_diarc_config(path=None) -> DiarcConfig:
             if not isinstance(v, bool):
                 raise ConfigError(f"{p}: 'common.{k}' must be true or false")
             kw[k] = v
-    cfg = DiarcConfig(gain_set=sets[0][0], gains=sets[0][1], sets=tuple(sets), source=str(p), **kw)
+    if "rig" in common:
+        raise ConfigError(f"{p}: 'rig' belongs at the top of the file, not in [common]")
+    cfg = DiarcConfig(gain_set=sets[0][0], gains=sets[0][1], sets=tuple(sets), source=str(p), rig=tuned_on, **kw)
     return cfg.with_gain_set(name) if isinstance(name, str) else cfg
 
 
@@ -515,8 +551,6 @@ def _build(rig, payload: bool, options: dict) -> DiarcController:
     if config is None or isinstance(config, (str, Path)):
         config = load_diarc_config(config)
     gain_set = opts.pop("gains", None)
-    if gain_set is not None:
-        config = config.with_gain_set(gain_set)
     estimator = opts.pop("estimator", None)
     model_rig = opts.pop("model_rig", None)
     if model_rig is not None:
@@ -526,6 +560,7 @@ def _build(rig, payload: bool, options: dict) -> DiarcController:
 
         mr = model_rig if isinstance(model_rig, Rig) else load_rig(model_rig)
         rig = mr.replace(sample_time=rig.sample_time)
+    config = config.for_rig(rig, gain_set)  # the file's set on its own rig, else derived (docs/tuning.md)
     gain_over = {k: tuple(float(x) for x in np.broadcast_to(np.asarray(opts.pop(k), float), (N,)))
                  for k in _VEC if k in opts}
     if gain_over:
@@ -548,7 +583,8 @@ def _build(rig, payload: bool, options: dict) -> DiarcController:
 def make_diarc(rig, **options) -> DiarcController:
     """C2: DIARC with payload compensation.
 
-    Options: ``config`` (DiarcConfig or TOML path), ``gains`` (gain set name), ``estimator``
+    Options: ``config`` (DiarcConfig or TOML path), ``gains`` (gain set name; ``derived``: from the
+    rig file; by default the file's own set on the rig it names, derived on any other), ``estimator``
     (an object with the PayloadEstimator attributes), ``model_rig`` (a rig file, e.g. the
     calibrated one from ``hydrolog calibrate``, for the model and the estimator), the gains
     ``k1 .. gamma2`` and any DiarcConfig field.

@@ -87,6 +87,23 @@ def gains_from_dict(d: dict, path: str = "pid gains") -> PIDGains:
     return PIDGains(**kw)
 
 
+def pid_file_rig(path=None) -> str:
+    """The rig (its ``name``) a pid TOML file's gains were tuned on (its top-level ``rig``), "" if none."""
+    data, p = read_toml(path if path else PID_TOML, "controllers", "PID gains file")
+    name = data.get("rig", "")
+    if not isinstance(name, str):
+        raise ConfigError(f"{p}: 'rig' must be the name of the rig the gains were tuned on, got {name!r}")
+    return name
+
+
+def derived_pid_gains(rig) -> PIDGains:
+    """C1 gains derived from ``rig``'s file (hydrolog.control.tuning.derive_pid, docs/tuning.md)."""
+    from hydrolog.control.tuning import derive_pid
+
+    d = derive_pid(rig)
+    return PIDGains(kp=d.kp, ki=d.ki, kd=d.kd, kff=d.kff, i_max=d.i_max, deriv_tau=d.deriv_tau)
+
+
 def load_pid_gains(path=None, table: str = "retuned") -> PIDGains:
     """Read gain set ``table`` (``retuned`` or ``paper``) from a pid TOML file."""
     data, p = read_toml(path if path else PID_TOML, "controllers", "PID gains file")
@@ -228,20 +245,27 @@ def make_pid(rig, gains: PIDGains | str | None = None, gains_file=None, **overri
     Parameters
     ----------
     rig : Rig
-    gains : PIDGains, ``"retuned"`` (default: recipes/controllers/pid.toml [retuned]) or ``"paper"``
+    gains : PIDGains, ``"retuned"``, ``"paper"`` or ``"derived"`` (from the rig file:
+        :func:`derived_pid_gains`).  Default: the file's [retuned] table on the rig the file names
+        (its top-level ``rig``; recipes/controllers/pid.toml names lab4dof), the derived set on any
+        other rig (docs/tuning.md)
     gains_file : path of another pid TOML (its [retuned] or [paper] table)
     overrides : fields of PIDGains to replace (e.g. ``kp=(...)``)
     """
-    if gains is None or isinstance(gains, str):
-        table = gains or "retuned"
-        if table == "paper" and gains_file is None:
+    if gains is None:
+        tuned_on = pid_file_rig(gains_file)
+        gains = "derived" if tuned_on and tuned_on != rig.name else "retuned"
+    if isinstance(gains, str):
+        if gains == "derived":
+            g = derived_pid_gains(rig)
+        elif gains == "paper" and gains_file is None:
             g = PAPER_GAINS
         else:
-            g = load_pid_gains(gains_file, table)
+            g = load_pid_gains(gains_file, gains)
     elif isinstance(gains, PIDGains):
         g = gains
     else:
-        raise ConfigError(f"pid: 'gains' must be a PIDGains, 'retuned' or 'paper', got {gains!r}")
+        raise ConfigError(f"pid: 'gains' must be a PIDGains, 'retuned', 'paper' or 'derived', got {gains!r}")
     if overrides:
         bad = sorted(set(overrides) - {f.name for f in fields(PIDGains)})
         if bad:

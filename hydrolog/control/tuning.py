@@ -1,0 +1,307 @@
+"""Gains from the rig file: DIARC's k1, k2, k3, gamma1, gamma2, d1_max, d2_max and C1's PID gains.
+
+The rule (docs/tuning.md) reads only the rig file: the sample time Ts, each valve's spool lag
+tau_v, and, over each joint's workspace and the payload range [0, payload_max], the joint's
+inertia M_ii(q, m) and hydraulic natural frequency omega_h(q, m) (from the bulk modulus, the
+chamber volumes, the piston areas and the moment arm mu(q)).  It is the standard backstepping
+bandwidth separation (position loop < velocity loop, force loop below the sampling and the valve,
+each well below the hydraulic resonance), written per joint:
+
+    omega_1 = min(c_s / Ts, omega_h,min / n_h, omega_v / n_v)          position loop, 1/s
+    k1      = omega_1                                                  eq. 11: Z2 = Z1' + k1 Z1
+    omega_2 = 2 omega_1, zeta_2 = 0.4                                  velocity loop with d1_hat's integral
+    k2      = 2 zeta_2 omega_2 M_max                                   eq. 15, 17: M Z2' = -k2 Z2 - d1~ + ...
+    omega_3 = min(1 / Ts, omega_v)                                     force loop, 1/s (locked piston)
+    k3      = beta_min_ratio omega_3                                   eq. 21 (k3 as a rate, see diarc.py)
+    gamma1  = omega_2^2 M_max                                          eq. 25: M s^2 + k2 s + gamma1, heaviest pose
+    gamma2  = k3 theta2max omega_3 / 10                                eq. 25: PI zero of d2 a decade below omega_3
+    d1_max  = Fc + theta_max_scale max_q |G_links(q)|                  eq. 23, 25: friction + link-gravity error
+    d2_max  = r_2 Q_L,full                                             eq. 23, 25: a small share of the valve's load flow
+
+and for C1 (no model, only the valve): kff from the valve's flow gain, kp = omega_c kff,
+ki = kp / T_i, kd = kp Ts / 4 (:func:`derive_pid`).
+
+Pure numerics: rig in, numbers and one explanation per number out; no file is read or written
+here (``hydrolog tune`` writes them: :func:`tuned_config_toml`).
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+
+#: position loop: k1 Ts at most this (a flow-driven position loop sampled with a zero-order hold
+#: rings above k1 Ts ~ 1; 0.4 keeps a phase margin for the velocity estimate's lag)
+C_SAMPLE = 0.4
+#: position loop at least this far below the lowest hydraulic natural frequency (bandwidth separation)
+N_HYDRAULIC = 5.0
+#: and this far below the valve's spool bandwidth 1/tau_v
+N_VALVE = 5.0
+#: velocity loop (Z2 with d1_hat's integral): natural frequency N_VELOCITY omega_1, damping ZETA_2
+N_VELOCITY = 2.0
+ZETA_2 = 0.4
+#: gamma2: integral zero of the force loop this many times below omega_3
+N_GAMMA2 = 10.0
+#: d2_max: share of each valve's full load flow (u_max, mid-stroke, half the supply drop per land)
+D2_SHARE = 0.015
+#: grid points per joint over its range for the workspace scan (4-D grid: GRID**4 poses)
+GRID = 7
+
+#: C1: velocity-loop crossover at most this times the sampling rate 1/Ts (11 rad/s at 25 ms)
+PID_C_SAMPLE = 0.275
+#: and below omega_h,min / PID_N_HYDRAULIC and omega_v / PID_N_VALVE
+PID_N_HYDRAULIC = 4.0
+PID_N_VALVE = 7.5
+#: C1 integral time, s (ki = kp / PID_TI)
+PID_TI = 3.0
+#: land drop the feed-forward assumes, as a share of (ps - pt) (3 MPa of lab4dof's 7.7 MPa)
+PID_DP_SHARE = 0.39
+
+
+@dataclass(frozen=True)
+class JointScan:
+    """What the rule reads from the rig over the workspace x payload range, each shape (4,).
+
+    M_min, M_max : kg m^2, diagonal of M(q) with payload 0 .. payload_max
+    omega_h_min, omega_h_max : rad/s, sqrt(beta A_O mu^2 / M_ii)
+    mu_min, mu_max : m/rad;  G_links_max : N m (gravity of the links alone, no payload)
+    omega_v : rad/s, 1/tau_v;  Q_L_full : m^2/s, the valve's load flow at u_max, mid-stroke
+    """
+
+    M_min: np.ndarray
+    M_max: np.ndarray
+    omega_h_min: np.ndarray
+    omega_h_max: np.ndarray
+    mu_min: np.ndarray
+    mu_max: np.ndarray
+    G_links_max: np.ndarray
+    omega_v: np.ndarray
+    Q_L_full: np.ndarray
+
+
+def scan_joints(rig, grid: int = GRID) -> JointScan:
+    """Scan each joint's inertia and hydraulic frequency over the workspace and payload range.
+
+    The poses are the ``grid``^4 points of the joint-range box; the payloads 0 and
+    ``rig.payload_max`` (M is affine in m_t, eq. 3, so its extremes are at the ends).
+    omega_h = sqrt(beta A_O mu^2 / M_ii): the oil columns' stiffness beta A_O mu^2 (eq. 4,
+    N m/rad) against the joint's own inertia.
+    """
+    from hydrolog.model.hydraulics import a_o
+
+    acts, arm = rig.actuators, rig.arm
+    beta = rig.hydraulics.bulk_modulus
+    axes = [np.linspace(j.q_min, j.q_max, grid) for j in rig.joints]
+    M_min = np.full(4, np.inf)
+    M_max = np.zeros(4)
+    w_min = np.full(4, np.inf)
+    w_max = np.zeros(4)
+    mu_min = np.full(4, np.inf)
+    mu_max = np.zeros(4)
+    g_max = np.zeros(4)
+    for q in itertools.product(*axes):
+        q = np.array(q)
+        Va, Vb = acts.chamber_volumes(acts.piston_position(q))
+        k_h = beta * a_o(Va, Vb, acts.area_a, acts.area_b) * acts.mu(q) ** 2  # eq. 4: N m/rad
+        mu = acts.mu(q)
+        mu_min, mu_max = np.minimum(mu_min, mu), np.maximum(mu_max, mu)
+        g_max = np.maximum(g_max, np.abs(arm.gravity(q, 0.0)))
+        for m in (0.0, rig.payload_max):
+            M = np.diag(arm.mass_matrix(q, m))
+            M_min, M_max = np.minimum(M_min, M), np.maximum(M_max, M)
+            w = np.sqrt(k_h / M)
+            w_min, w_max = np.minimum(w_min, w), np.maximum(w_max, w)
+    omega_v = np.array([1.0 / j.valve.time_constant for j in rig.joints])
+    # eq. 5 at u_max, mid-stroke, half the supply-to-tank drop on each land
+    h = rig.hydraulics
+    Va, Vb = acts.chamber_volumes(acts.stroke / 2)
+    kq = np.array([j.valve.kq for j in rig.joints])
+    u_max = np.array([j.valve.u_max for j in rig.joints])
+    q_full = (acts.area_a / Va + acts.area_b / Vb) * kq * u_max * np.sqrt((h.supply_pressure - h.tank_pressure) / 2)
+    return JointScan(M_min, M_max, w_min, w_max, mu_min, mu_max, g_max, omega_v, q_full)
+
+
+@dataclass(frozen=True)
+class TunedDiarc:
+    """The derived DIARC gains (each a tuple of 4) and, per name, how each number was found."""
+
+    k1: tuple[float, ...]
+    k2: tuple[float, ...]
+    k3: tuple[float, ...]
+    gamma1: tuple[float, ...]
+    gamma2: tuple[float, ...]
+    d1_max: tuple[float, ...]
+    d2_max: tuple[float, ...]
+    why: dict
+    scan: JointScan
+
+
+def _t(x) -> tuple[float, ...]:
+    return tuple(float(v) for v in x)
+
+
+def _sig(x, n: int = 3) -> float:
+    """``x`` rounded to ``n`` significant digits (the gains are written to a file people read)."""
+    x = float(x)
+    return 0.0 if x == 0 else float(f"{x:.{n}g}")
+
+
+def derive_diarc(rig, beta_min_ratio: float = 0.7, theta_max_scale: float = 0.3) -> TunedDiarc:
+    """DIARC (C2 / C3) gains for ``rig`` by the rule of docs/tuning.md.
+
+    Parameters
+    ----------
+    rig : hydrolog.rig.Rig
+    beta_min_ratio : the bulk modulus's lower bound / nominal (DiarcConfig.beta_min_ratio):
+        theta2max = 1 / (beta_min_ratio beta), eq. 21
+    theta_max_scale : |theta~| <= theta_max_scale |theta| (DiarcConfig.theta_max_scale, eq. 29)
+
+    Returns
+    -------
+    TunedDiarc : k1 (1/s), k2 (N m s/rad), k3 (1/s, rate form), gamma1 (N m/rad),
+        gamma2 (m^2/(s^2 N)), d1_max (N m), d2_max (m^2/s), each shape (4,), rounded to 3
+        significant digits; ``why`` holds one sentence per name and joint.
+    """
+    s = scan_joints(rig)
+    Ts = rig.sample_time
+    beta = rig.hydraulics.bulk_modulus
+    theta2max = 1.0 / (beta_min_ratio * beta)  # eq. 21
+    # position loop omega_1: the slowest of three ceilings (bandwidth separation)
+    ceil = np.vstack([np.full(4, C_SAMPLE / Ts), s.omega_h_min / N_HYDRAULIC, s.omega_v / N_VALVE])
+    which = np.argmin(ceil, 0)
+    w1 = np.array([_sig(x) for x in ceil.min(0)])
+    k1 = w1  # eq. 11: Z1 decays at k1 once Z2 = 0
+    # velocity loop with d1_hat's integral (eq. 17, 25): M Z2' = -k2 Z2 - d1~, d1_hat' = gamma1 Z2, i.e.
+    # M s^2 + k2 s + gamma1 = M (s^2 + 2 zeta_2 omega_2 s + omega_2^2) in the heaviest pose, with
+    # omega_2 = N_VELOCITY omega_1 (one step of bandwidth separation) and damping ZETA_2; lighter poses
+    # are faster and better damped
+    w2 = N_VELOCITY * w1
+    k2 = np.array([_sig(x) for x in 2 * ZETA_2 * w2 * s.M_max])  # eq. 15: F_Lds1 = -k2 mu^-1 Z2
+    w3 = np.minimum(1.0 / Ts, s.omega_v)  # force loop: a flow into a locked piston integrates (eq. 4)
+    k3 = np.array([_sig(x) for x in beta_min_ratio * w3])  # eq. 21: k3 theta2max / theta2 = omega_3
+    gamma1 = np.array([_sig(x) for x in w2**2 * s.M_max])  # eq. 25: d1_hat' = gamma1 Z2
+    k3_si = k3 * theta2max  # the flow per newton of Q_Lds1 (diarc.py: k3 / theta2max with k3 = rate theta2max^2)
+    gamma2 = np.array([_sig(x) for x in k3_si * w3 / N_GAMMA2])  # eq. 25: PI zero gamma2 / k3_si = omega_3 / 10
+    Fc = np.array([j.friction.coulomb for j in rig.joints])
+    d1 = np.array([_sig(x) for x in Fc + theta_max_scale * s.G_links_max])  # eq. 23: |d1| <= Fc + |G~|
+    d2 = np.array([_sig(x) for x in D2_SHARE * s.Q_L_full])  # eq. 23: |d2| a small share of what the valve gives
+    names = ("sampling", "hydraulic resonance", "valve")
+    why = {"k1": [], "k2": [], "k3": [], "gamma1": [], "gamma2": [], "d1_max": [], "d2_max": []}
+    for i in range(4):
+        why["k1"].append(
+            f"omega_1 = min({C_SAMPLE}/Ts = {ceil[0, i]:.3g}, omega_h,min/{N_HYDRAULIC:g} = {ceil[1, i]:.3g} "
+            f"(omega_h,min {s.omega_h_min[i]:.3g} rad/s), omega_v/{N_VALVE:g} = {ceil[2, i]:.3g}) 1/s: "
+            f"set by the {names[which[i]]}")
+        why["k2"].append(f"2 zeta_2 omega_2 M_max = 2 x {ZETA_2:g} x {w2[i]:.3g} 1/s x {s.M_max[i]:.3g} kg m^2 "
+                         f"(omega_2 = {N_VELOCITY:g} omega_1; M_ii {s.M_min[i]:.3g}..{s.M_max[i]:.3g} over the "
+                         "workspace and payload range)")
+        why["k3"].append(f"beta_min_ratio min(1/Ts, omega_v) = {beta_min_ratio:g} x {w3[i]:.3g}: force-loop "
+                         f"rate omega_3 = {w3[i]:.3g} 1/s")
+        why["gamma1"].append(f"omega_2^2 M_max = {w2[i]:.3g}^2 x {s.M_max[i]:.3g} (the velocity loop's "
+                             f"integral, natural frequency omega_2, damping {ZETA_2:g} in the heaviest pose)")
+        why["gamma2"].append(f"k3 theta2max omega_3/{N_GAMMA2:g} = {k3_si[i]:.3g} x {w3[i]:.3g}/{N_GAMMA2:g} "
+                             "(integral zero a decade below omega_3)")
+        why["d1_max"].append(f"Fc + {theta_max_scale:g} max|G_links| = {Fc[i]:.3g} + {theta_max_scale:g} x "
+                             f"{s.G_links_max[i]:.3g} N m")
+        why["d2_max"].append(f"{D2_SHARE:g} x full load flow {s.Q_L_full[i]:.3g} m^2/s (u_max, mid-stroke)")
+    return TunedDiarc(_t(k1), _t(k2), _t(k3), _t(gamma1), _t(gamma2), _t(d1), _t(d2), why, s)
+
+
+@dataclass(frozen=True)
+class TunedPid:
+    """Derived C1 gains (tuples of 4, as hydrolog.control.pid.PIDGains) and how each was found."""
+
+    kp: tuple[float, ...]
+    ki: tuple[float, ...]
+    kd: tuple[float, ...]
+    kff: tuple[float, ...]
+    i_max: tuple[float, ...]
+    deriv_tau: float
+    why: dict
+
+
+def derive_pid(rig, scan: JointScan | None = None) -> TunedPid:
+    """C1 gains for ``rig`` (docs/tuning.md, "C1").
+
+    kff = mu_mid A_a / (kq sqrt(dp)) V s/rad: the volts that make a joint velocity of 1 rad/s at
+    mid-range with a land drop dp = PID_DP_SHARE (ps - pt) (eq. 5 with the piston's own flow);
+    kp = omega_c kff with omega_c = min(PID_C_SAMPLE / Ts, omega_h,min / 4, omega_v / 7.5): a
+    velocity-loop crossover omega_c; ki = kp / PID_TI; kd = kp Ts / 4; i_max = u_max / 2;
+    deriv_tau = 2 Ts.
+    """
+    s = scan if scan is not None else scan_joints(rig)
+    Ts = rig.sample_time
+    acts = rig.actuators
+    mid = np.array([(j.q_min + j.q_max) / 2 for j in rig.joints])
+    h = rig.hydraulics
+    dp = PID_DP_SHARE * (h.supply_pressure - h.tank_pressure)
+    kq = np.array([j.valve.kq for j in rig.joints])
+    u_max = np.array([j.valve.u_max for j in rig.joints])
+    kff = acts.mu(mid) * acts.area_a / (kq * np.sqrt(dp))  # eq. 5: u = A_a mu qd / (kq sqrt(dp))
+    ceil = np.vstack([np.full(4, PID_C_SAMPLE / Ts), s.omega_h_min / PID_N_HYDRAULIC, s.omega_v / PID_N_VALVE])
+    wc = ceil.min(0)
+    kp = wc * kff
+    ki = kp / PID_TI
+    kd = kp * Ts / 4
+    r = lambda a: tuple(_sig(x) for x in a)  # noqa: E731
+    why = {"kff": [f"mu_mid A_a / (kq sqrt({dp / 1e6:.3g} MPa)) = {kff[i]:.3g} V s/rad" for i in range(4)],
+           "kp": [f"omega_c kff, omega_c = min({PID_C_SAMPLE}/Ts, omega_h,min/{PID_N_HYDRAULIC:g}, "
+                  f"omega_v/{PID_N_VALVE:g}) = {wc[i]:.3g} rad/s" for i in range(4)],
+           "ki": [f"kp / {PID_TI:g} s" for _ in range(4)],
+           "kd": [f"kp Ts / 4 = {kp[i]:.3g} x {Ts:g} / 4" for i in range(4)]}
+    return TunedPid(r(kp), r(ki), r(kd), r(kff), r(u_max / 2), _sig(2 * Ts), why)
+
+
+# ---------------------------------------------------------------- the file `hydrolog tune` writes
+
+
+def _vec(x) -> str:
+    return "[" + ", ".join(f"{float(v):.6g}" for v in x) + "]"
+
+
+def tuned_config_toml(rig, common: dict, pid: bool = True) -> str:
+    """The text of a diarc.toml for ``rig``: the derived set ``[derived]``, its bounds in
+    ``[common]`` (other common values as given), ``rig = rig.name`` so that the controller takes
+    it as this rig's own set, a comment per number saying how it was derived; and, with ``pid``,
+    the derived C1 gains as comments (their own file is pid.toml's form).
+
+    ``common`` : the [common] values to keep (those of the default diarc.toml), without d1_max / d2_max.
+    """
+    beta_min_ratio = float(common.get("beta_min_ratio", 0.7))
+    theta_max_scale = float(common.get("theta_max_scale", 0.3))
+    g = derive_diarc(rig, beta_min_ratio, theta_max_scale)
+    out = [f"# DIARC gains for rig '{rig.name}' ({rig.source or 'rig file'}), derived by `hydrolog tune`",
+           "# from the rig file alone by the rule of docs/tuning.md (hydrolog.control.tuning).",
+           "# Units as recipes/controllers/diarc.toml: k1, k3 1/s; k2 N m s/rad; gamma1 N m/rad;",
+           "# gamma2 m^2/(s^2 N); d1_max N m; d2_max m^2/s.", "",
+           f'rig = "{rig.name}"        # the rig this set belongs to (used as is on it; derived again on any other)',
+           'gains = "derived"', "", "[derived]"]
+    for name in ("k1", "k2", "k3", "gamma1", "gamma2"):
+        out.append(f"{name} = {_vec(getattr(g, name))}")
+        out += [f"#   j{i + 1}: {w}" for i, w in enumerate(g.why[name])]
+    out += ["", "[common]"]
+    for name in ("d1_max", "d2_max"):
+        out.append(f"{name} = {_vec(getattr(g, name))}")
+        out += [f"#   j{i + 1}: {w}" for i, w in enumerate(g.why[name])]
+    for k, v in common.items():
+        if k in ("d1_max", "d2_max"):
+            continue
+        if isinstance(v, bool):
+            out.append(f"{k} = {'true' if v else 'false'}  # as the default diarc.toml")
+        elif isinstance(v, (list, tuple)):
+            out.append(f"{k} = {_vec(v)}  # as the default diarc.toml")
+        elif isinstance(v, (int, float)):
+            out.append(f"{k} = {v!r}  # as the default diarc.toml")
+    if pid:
+        p = derive_pid(rig, g.scan)
+        out += ["", "# C1 (PID) for this rig by the rule of docs/tuning.md; to use them, put these lines in a",
+                "# pid.toml under a [retuned] table (hydrolog derives the same set itself for a rig that",
+                "# pid.toml does not name)."]
+        for name in ("kp", "ki", "kd", "kff"):
+            out.append(f"# {name} = {_vec(getattr(p, name))}")
+            out += [f"#   j{i + 1}: {w}" for i, w in enumerate(p.why[name])]
+        out.append(f"# i_max = {_vec(p.i_max)}  (u_max / 2)")
+        out.append(f"# deriv_tau = {p.deriv_tau:g}  (2 Ts)")
+    return "\n".join(out) + "\n"

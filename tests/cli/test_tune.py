@@ -1,0 +1,47 @@
+"""`hydrolog tune`: the derived config file, its comments, and never overwriting an input."""
+
+import json
+import shutil
+
+from click.testing import CliRunner
+
+from hydrolog.cli.main import cli
+from hydrolog.control.diarc import load_diarc_config, make_diarc
+from hydrolog.control.tuning import derive_diarc
+from hydrolog.recipes import RECIPES
+from hydrolog.rig import load_rig
+
+
+def test_tune_writes_a_config_the_controller_takes_as_the_rigs_own(tmp_path):
+    out = tmp_path / "diarc.toml"
+    res = CliRunner().invoke(cli, ["tune", "yard4dof", "-o", str(out)])
+    assert res.exit_code == 0, res.output
+    text = out.read_text()
+    for key in ("k1", "k2", "k3", "gamma1", "gamma2", "d1_max", "d2_max"):
+        line = next(i for i, ln in enumerate(text.splitlines()) if ln.startswith(f"{key} = "))
+        assert text.splitlines()[line + 1].startswith("#   j1: ")  # a comment per number
+    cfg = load_diarc_config(out)
+    rig = load_rig("yard4dof")
+    g = derive_diarc(rig)
+    assert cfg.rig == "yard4dof" and cfg.gain_set == "derived" and cfg.gains.k1 == g.k1 and cfg.d2_max == g.d2_max
+    assert make_diarc(rig, config=out, use_estimator=False).config.gains == cfg.gains
+
+
+def test_tune_json_and_stdout():
+    res = CliRunner().invoke(cli, ["tune", "lab4dof", "--json"])
+    assert res.exit_code == 0, res.output
+    d = json.loads(res.output)
+    assert d["rig"] == "lab4dof" and len(d["diarc"]["k2"]) == 4 and len(d["why"]["k1"]) == 4
+    res = CliRunner().invoke(cli, ["tune", "lab4dof"])
+    assert res.exit_code == 0 and 'rig = "lab4dof"' in res.output
+
+
+def test_tune_never_overwrites_its_input(tmp_path):
+    rig = tmp_path / "myrig.toml"
+    shutil.copy(RECIPES / "rigs" / "lab4dof.toml", rig)
+    before = rig.read_text()
+    res = CliRunner().invoke(cli, ["tune", str(rig), "-o", str(rig)])
+    assert res.exit_code == 1 and res.output.startswith("Error: ") and "input" in res.output
+    assert rig.read_text() == before
+    res = CliRunner().invoke(cli, ["tune", "no_such_rig"])
+    assert res.exit_code == 1 and res.output.startswith("Error: ")

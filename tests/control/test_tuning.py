@@ -1,0 +1,82 @@
+"""Gains from the rig file (hydrolog.control.tuning, docs/tuning.md) and which set a rig gets."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from hydrolog.control.diarc import load_diarc_config, make_diarc
+from hydrolog.control.pid import load_pid_gains, make_pid
+from hydrolog.control.tuning import C_SAMPLE, N_HYDRAULIC, N_VALVE, derive_diarc, derive_pid, scan_joints
+from hydrolog.recipes import RECIPES
+from hydrolog.rig import load_rig
+
+RIGS = sorted(p.stem for p in (RECIPES / "rigs").glob("*.toml"))
+
+
+@pytest.mark.parametrize("name", RIGS)
+def test_derived_gains_obey_the_separation_rule(name):
+    rig = load_rig(name)
+    g = derive_diarc(rig)
+    s = scan_joints(rig)
+    for key in ("k1", "k2", "k3", "gamma1", "gamma2", "d1_max", "d2_max"):
+        v = np.array(getattr(g, key))
+        assert v.shape == (4,) and np.all(np.isfinite(v)) and np.all(v > 0), key
+        assert len(g.why[key]) == 4
+    k1 = np.array(g.k1)
+    tol = 1 + 5e-3  # 3 significant digits
+    assert np.all(k1 * rig.sample_time <= C_SAMPLE * tol)
+    assert np.all(k1 <= s.omega_h_min / N_HYDRAULIC * tol) and np.all(k1 <= s.omega_v / N_VALVE * tol)
+    # force loop at most the sampling rate and the valve's bandwidth (k3 / beta_min_ratio)
+    assert np.all(np.array(g.k3) / 0.7 <= np.minimum(1 / rig.sample_time, s.omega_v) * tol)
+    assert np.all(s.M_min <= s.M_max) and np.all(s.omega_h_min <= s.omega_h_max)
+    p = derive_pid(rig)
+    assert np.all(np.array(p.kp) > 0) and np.all(np.array(p.kff) > 0)
+
+
+def test_a_faster_sample_time_and_a_heavier_arm_move_the_gains_the_right_way():
+    rig = load_rig("lab4dof")
+    slow = derive_diarc(rig.replace(sample_time=0.05))
+    base = derive_diarc(rig)
+    assert np.all(np.array(slow.k1) <= np.array(base.k1))
+    heavy = rig.replace(payload_max=2 * rig.payload_max)
+    h = derive_diarc(heavy)
+    assert np.all(np.array(h.k2) >= np.array(base.k2))  # k2 scales with the heaviest inertia
+    assert h.k1[0] <= base.k1[0]  # joint 1's oil column against a heavier payload: a lower omega_h
+
+
+def test_the_lab_rig_keeps_its_hand_tuned_set_and_others_get_derived_gains():
+    lab = load_rig("lab4dof")
+    cfg = load_diarc_config()
+    assert cfg.rig == "lab4dof"
+    c = make_diarc(lab, use_estimator=False).config
+    assert c.gain_set == "retuned" and c.gains == dict(cfg.sets)["retuned"]
+    other = lab.replace(name="some_other_arm")
+    c = make_diarc(other, use_estimator=False).config
+    g = derive_diarc(other)
+    assert c.gain_set == "derived" and c.gains.k2 == g.k2 and c.d1_max == g.d1_max and c.d2_max == g.d2_max
+    # asked for by name, either set on either rig
+    assert make_diarc(lab, gains="derived", use_estimator=False).config.gains.k1 == derive_diarc(lab).k1
+    assert make_diarc(other, gains="retuned", use_estimator=False).config.gains == dict(cfg.sets)["retuned"]
+    # a file that names no rig is used as it stands everywhere
+    anywhere = dataclasses.replace(cfg, rig="")
+    assert make_diarc(other, config=anywhere, use_estimator=False).config.gain_set == "retuned"
+
+
+def test_pid_gains_follow_the_same_rule():
+    lab = load_rig("lab4dof")
+    assert make_pid(lab).gains == load_pid_gains()
+    other = lab.replace(name="some_other_arm")
+    d = derive_pid(other)
+    g = make_pid(other).gains
+    assert g.kp == d.kp and g.kff == d.kff and g.ki == d.ki
+    assert make_pid(lab, gains="derived").gains.kp == d.kp
+
+
+def test_derived_pid_on_the_lab_rig_is_near_the_hand_tuned_one():
+    """The C1 rule reproduces the hand-tuned lab set's structure (kff from the valve, kp ~ 11 kff)."""
+    d = derive_pid(load_rig("lab4dof"))
+    hand = load_pid_gains()
+    assert_allclose(d.kff, hand.kff, rtol=0.15)
+    assert_allclose(d.kp, hand.kp, rtol=0.3)
