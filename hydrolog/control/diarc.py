@@ -34,7 +34,10 @@ The control law takes theta_hat projected onto the box Omega_theta that eq. 29's
 The indirect part: theta_hat (payload, link masses, friction, offsets: ``rig.arm.param_names``)
 is the attribute of one :class:`hydrolog.estimation.PayloadEstimator` fed the same samples
 (until that package is present, the rig file's theta with no payload, behind the same names).
-C3 (section 4) is the same controller with theta_1 = m_t held at 0 in the control law.
+C3 (section 4, 5.2) is the same controller, gains, bounds and projection with theta_1 = m_t = 0:
+held at 0 in the control law, and (``c3_estimator = "paper"``, the default) in its estimator too, whose
+other parameters then adapt without the payload, as "theta_1 = 0 and other coefficients and the
+initial values of parameter estimation the same as C2" reads (docs/tuning.md).
 
 The controller sees only :class:`hydrolog.control.base.Sample`: velocities come from a
 deterministic alpha-beta-gamma tracker and the reference derivatives from a polynomial fit
@@ -100,6 +103,12 @@ class DiarcConfig:
     coulomb_velocity: float = 0.02
     fd_step: float = 1e-4
     use_estimator: bool = True
+    #: C3's indirect part. "paper" (section 5.2: "theta_1 = 0 and ... the initial values of parameter
+    #: estimation the same as C2"): the estimator runs with the payload held at its initial 0 (its
+    #: prior variance PAYLOAD_HELD_P0), so the other estimated parameters (friction) adapt without
+    #: it, as in the paper.  "joint": C2's estimator as it stands, the payload it finds dropped in
+    #: the control law only (what hydrolog's C3 was before; docs/tuning.md gives both figures).
+    c3_estimator: str = "paper"
     deadband_comp: float = 0.0
     deadband_width: float = 0.02
     start_seed: bool = True
@@ -210,6 +219,10 @@ def load_diarc_config(path=None) -> DiarcConfig:
         elif k == "reference_window":
             if isinstance(v, bool) or not isinstance(v, int) or v < 2:
                 raise ConfigError(f"{p}: 'common.reference_window' must be an integer >= 2")
+            kw[k] = v
+        elif k == "c3_estimator":
+            if v not in ("paper", "joint"):
+                raise ConfigError(f"{p}: 'common.c3_estimator' must be \"paper\" or \"joint\", got {v!r}")
             kw[k] = v
         elif k in ("use_estimator", "start_seed", "project_theta"):
             if not isinstance(v, bool):
@@ -373,13 +386,22 @@ def _fixed_theta_source(rig):
     return _Fixed()
 
 
-def _make_estimator(rig, use_estimator: bool):
+#: kg^2: the payload's prior variance in C3's estimator with ``c3_estimator = "paper"``: the payload
+#: stays at its initial 0 (moves < 1e-3 kg) while RLS adapts the other parameters, i.e. theta_1 = 0
+#: in the estimation as well as in the control law (section 5.2, C3)
+PAYLOAD_HELD_P0 = 1e-8
+
+
+def _make_estimator(rig, use_estimator: bool, hold_payload: bool = False):
     if not use_estimator:
         return _fixed_theta_source(rig)
     try:
-        from hydrolog.estimation import PayloadEstimator
+        from hydrolog.estimation import PayloadEstimator, load_estimator_config
     except ImportError:
         return _fixed_theta_source(rig)
+    if hold_payload:
+        cfg = dataclasses.replace(load_estimator_config(), p0_mass=PAYLOAD_HELD_P0)
+        return PayloadEstimator(rig, cfg)
     return PayloadEstimator(rig)
 
 
@@ -424,7 +446,8 @@ class DiarcController:
         self.kq = np.array([j.valve.kq for j in rig.joints])
         self.u_max = np.array([j.valve.u_max for j in rig.joints])
         self.leak_max = (1.0 + config.theta_max_scale) * self.acts.leakage
-        self.estimator = estimator if estimator is not None else _make_estimator(rig, config.use_estimator)
+        self.estimator = estimator if estimator is not None else _make_estimator(
+            rig, config.use_estimator, hold_payload=not payload and config.c3_estimator == "paper")
         self.reset()
 
     # ------------------------------------------------------------ protocol
