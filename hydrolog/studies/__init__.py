@@ -26,6 +26,7 @@ KINDS: dict[str, str] = {
     "handling": "hydrolog.studies.estimation:run_handling",
     "controllers": "hydrolog.studies.controllers:run_controllers",
     "handling_tracking": "hydrolog.studies.controllers:run_handling_tracking",
+    "controllers_rigs": "hydrolog.studies.controllers:run_controllers_rigs",
 }
 
 

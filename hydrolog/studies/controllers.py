@@ -102,7 +102,7 @@ def run_job(job: dict) -> dict:
     t, q, qref = log.t, log.block("q"), log.block("qref")
     geom = rig.arm.geom
     out = {k: job[k] for k in ("controller", "seed") if k in job}
-    out.update({k: job.get(k) for k in ("mass", "sample_time", "label")})
+    out.update({k: job.get(k) for k in ("mass", "sample_time", "label", "rig_key")})
     whole = tracking_figures(t, q, qref, geom)
     m = t >= job.get("eval_from", 0.0)
     win = tracking_figures(t[m], q[m], qref[m], geom)
@@ -368,4 +368,174 @@ def run_handling_tracking(recipe: dict, out: Path, jobs: int = 2) -> dict:
     data = {"kind": "handling_tracking", "recipe": recipe.get("_source"), "scenario": scenario, "calibration": cal,
             "controller": ctrl, "rows": rows, "acceptance": acc, "rigs": {"nominal": {"acceptance": acc}}}
     write_study(out, "handling_tracking", title, sections, data, figures, captions)
+    return data
+
+
+# ---------------------------------------------------------------- section 4 over machines
+
+
+def rigs_acceptance(table: dict, sat: dict) -> dict:
+    """Per rig and payload (docs/tuning.md): C2 <= 0.2 deg on every joint, C2 < C1 on every joint,
+    C2 cuts C3's max by >= 25 % on joints 2-4, no valve at +-u_max more than 5 % of the time.
+
+    table : {"C1"|"C2"|"C3": {"max_error_deg": [4]}};  sat : {label: worst per-joint saturation fraction}
+    """
+    c1, c2, c3 = (np.array(table[k]["max_error_deg"]) for k in ("C1", "C2", "C3"))
+    red3 = [_reduction(a, b) for a, b in zip(c2, c3)]
+    red1 = [_reduction(a, b) for a, b in zip(c2, c1)]
+    checks = {"c2_le_0.2deg": bool(np.all(c2 <= 0.2)), "c2_lt_c1": bool(np.all(c2 < c1)),
+              "c2_cuts_c3_25pct_j2_4": all(r >= 25.0 for r in red3[1:]),
+              "saturation_le_5pct": all(v <= 0.05 for v in sat.values())}
+    return {**checks, "all": all(checks.values()), "reduction_vs_c3_pct": red3, "reduction_vs_c1_pct": red1,
+            "worst_saturation": sat}
+
+
+def _rig_name(rig) -> str:
+    from hydrolog.rig import load_rig
+
+    return load_rig(rig).name
+
+
+def run_controllers_rigs(recipe: dict, out: Path, jobs: int = 2) -> dict:
+    """Section 4 over differently built rigs: per rig and payload, C1 / C2 / C3 with gains derived
+    from each rig file (docs/tuning.md), in Table 2's form; on the reference rig the hand-tuned C2
+    beside the derived one; and the joint-1 scenario's C2 vs C3 on every rig."""
+    _known(recipe, {"kind", "description", "rigs", "scenario", "load_masses", "seeds", "duration",
+                    "eval_from_s", "reference_rig", "joint1_scenario", "joint1_duration", "calibrate",
+                    "calibration_seed", "calibration_scenario", "calibration_duration"})
+    rigs = _get(recipe, "rigs", ["lab4dof"], "str_list")
+    scenario = _get(recipe, "scenario", "paper_sim", str)
+    masses = _get(recipe, "load_masses", [5.0, 10.0], "num_list")
+    seeds = _get(recipe, "seeds", [0], "int_list")
+    duration = _get(recipe, "duration", None, float)
+    eval_from = _get(recipe, "eval_from_s", 0.0, float)
+    ref = _get(recipe, "reference_rig", None, str)
+    j1_scen = _get(recipe, "joint1_scenario", None, str)
+    j1_dur = _get(recipe, "joint1_duration", None, float)
+    if ref is not None and ref not in rigs:
+        raise ConfigError(f"{recipe.get('_source')}: 'reference_rig' must be one of 'rigs'")
+    models = {}
+    for r in rigs:
+        sub = out / f"rig_{_rig_name(r)}"
+        sub.mkdir(exist_ok=True)
+        cal = calibrate_rig(dict(recipe, rig=r), sub)
+        models[r] = {"model_rig": cal["path"]} if cal else {}
+    diarc_opts = lambda r: {"gains": "derived", **models[r]}  # noqa: E731 - C2 / C3: the rule's set on every rig
+    jl = []
+    for r in rigs:
+        base = {"scenario": scenario, "rig": r, "duration": duration, "eval_from": eval_from, "rig_key": r}
+        for m in masses:
+            for s in seeds:
+                keep = s == seeds[0] and m == masses[-1]
+                jl.append(dict(base, controller="pid", seed=s, mass=m, schedule=f"0:{m}", keep_series=keep,
+                               estimate=False))
+                for c in ("diarc", "diarc-noload"):
+                    jl.append(dict(base, controller=c, seed=s, mass=m, schedule=f"0:{m}", options=diarc_opts(r),
+                                   keep_series=keep, estimate=False))
+                if r == ref:
+                    jl.append(dict(base, controller="diarc", seed=s, mass=m, schedule=f"0:{m}", label="hand",
+                                   options={"gains": "retuned", **models[r]}, estimate=False))
+        if j1_scen:
+            for c in ("pid", "diarc", "diarc-noload"):
+                jl.append(dict(base, scenario=j1_scen, duration=j1_dur, controller=c, seed=seeds[0], label="joint1",
+                               options=diarc_opts(r) if c != "pid" else None, keep_series=True, estimate=False))
+    results = _run_all(run_job, jl, jobs)
+
+    from hydrolog.report.render import Section
+
+    per_rig, sections, figures, captions = {}, [], {}, {}
+    for r in rigs:
+        name = _rig_name(r)
+        mine = [x for x in results if x.get("rig_key") == r]
+        entry = {"masses": {}}
+        rows, red_rows = [], []
+        for m in masses:
+            runs = [x for x in mine if x.get("label") is None and x["mass"] == m]
+            table = {LABELS[c]: _aggregate([x for x in runs if x["controller"] == c]) for c in LABELS}
+            sat = {LABELS[c]: float(max(max(x["plant"]["saturation_fraction"]) for x in runs if x["controller"] == c))
+                   for c in LABELS}
+            acc = rigs_acceptance(table, sat)
+            entry["masses"][str(m)] = {"table2": table, "acceptance": acc}
+            for lab in ("C1", "C2", "C3"):
+                d = table[lab]
+                for j in range(4):
+                    rows.append([f"{m:g}" if lab == "C1" and j == 0 else "", lab if j == 0 else "", f"Joint-{j + 1}",
+                                 _f(d["max_error_deg"][j]), _f(d["rmse_deg"][j], ".4f"), _f(d["iae_deg_s"][j])])
+            red_rows.append([f"{m:g}", "vs C3"] + [_f(x, ".1f") for x in acc["reduction_vs_c3_pct"]])
+            red_rows.append([f"{m:g}", "vs C1"] + [_f(x, ".1f") for x in acc["reduction_vs_c1_pct"]])
+            verdict = (f"{m:g} kg: C2 <= 0.2 deg {'yes' if acc['c2_le_0.2deg'] else 'NO'}; C2 < C1 "
+                       f"{'yes' if acc['c2_lt_c1'] else 'NO'}; C2 cuts C3 >= 25 % on j2-4 "
+                       f"{'yes' if acc['c2_cuts_c3_25pct_j2_4'] else 'NO'}; valves at +-u_max <= 5 % "
+                       f"{'yes' if acc['saturation_le_5pct'] else 'NO'} (worst "
+                       + ", ".join(f"{k} {100 * v:.1f} %" for k, v in sat.items()) + ")")
+            entry["masses"][str(m)]["verdict"] = verdict
+        texts = [entry["masses"][str(m)]["verdict"] for m in masses]
+        tables = [_table(f"{name}: tracking per joint on {scenario} (Table 2's form), derived gains",
+                         ["Mass kg", "Controller", "Angle", "Max error (deg)", "RMSE (deg)", "IAE (deg s)"], rows),
+                  _table(f"{name}: reduction of C2's max error (%)",
+                         ["Mass kg", "", "Joint-1", "Joint-2", "Joint-3", "Joint-4"], red_rows)]
+        hand = [x for x in mine if x.get("label") == "hand"]
+        if hand:
+            cmp_rows, worst = [], []
+            for m in masses:
+                h = _aggregate([x for x in hand if x["mass"] == m])["max_error_deg"]
+                d = entry["masses"][str(m)]["table2"]["C2"]["max_error_deg"]
+                rel = [100 * (a - b) / b for a, b in zip(d, h)]
+                worst.append(max(rel))
+                cmp_rows.append([f"{m:g}", ", ".join(_f(x) for x in h), ", ".join(_f(x) for x in d),
+                                 ", ".join(_f(x, "+.1f") for x in rel)])
+                entry["masses"][str(m)]["hand_c2_max_error_deg"] = h
+                entry["masses"][str(m)]["derived_vs_hand_pct"] = rel
+            entry["derived_within_20pct_of_hand"] = bool(max(worst) <= 20.0)
+            tables.append(_table(f"{name}: C2 with the hand-tuned set against C2 with the derived set",
+                                 ["Mass kg", "Hand-tuned max j1..j4 (deg)", "Derived max j1..j4 (deg)",
+                                  "Derived vs hand (%)"], cmp_rows))
+            texts.append("Derived C2 at most 20 % above the hand-tuned C2 on every joint: "
+                         + ("yes" if entry["derived_within_20pct_of_hand"] else "NO"))
+        j1 = [x for x in mine if x.get("label") == "joint1"]
+        if j1:
+            by = {LABELS[x["controller"]]: x for x in j1}
+            e = {k: v["whole"]["max_error_deg"] for k, v in by.items()}
+            margin = _reduction(e["C2"][0], e["C3"][0])
+            entry["joint1"] = {"scenario": j1_scen, "max_error_deg": e, "c2_vs_c3_joint1_pct": margin,
+                               "worst_saturation": {k: max(v["plant"]["saturation_fraction"]) for k, v in by.items()}}
+            tables.append(_table(f"{name}: joint 1 where the payload matters ({j1_scen}, 10 kg)",
+                                 ["Controller", "Max error j1..j4 (deg)"],
+                                 [[k, ", ".join(_f(x) for x in e[k])] for k in ("C1", "C2", "C3")]))
+            texts.append(f"{j1_scen}: C2 cuts C3's joint-1 max error by {_f(margin, '.1f')} % "
+                         f"({_f(e['C2'][0])} against {_f(e['C3'][0])} deg)")
+            key = f"joint1_{name}"
+            figures[key] = figure_joint_errors_compare({k: v.pop("series") for k, v in by.items() if "series" in v},
+                                                       f"{name}: tracking error on {j1_scen}")
+            captions[key] = f"{name}: e = q - q_ref per joint, deg, C1 / C2 / C3 on {j1_scen}"
+        kept = {LABELS[x["controller"]]: x.pop("series") for x in mine if "series" in x and x.get("label") is None}
+        if kept:
+            key = f"tracking_{name}"
+            figures[key] = figure_joint_errors_compare(kept, f"{name}: tracking error on {scenario}, {masses[-1]:g} kg")
+            captions[key] = f"{name}: e = q - q_ref per joint, deg, C1 / C2 / C3 on {scenario} with {masses[-1]:g} kg"
+        entry["all"] = all(v["acceptance"]["all"] for v in entry["masses"].values())
+        entry["acceptance"] = {"all": entry["all"], **{f"{m:g} kg": entry["masses"][str(m)]["acceptance"] for m in masses}}
+        if "derived_within_20pct_of_hand" in entry:
+            entry["acceptance"]["derived_within_20pct_of_hand"] = entry["derived_within_20pct_of_hand"]
+        if "joint1" in entry:
+            entry["acceptance"]["joint1_c2_vs_c3_pct"] = entry["joint1"]["c2_vs_c3_joint1_pct"]
+        per_rig[name] = entry
+        sections.append(Section(f"Rig {name}", text="\n\n".join(texts), tables=tables,
+                                figures=[k for k in (f"tracking_{name}", f"joint1_{name}") if k in figures]))
+    intro = (f"C1 / C2 / C3 on {len(rigs)} rig files ({', '.join(per_rig)}), {scenario} with "
+             f"{', '.join(f'{m:g}' for m in masses)} kg, noise seeds {seeds}, the lab's rig draw of each file, "
+             + ("DIARC's model and estimator on each rig's file calibrated from an empty-arm C1 run; " if any(models.values())
+                else "the nominal rig files; ")
+             + "C2 and C3 with the gains derived from each rig file (hydrolog tune, docs/tuning.md), C1 with "
+               "pid.toml's hand-tuned set on the rig it names and the derived PID set elsewhere.  C3 is C2 with "
+               "theta_1 = 0 in the control law and in its estimator (section 5.2).  Figures over t >= "
+             f"{eval_from:g} s, max over seeds.")
+    sections.insert(0, Section("Study", text=intro + "\n\nAll acceptance checks met on: "
+                               + ", ".join(f"{k} {'yes' if v['all'] else 'NO'}" for k, v in per_rig.items())))
+    for x in results:
+        x.pop("series", None)
+    data = {"kind": "controllers_rigs", "recipe": recipe.get("_source"), "scenario": scenario, "masses": masses,
+            "seeds": seeds, "joint1_scenario": j1_scen, "rigs": per_rig, "runs": results}
+    write_study(out, "controllers_rigs", f"Section 4 over machines: {scenario} on {len(rigs)} rigs", sections,
+                data, figures, captions)
     return data

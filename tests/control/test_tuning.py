@@ -80,3 +80,38 @@ def test_derived_pid_on_the_lab_rig_is_near_the_hand_tuned_one():
     hand = load_pid_gains()
     assert_allclose(d.kff, hand.kff, rtol=0.15)
     assert_allclose(d.kp, hand.kp, rtol=0.3)
+
+
+def test_c3_holds_the_payload_at_zero_in_its_estimator_too():
+    """Section 5.2: C3 is C2 with theta_1 = 0, estimation initial values the same: its estimator
+    adapts the other parameters with the payload held at 0 (c3_estimator = "paper")."""
+    from hydrolog.control.diarc import PAYLOAD_HELD_P0, make_diarc_noload
+    from hydrolog.sim import simulate
+
+    lab = load_rig("lab4dof")
+    c3 = make_diarc_noload(lab)
+    assert c3.config.c3_estimator == "paper" and c3.estimator.cfg.p0_mass == PAYLOAD_HELD_P0
+    c2 = make_diarc(lab)
+    assert c2.estimator.cfg.p0_mass > 1.0 and c2.config.gains == c3.config.gains and c2.config.d1_max == c3.config.d1_max
+    assert make_diarc_noload(lab, c3_estimator="joint").estimator.cfg.p0_mass == c2.estimator.cfg.p0_mass
+    log = simulate("paper_sim", rig=lab, controller="diarc-noload", duration=3.0, seed=0, load_mass=10.0)
+    from hydrolog.control.base import Sample
+
+    c3.reset()
+    for k in range(len(log)):
+        r = log.frame.iloc[k]
+        c3.step(Sample(t=r["t"], q=log.block("q")[k], pa=log.block("pa")[k], pb=log.block("pb")[k],
+                       qref=log.block("qref")[k], ps=r["ps"]))
+    assert c3.estimator.n_updates > 0 and abs(c3.estimator.theta_hat[0]) < 1e-3  # the payload stayed at 0
+    assert c3.theta_control()[0] == 0.0
+
+
+def test_c3_estimator_setting_is_checked(tmp_path):
+    from hydrolog.errors import ConfigError
+
+    p = tmp_path / "d.toml"
+    p.write_text((RECIPES / "controllers" / "diarc.toml").read_text() + '\n')
+    text = p.read_text().replace("[common]\n", '[common]\nc3_estimator = "sometimes"\n')
+    p.write_text(text)
+    with pytest.raises(ConfigError, match="c3_estimator"):
+        load_diarc_config(p)

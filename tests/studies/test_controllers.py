@@ -7,7 +7,7 @@ import pytest
 
 from hydrolog.errors import ConfigError
 from hydrolog.studies import run_study
-from hydrolog.studies.controllers import controllers_acceptance, handling_acceptance
+from hydrolog.studies.controllers import controllers_acceptance, handling_acceptance, rigs_acceptance
 
 
 def _table(c1, c2, c3):
@@ -67,3 +67,36 @@ def test_recipe_errors(tmp_path):
     rec.write_text('kind = "controllers"\ncontrollers = ["pid", "diarc"]\n')
     with pytest.raises(ConfigError, match="'controllers' must be pid, diarc and diarc-noload"):
         run_study(rec, tmp_path / "out")
+
+
+def test_rigs_acceptance_checks_each_figure():
+    t = _table([0.3, 0.3, 0.3, 0.3], [0.1, 0.1, 0.1, 0.1], [0.1, 0.2, 0.2, 0.2])
+    acc = rigs_acceptance(t, {"C1": 0.0, "C2": 0.01, "C3": 0.0})
+    assert acc["all"] and acc["reduction_vs_c3_pct"][1] == pytest.approx(50.0)
+    assert not rigs_acceptance(t, {"C1": 0.0, "C2": 0.06, "C3": 0.0})["saturation_le_5pct"]
+    t2 = _table([0.3, 0.3, 0.3, 0.3], [0.1, 0.25, 0.1, 0.1], [0.1, 0.4, 0.2, 0.2])
+    a2 = rigs_acceptance(t2, {"C1": 0.0})
+    assert not a2["c2_le_0.2deg"] and a2["c2_cuts_c3_25pct_j2_4"] and not a2["all"]
+    t3 = _table([0.3, 0.3, 0.3, 0.3], [0.1, 0.1, 0.1, 0.1], [0.1, 0.12, 0.2, 0.2])
+    assert not rigs_acceptance(t3, {"C1": 0.0})["c2_cuts_c3_25pct_j2_4"]
+
+
+def test_short_study_over_rigs(tmp_path):
+    rec = tmp_path / "r.toml"
+    rec.write_text('kind = "controllers_rigs"\nrigs = ["lab4dof", "bench4dof"]\nload_masses = [5.0]\n'
+                   'seeds = [0]\nduration = 0.5\nreference_rig = "lab4dof"\njoint1_scenario = "slew_heavy"\n'
+                   'joint1_duration = 0.5\ncalibrate = false\n')
+    data = run_study(rec, tmp_path / "out", jobs=1)
+    md = (tmp_path / "out" / "controllers_rigs.md").read_text()
+    assert "## Rig lab4dof" in md and "## Rig bench4dof" in md and "hand-tuned" in md and "slew_heavy" in md
+    assert set(data["rigs"]) == {"lab4dof", "bench4dof"}
+    lab = data["rigs"]["lab4dof"]
+    assert "derived_within_20pct_of_hand" in lab["acceptance"] and "joint1_c2_vs_c3_pct" in lab["acceptance"]
+    assert "derived_within_20pct_of_hand" not in data["rigs"]["bench4dof"]["acceptance"]
+    # C2 / C3 ran with the derived set on both rigs, the hand-tuned C2 only on the reference rig
+    runs = json.loads((tmp_path / "out" / "controllers_rigs.json").read_text())["runs"]
+    assert sum(r.get("label") == "hand" for r in runs) == 1
+    assert (tmp_path / "out" / "joint1_bench4dof.png").exists()
+    rec.write_text('kind = "controllers_rigs"\nrigs = ["lab4dof"]\nreference_rig = "bench4dof"\n')
+    with pytest.raises(ConfigError, match="'reference_rig' must be one of 'rigs'"):
+        run_study(rec, tmp_path / "out2", jobs=1)
