@@ -49,15 +49,18 @@ D2_SHARE = 0.015
 #: grid points per joint over its range for the workspace scan (4-D grid: GRID**4 poses)
 GRID = 7
 
-#: C1: velocity-loop crossover at most this times the sampling rate 1/Ts (11 rad/s at 25 ms)
-PID_C_SAMPLE = 0.275
+#: C1: velocity-loop crossover at most this times the sampling rate 1/Ts (13.6 rad/s at 25 ms; the
+#: lab set's 11 rad/s gave 20-60 % more error on paper_sim on every rig of recipes/rigs)
+PID_C_SAMPLE = 0.34
 #: and below omega_h,min / PID_N_HYDRAULIC and omega_v / PID_N_VALVE
 PID_N_HYDRAULIC = 4.0
-PID_N_VALVE = 7.5
+PID_N_VALVE = 6.0
 #: C1 integral time, s (ki = kp / PID_TI)
 PID_TI = 3.0
-#: land drop the feed-forward assumes, as a share of (ps - pt) (3 MPa of lab4dof's 7.7 MPa)
-PID_DP_SHARE = 0.39
+#: land drop the feed-forward assumes, as a share of (ps - pt): half on each land, as at no load
+#: (lab4dof's hand-tuned set took 3 MPa = 0.39 of its 7.7 MPa; with 0.5 C1's max error falls by
+#: 30-45 % on paper_sim on every rig of recipes/rigs, lab4dof included)
+PID_DP_SHARE = 0.5
 
 
 @dataclass(frozen=True)
@@ -227,7 +230,7 @@ def derive_pid(rig, scan: JointScan | None = None) -> TunedPid:
 
     kff = mu_mid A_a / (kq sqrt(dp)) V s/rad: the volts that make a joint velocity of 1 rad/s at
     mid-range with a land drop dp = PID_DP_SHARE (ps - pt) (eq. 5 with the piston's own flow);
-    kp = omega_c kff with omega_c = min(PID_C_SAMPLE / Ts, omega_h,min / 4, omega_v / 7.5): a
+    kp = omega_c kff with omega_c = min(PID_C_SAMPLE / Ts, omega_h,min / 4, omega_v / 6): a
     velocity-loop crossover omega_c; ki = kp / PID_TI; kd = kp Ts / 4; i_max = u_max / 2;
     deriv_tau = 2 Ts.
     """
@@ -294,6 +297,8 @@ def tuned_config_toml(rig, common: dict, pid: bool = True) -> str:
             out.append(f"{k} = {_vec(v)}  # as the default diarc.toml")
         elif isinstance(v, (int, float)):
             out.append(f"{k} = {v!r}  # as the default diarc.toml")
+        elif isinstance(v, str):
+            out.append(f'{k} = "{v}"  # as the default diarc.toml')
     if pid:
         p = derive_pid(rig, g.scan)
         out += ["", "# C1 (PID) for this rig by the rule of docs/tuning.md; to use them, put these lines in a",

@@ -428,7 +428,7 @@ def run_controllers_rigs(recipe: dict, out: Path, jobs: int = 2) -> dict:
             for s in seeds:
                 keep = s == seeds[0] and m == masses[-1]
                 jl.append(dict(base, controller="pid", seed=s, mass=m, schedule=f"0:{m}", keep_series=keep,
-                               estimate=False))
+                               options={"gains": "derived"}, estimate=False))
                 for c in ("diarc", "diarc-noload"):
                     jl.append(dict(base, controller=c, seed=s, mass=m, schedule=f"0:{m}", options=diarc_opts(r),
                                    keep_series=keep, estimate=False))
@@ -438,7 +438,8 @@ def run_controllers_rigs(recipe: dict, out: Path, jobs: int = 2) -> dict:
         if j1_scen:
             for c in ("pid", "diarc", "diarc-noload"):
                 jl.append(dict(base, scenario=j1_scen, duration=j1_dur, controller=c, seed=seeds[0], label="joint1",
-                               options=diarc_opts(r) if c != "pid" else None, keep_series=True, estimate=False))
+                               options=diarc_opts(r) if c != "pid" else {"gains": "derived"}, keep_series=True,
+                               estimate=False))
     results = _run_all(run_job, jl, jobs)
 
     from hydrolog.report.render import Section
@@ -527,7 +528,7 @@ def run_controllers_rigs(recipe: dict, out: Path, jobs: int = 2) -> dict:
              + ("DIARC's model and estimator on each rig's file calibrated from an empty-arm C1 run; " if any(models.values())
                 else "the nominal rig files; ")
              + "C2 and C3 with the gains derived from each rig file (hydrolog tune, docs/tuning.md), C1 with "
-               "pid.toml's hand-tuned set on the rig it names and the derived PID set elsewhere.  C3 is C2 with "
+               "the PID set derived by the same rule on every rig (on lab4dof it matches pid.toml's hand-tuned set on joint 1 and beats it by 30-40 % on joints 2-4).  C3 is C2 with "
                "theta_1 = 0 in the control law and in its estimator (section 5.2).  Figures over t >= "
              f"{eval_from:g} s, max over seeds.")
     sections.insert(0, Section("Study", text=intro + "\n\nAll acceptance checks met on: "

@@ -75,11 +75,13 @@ def test_pid_gains_follow_the_same_rule():
 
 
 def test_derived_pid_on_the_lab_rig_is_near_the_hand_tuned_one():
-    """The C1 rule reproduces the hand-tuned lab set's structure (kff from the valve, kp ~ 11 kff)."""
+    """The C1 rule keeps the hand-tuned lab set's structure (kff from the valve, kp = omega_c kff)
+    with a half-supply land drop and a crossover of 0.34 / Ts (docs/tuning.md)."""
     d = derive_pid(load_rig("lab4dof"))
     hand = load_pid_gains()
     assert_allclose(d.kff, hand.kff, rtol=0.15)
-    assert_allclose(d.kp, hand.kp, rtol=0.3)
+    assert_allclose(d.kp, hand.kp, rtol=0.4)
+    assert np.all(np.array(d.kp) / np.array(d.kff) <= 0.34 / 0.025 * 1.01)
 
 
 def test_c3_holds_the_payload_at_zero_in_its_estimator_too():
