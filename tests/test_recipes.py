@@ -39,7 +39,7 @@ def test_packaged_recipes_are_the_repository_folder():
 def test_a_path_always_wins_and_a_missing_name_says_where_it_looked(tmp_path):
     p = _user_rig(tmp_path)
     assert load_rig(p).source == str(p)
-    with pytest.raises(ConfigError, match=r"nosuch: no such rig file \(not a file, nor a name in .*known: lab4dof"):
+    with pytest.raises(ConfigError, match=r"nosuch: no such rig file \(not a file, nor a name in .*known: .*lab4dof"):
         load_rig("nosuch")
     with pytest.raises(ConfigError, match=r"absent\.toml: no such rig file \(no such file\)"):
         load_rig(tmp_path / "absent.toml")
