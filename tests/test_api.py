@@ -41,6 +41,7 @@ def test_estimate_on_a_sample_log():
     assert lo <= r.mass_kg <= hi
     assert abs(r.mass_kg - 5.0) < 0.5          # the log's m_true is 5 kg
     assert r.mass_kg == r.stats["mass_kg"] and r.segments == r.stats["segments"]
+    assert r.verdict == r.stats["verdict"] and r.warnings == r.stats["warnings"]
     assert tuple(r.to_dict()["ci95_kg"]) == r.ci95_kg
     fr = r.to_frame()
     assert {"t", "m_hat", "m_lo", "m_hi", "excitation"} <= set(fr.columns)
