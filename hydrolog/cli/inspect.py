@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import click
 
+from hydrolog.cli.options import json_option, map_option, rig_option
+
 
 def _fmt(v, spec="{:.4g}"):
     return "-" if v is None else spec.format(v)
@@ -51,11 +53,9 @@ def render_inspect(res) -> str:
 
 @click.command()
 @click.argument("log", type=click.Path(exists=False))
-@click.option("--map", "channel_map", metavar="MAP",
-              help="Channel map: a file or a name in recipes/maps (default: the format's).")
-@click.option("--rig", "rig_file", default=None, metavar="RIG",
-              help="Rig file or name (default lab4dof) to check the log against, as estimate does.")
-@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@map_option()
+@rig_option("Rig file or name to check the log against, as estimate does.")
+@json_option("Print one JSON object.")
 def inspect(log, channel_map, rig_file, as_json):
     """List what LOG holds: format, duration, topics with types and counts, canonical channels
     with rate, count, range and gaps, what the reader found wrong, what a map would need, and
