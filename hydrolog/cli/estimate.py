@@ -40,7 +40,14 @@ def render_summary(stats: dict, source: str) -> str:
         lines.append(f"  rig file not calibrated: the interval includes +-{stats.get('ci95_tolerance_kg', 0.0):.3f} kg "
                      f"for its tolerances (calibrate on an empty-arm log of this machine to tighten it)")
     lines.append(f"  verdict: {stats.get('verdict', 'ok')}")
-    lines.append(f"  {stats['samples_per_s']:.0f} samples/s, {stats['log_seconds_per_s']:.0f} x real time")
+    cmd = stats.get("command")
+    if cmd:
+        lines.append(f"  whole command (read, estimate, write) {cmd['wall_s']:.2f} s: "
+                     f"{cmd['log_seconds_per_s']:.0f} x real time; estimator alone "
+                     f"{stats['log_seconds_per_s']:.0f} x real time ({stats['samples_per_s']:.0f} samples/s)")
+    else:
+        lines.append(f"  estimator alone: {stats['samples_per_s']:.0f} samples/s, "
+                     f"{stats['log_seconds_per_s']:.0f} x real time")
     return "\n".join(lines)
 
 
@@ -65,6 +72,9 @@ def estimate(log_file, rig_file, channel_map, config_file, what, output, as_json
     as a 'Warning:' line on stderr, exit 0, or 1 with --strict); unusable (an 'Error:' line,
     exit 1)."""
     import dataclasses
+    import time
+
+    started = time.perf_counter()   # the command's own clock: imports, read, estimate, write
 
     from hydrolog.cli.common import dumps, rig_option_value
     from hydrolog.errors import VerdictError
@@ -85,6 +95,8 @@ def estimate(log_file, rig_file, channel_map, config_file, what, output, as_json
         raise VerdictError(f"{log_file}: no payload figure from this log: {stats['warnings'][0]}")
     if output:
         write_log(res.to_trace(), output)
+    wall = max(time.perf_counter() - started, 1e-9)
+    res.stats["command"] = {"wall_s": wall, "log_seconds_per_s": log.duration / wall}
     if as_json:
         click.echo(dumps(stats))
     else:
