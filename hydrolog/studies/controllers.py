@@ -390,7 +390,7 @@ def _rig_name(rig) -> str:
     return load_rig(rig).name
 
 
-def run_controllers_rigs(recipe: dict, out: Path, jobs: int = 2) -> dict:
+def run_controllers_rigs(recipe: dict, out: Path, jobs: int = 2, on_run=None) -> dict:
     """Section 4 over differently built rigs: per rig and payload, C1 / C2 / C3 with gains derived
     from each rig file (docs/tuning.md), in Table 2's form; on the reference rig the hand-tuned C2
     beside the derived one; and the joint-1 scenario's C2 vs C3 on every rig."""
@@ -434,7 +434,7 @@ def run_controllers_rigs(recipe: dict, out: Path, jobs: int = 2) -> dict:
                 jl.append(dict(base, scenario=j1_scen, duration=j1_dur, controller=c, seed=seeds[0], label="joint1",
                                options=diarc_opts(r) if c != "pid" else {"gains": "derived"}, keep_series=True,
                                estimate=False))
-    results = _run_all(run_job, jl, jobs)
+    results = run_all(run_job, jl, jobs, on_run)
 
     from hydrolog.report.render import Section
 
