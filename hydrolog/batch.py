@@ -1,8 +1,8 @@
 """Batch reprocessing: many logs, one summary row each, in parallel processes or on Dask.
 
 ``run_batch(inputs, config)`` expands files, folders and glob patterns into logs
-(:func:`expand_inputs`), runs :func:`process_one` on each (estimate + replay -> summary row,
-:func:`hydrolog.report.summary.summarize_path`) in a :class:`concurrent.futures.ProcessPoolExecutor`
+(:func:`hydrolog.io.inputs.expand_inputs`), runs :func:`process_one` on each (estimate + replay -> summary row,
+:func:`hydrolog.pipeline.summarize_path`) in a :class:`concurrent.futures.ProcessPoolExecutor`
 with ``config.jobs`` workers, or on a Dask distributed cluster when ``config.dask_address``
 is set (``dask`` is imported only then: the optional extra ``hydrolog[dask]``).  A log that
 fails is captured with its error and the others go on.  :func:`write_batch` writes
@@ -21,7 +21,6 @@ The rows do not depend on where they were computed: the same inputs give the sam
 
 from __future__ import annotations
 
-import glob
 import json
 import os
 import time
@@ -33,7 +32,12 @@ from typing import Any, Callable, Iterable, Iterator, Mapping, Sequence
 
 import pandas as pd
 
-from hydrolog.errors import ConfigError, HydrologError, LogReadError, LogWriteError
+from hydrolog.errors import ConfigError, HydrologError, LogWriteError
+from hydrolog.io.atomic import write_text_atomic
+from hydrolog.io.inputs import expand_inputs
+from hydrolog.metrics.summary import check_row, known_keys, parse_fail_if
+from hydrolog.pipeline import summarize_path
+from hydrolog.report.render import dumps_json
 
 
 @dataclass(frozen=True)
@@ -112,98 +116,6 @@ class BatchResult:
                 "fail_if": [t.to_dict() for t in self.triggers]}
 
 
-# ------------------------------------------------------------------ inputs
-
-
-def known_suffixes() -> tuple[str, ...]:
-    """File suffixes that hydrolog.io reads (``.csv``, ``.mcap``, ``.bag``, ...)."""
-    from hydrolog.io import registry
-
-    table = getattr(registry, "_READ_SUFFIX", None) or {f".{k}": k for k in registry.READERS}
-    return tuple(sorted(k for k in table if k))
-
-
-def _is_bag_folder(p: Path) -> bool:
-    return p.is_dir() and (p / "metadata.yaml").is_file()
-
-
-def _is_log(p: Path, suffixes) -> bool:
-    name = p.name
-    if name.startswith(".") or name.endswith(".meta.json") or name in ("summary.json", "summary.csv"):
-        return False
-    return _is_bag_folder(p) or (p.is_file() and p.suffix.lower() in suffixes)
-
-
-def _folder_logs(root: Path, suffixes) -> list[Path]:
-    """Log files under ``root`` (recursively); a ROS 2 bag folder counts as one log."""
-    out = []
-    for dirpath, dirnames, filenames in os.walk(root):
-        d = Path(dirpath)
-        keep = []
-        for name in sorted(dirnames):
-            if _is_bag_folder(d / name):
-                out.append(d / name)
-            elif not name.startswith("."):
-                keep.append(name)
-        dirnames[:] = keep
-        out += [d / f for f in filenames if _is_log(d / f, suffixes)]
-    return sorted(out)
-
-
-def expand_inputs(inputs: Iterable[str | os.PathLike], suffixes: Sequence[str] | None = None,
-                  skipped: list | None = None) -> list[Path]:
-    """Files, folders (their log files, recursively, sorted) and glob patterns -> log paths.
-
-    A file named explicitly with a log suffix is kept even when it is not a good log (so that
-    it is reported, not dropped).  Files that are no log at all -- ``.meta.json`` sidecars, a
-    suffix no reader knows (``remake.sh``), as a shell's ``dir/*`` names them -- are left out
-    and appended to ``skipped`` as ``(path, reason)``.  Duplicates are dropped, first
-    occurrence wins.
-
-    Raises
-    ------
-    LogReadError
-        An input that is neither a file, a folder nor a pattern matching something, or inputs
-        that hold no log at all.
-    """
-    suffixes = tuple(s.lower() for s in (suffixes or known_suffixes()))
-    out: list[Path] = []
-    left: list[tuple[str, str]] = []
-    for raw in inputs:
-        p = Path(raw)
-        if _is_bag_folder(p):
-            found = [p]
-        elif p.is_file():
-            if p.name.endswith(".meta.json"):
-                left.append((str(p), "metadata sidecar of a CSV log"))
-                continue
-            if p.suffix.lower() not in suffixes:
-                left.append((str(p), f"not a log format ({p.suffix or 'no suffix'})"))
-                continue
-            found = [p]
-        elif p.is_dir():
-            found = _folder_logs(p, suffixes)
-        elif glob.has_magic(str(raw)):
-            found = sorted(Path(q) for q in glob.glob(str(raw), recursive=True) if _is_log(Path(q), suffixes))
-        else:
-            raise LogReadError(f"{raw}: no such file or folder")
-        if not found:
-            raise LogReadError(f"{raw}: no log files ({', '.join(suffixes)}) found there")
-        out += found
-    if not out:
-        names = ", ".join(p for p, _ in left) or "nothing"
-        raise LogReadError(f"no log files among the inputs ({names}); known suffixes: {', '.join(suffixes)}")
-    if skipped is not None:
-        skipped += left
-    seen, uniq = set(), []
-    for p in out:
-        key = os.path.abspath(p)
-        if key not in seen:
-            seen.add(key)
-            uniq.append(p)
-    return uniq
-
-
 # ------------------------------------------------------------------ the work of one log
 
 
@@ -211,8 +123,6 @@ def process_one(index: int, path: str, options: RunOptions) -> BatchItem:
     """Summarise one log; any error becomes ``BatchItem.error`` (one line, naming the file)."""
     t0 = time.perf_counter()
     try:
-        from hydrolog.report.summary import summarize_path
-
         summary, _ = summarize_path(path, options.rig, controller=options.controller,
                                     channel_map=options.channel_map, want_trace=False)
         return BatchItem(index, str(path), row=summary.row(), seconds=time.perf_counter() - t0)
@@ -231,15 +141,6 @@ def process_one(index: int, path: str, options: RunOptions) -> BatchItem:
 Worker = Callable[[int, str, RunOptions], BatchItem]
 
 
-def _warm_imports() -> None:
-    """Import the per-log pipeline once here, so that forked workers inherit it instead of
-    each importing scipy, the estimator and the controllers again."""
-    import hydrolog.estimation  # noqa: F401
-    import hydrolog.replay  # noqa: F401
-    import hydrolog.report.summary  # noqa: F401
-    import hydrolog.report.tracking  # noqa: F401
-
-
 def iter_local(paths: Sequence[str], options: RunOptions, jobs: int = 1,
                worker: Worker = process_one) -> Iterator[BatchItem]:
     """Items in completion order, from ``jobs`` processes (or this process when jobs == 1)."""
@@ -247,7 +148,6 @@ def iter_local(paths: Sequence[str], options: RunOptions, jobs: int = 1,
         for i, p in enumerate(paths):
             yield worker(i, p, options)
         return
-    _warm_imports()
     with ProcessPoolExecutor(max_workers=min(jobs, len(paths))) as pool:
         futures = {pool.submit(worker, i, p, options): i for i, p in enumerate(paths)}
         try:
@@ -412,8 +312,6 @@ def run_batch(inputs: Iterable[str | os.PathLike], config: BatchConfig = BatchCo
     BatchResult
         Items in input order, and the ``--fail-if`` outcomes of each good row.
     """
-    from hydrolog.report.summary import check_row, known_keys, parse_fail_if
-
     exprs = [parse_fail_if(e, known_keys()) for e in config.fail_if]
     for e in exprs:
         if e.delta:
@@ -460,9 +358,6 @@ def run_batch(inputs: Iterable[str | os.PathLike], config: BatchConfig = BatchCo
 def write_batch(result: BatchResult, out_dir) -> tuple[Path, Path]:
     """Write ``summary.csv`` (one row per good log) and ``summary.json``, each atomically
     (``out_dir`` is created if missing)."""
-    from hydrolog.io.atomic import write_text_atomic
-    from hydrolog.report.render import dumps_json
-
     out = Path(out_dir)
     try:
         out.mkdir(parents=True, exist_ok=True)

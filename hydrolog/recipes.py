@@ -22,7 +22,6 @@ A user folder has the packaged layout: ``rigs/``, ``scenarios/``, ``studies/``, 
 from __future__ import annotations
 
 import os
-import shutil
 import tomllib
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -228,9 +227,11 @@ def lookup(name: str, search=None) -> Recipe:
     return hits[0]
 
 
-def copy(name: str, dest_dir, force: bool = False, search=None) -> Path:
-    """Copy recipe ``name`` to ``dest_dir/<kind>/<file>`` (so ``--recipes dest_dir`` finds it
-    under its own name); returns the written path.
+def copy_target(name: str, dest_dir, force: bool = False, search=None) -> tuple[Path, Path]:
+    """Where recipe ``name`` goes when copied out to ``dest_dir``: ``dest_dir/<kind>/<file>``
+    (so ``--recipes dest_dir`` finds it under its own name).  Returns (recipe file, target),
+    the target's folder made; ``hydrolog recipes copy`` writes it (:mod:`hydrolog.io.atomic`,
+    a layer above this one: docs/layers.md).
 
     Raises
     ------
@@ -248,11 +249,7 @@ def copy(name: str, dest_dir, force: bool = False, search=None) -> Path:
     if out.exists() and not force:
         raise ConfigError(f"{out}: exists (pass --force to overwrite it)")
     out.parent.mkdir(parents=True, exist_ok=True)
-    from hydrolog.io.atomic import atomic_file
-
-    with atomic_file(out) as tmp:
-        shutil.copyfile(r.path, tmp)
-    return out
+    return r.path, out
 
 
 @contextmanager

@@ -9,9 +9,9 @@ separate one fed the same samples.  Replaying a log that the simulator wrote wit
 ``--controller diarc`` gives back the recorded ``u`` to rounding: the controller's state
 depends only on logged quantities.
 
-Figures: the tracking of the recorded motion (hydrolog.report.tracking, needs qref), the
+Figures: the tracking of the recorded motion (hydrolog.metrics.tracking, needs qref), the
 commanded against the recorded valve voltage per joint (max and RMS of ucmd - u, where the
-log has u), and the estimate (hydrolog.report.segments.estimate_summary).
+log has u), and the estimate (hydrolog.metrics.segments.estimate_summary).
 """
 
 from __future__ import annotations
@@ -24,9 +24,14 @@ from typing import Any, Mapping
 import numpy as np
 import pandas as pd
 
-from hydrolog.control.base import CONTROLLERS, Sample, make_controller
+from hydrolog.control.base import CONTROLLERS, make_controller
 from hydrolog.errors import ControlError
+from hydrolog.estimation import PayloadEstimator
 from hydrolog.io.log import Log, joint_columns
+from hydrolog.metrics.segments import estimate_summary
+from hydrolog.metrics.tracking import tracking_figures
+from hydrolog.step import Estimator, Sample
+from hydrolog.trace import ESTIMATE_BLOCKS, TraceRecorder, trace_log
 
 #: channels each controller needs from a log (estimation needs pa, pb in any case for DIARC)
 NEEDS = {"pid": ("q", "qref"), "diarc": ("q", "pa", "pb", "qref"), "diarc-noload": ("q", "pa", "pb", "qref")}
@@ -38,7 +43,7 @@ class ReplayResult:
 
     trace : Log, the input columns plus ucmd1..n (V) and the estimator's columns
     ucmd : ndarray, shape (N, n), V
-    tracking : hydrolog.report.tracking.TrackingResult or None (no qref)
+    tracking : hydrolog.metrics.tracking.TrackingResult or None (no qref)
     stats : mapping: ``controller``, ``tracking`` (per joint and cartesian), ``command``
         (per joint ``max_diff_v``, ``rms_diff_v``, or None without u), ``estimate``
         (estimate_summary keys and ``events``) or None, ``samples_per_s``, ``log_s_per_s``
@@ -78,14 +83,11 @@ def command_difference(ucmd, u):
     return {"max_diff_v": out_max, "rms_diff_v": out_rms}
 
 
-def _estimator_of(ctrl, rig, estimator_config):
+def _estimator_of(ctrl, rig, estimator_config) -> tuple[Estimator, bool]:
+    """(estimator, separate): DIARC's own (already updated by ``ctrl.step``), else a new one."""
     est = getattr(ctrl, "estimator", None)
-    if est is not None and hasattr(est, "theta_hat"):
-        return est, False  # DIARC's own: already updated by ctrl.step
-    try:
-        from hydrolog.estimation import PayloadEstimator
-    except ImportError:  # pragma: no cover - the estimator package is part of hydrolog
-        return None, False
+    if isinstance(est, Estimator):
+        return est, False
     return PayloadEstimator(rig, estimator_config), True
 
 
@@ -128,59 +130,37 @@ def replay_log(log: Log, rig, controller: str = "diarc", controller_options=None
     pb = log.block("pb") if log.has(*joint_columns("pb", n)) else nanblk
     ps = fr["ps"].to_numpy(float) if "ps" in fr.columns else None
 
-    ucmd = np.empty((N, n))
-    m_hat = np.full(N, np.nan)
-    m_lo = np.full(N, np.nan)
-    m_hi = np.full(N, np.nan)
-    theta = np.full((N, len(rig.arm.param_names)), np.nan)
-    excitation = np.full(N, np.nan)
+    rec = TraceRecorder(("ucmd",) + (ESTIMATE_BLOCKS if est is not None else ()), n, rig.arm.param_names,
+                        capacity=N)
     wall0 = time.perf_counter()
     for k in range(N):
         s = Sample(t=float(t[k]), q=q[k], pa=pa[k], pb=pb[k], qref=qref[k],
                    ps=None if ps is None else float(ps[k]))
-        ucmd[k] = ctrl.step(s)
+        row = rec.row(k)
+        rec.put(row, "ucmd", ctrl.step(s))
         if est is not None:
             if separate:
                 est.update(s)
-            m_hat[k] = est.m_hat
-            m_lo[k], m_hi[k] = est.ci95
-            theta[k] = est.theta_hat
-            excitation[k] = getattr(est, "excitation", np.nan)
-    if est is not None and N and hasattr(est, "finish"):
+            rec.put_estimate(row, est)
+    if est is not None and N:
         est.finish()  # the estimator learns from a partly filled block at a log's end, as estimate_log does
-        m_hat[-1] = est.m_hat
-        m_lo[-1], m_hi[-1] = est.ci95
-        theta[-1] = est.theta_hat
-        excitation[-1] = getattr(est, "excitation", np.nan)
+        rec.put_estimate(rec.row(N - 1), est)
     wall = time.perf_counter() - wall0
-
-    cols = {f"ucmd{i + 1}": ucmd[:, i] for i in range(n)}
-    names = rig.arm.param_names
-    events = list(getattr(est, "events", [])) if est is not None else []
-    if est is not None:
-        cols.update({"m_hat": m_hat, "m_lo": m_lo, "m_hi": m_hi})
-        cols.update({f"theta_{nm}": theta[:, i] for i, nm in enumerate(names)})
-        cols["excitation"] = excitation
-    add = pd.DataFrame(cols)
-    base = fr.drop(columns=[c for c in add.columns if c in fr.columns]).reset_index(drop=True)
-    frame = pd.concat([base, add], axis=1)
+    ucmd = rec.block("ucmd")
+    events = list(est.events) if est is not None else []
 
     tracking = None
     if log.has(*joint_columns("qref", n)):
-        from hydrolog.report.tracking import tracking_figures
-
         tracking = tracking_figures(t, q, qref, rig.arm.geom)
     command = None
     if log.has(*joint_columns("u", n)):
         command = command_difference(ucmd, log.block("u"))
     estimate = None
     if est is not None:
-        from hydrolog.report.segments import estimate_summary
-
         m_true = fr["m_true"].to_numpy(float) if "m_true" in fr.columns else None
-        estimate = estimate_summary(t, m_hat, m_lo, m_hi, m_true, events)
+        estimate = estimate_summary(t, rec.block("m_hat"), rec.block("m_lo"), rec.block("m_hi"), m_true, events)
         estimate["events"] = events
-        estimate["excitation"] = float(excitation[-1])
+        estimate["excitation"] = float(rec.block("excitation")[-1])
     stats = {
         "controller": controller,
         "samples": N,
@@ -191,8 +171,6 @@ def replay_log(log: Log, rig, controller: str = "diarc", controller_options=None
         "samples_per_s": N / wall if wall > 0 else math.inf,
         "log_s_per_s": log.duration / wall if wall > 0 else math.inf,
     }
-    extra = dict(log.meta.extra)
-    extra.update({"kind": "trace", "events": events, "replay": {"controller": controller,
-                                                              "command": command}})
-    trace = Log(frame, log.meta).with_meta(extra=extra)
+    trace = trace_log(log, rec.frame(), {"kind": "trace", "events": events,
+                                         "replay": {"controller": controller, "command": command}})
     return ReplayResult(trace=trace, ucmd=ucmd, tracking=tracking, stats=stats)

@@ -16,6 +16,8 @@ from pathlib import Path
 from typing import Any
 
 from hydrolog.errors import ConfigError
+from hydrolog.model.actuators import ActuatorSet
+from hydrolog.model.dynamics import Arm
 from hydrolog.recipes import RECIPES, read_toml  # noqa: F401 (RECIPES re-exported)
 
 
@@ -184,15 +186,11 @@ class Rig:
     @cached_property
     def arm(self):
         """The rigid-body model (eq. 1, 3, 6-7) of this rig."""
-        from hydrolog.model.dynamics import Arm
-
         return Arm.from_rig(self)
 
     @cached_property
     def actuators(self):
         """Actuator geometry l(q), mu(q) and areas, vectorised over joints (eq. 2)."""
-        from hydrolog.model.actuators import ActuatorSet
-
         return ActuatorSet.from_rig(self)
 
     def replace(self, **changes) -> "Rig":
@@ -202,7 +200,7 @@ class Rig:
 # ---------------------------------------------------------------- loading
 
 
-def _build(cls, data: Any, where: str, path: str):
+def build_dataclass(cls, data: Any, where: str, path: str):
     """Build dataclass ``cls`` from a TOML table, naming the key on any error."""
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: '{where or 'top level'}' must be a table")
@@ -229,7 +227,7 @@ def _join(where: str, name: str) -> str:
 def _convert(tp, value, key, path):
     origin = typing.get_origin(tp)
     if dataclasses.is_dataclass(tp):
-        return _build(tp, value, key, path)
+        return build_dataclass(tp, value, key, path)
     if origin is tuple:
         (inner, _) = typing.get_args(tp)
         if not isinstance(value, list):
@@ -297,8 +295,6 @@ def _validate(rig: Rig, path: str) -> None:
     if not 0 <= h.tank_pressure < h.supply_pressure:
         bad("hydraulics.tank_pressure", "must be in [0, supply_pressure)")
     # every joint's range must fit in its actuator's stroke
-    from hydrolog.model.actuators import ActuatorSet
-
     acts = ActuatorSet.from_rig(rig)
     import numpy as np
 
@@ -329,7 +325,7 @@ def load_rig(path: str | Path) -> Rig:
     data, p = read_toml(path, "rigs", "rig file")
     data = dict(data)
     data.setdefault("source", str(p))
-    rig = _build(Rig, data, "", str(p))
+    rig = build_dataclass(Rig, data, "", str(p))
     _validate(rig, str(p))
     return rig
 

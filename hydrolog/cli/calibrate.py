@@ -35,7 +35,7 @@ def calibrate(log_file, rig_file, channel_map, config_file, output, offsets, as_
     from hydrolog.errors import VerdictError
     from hydrolog.io.atomic import write_text_atomic
     from hydrolog.estimation import load_estimator_config
-    from hydrolog.estimation.batch import calibrate as identify, calibration_notes
+    from hydrolog.estimation.calibrate import calibrate as identify, calibration_notes
     from hydrolog.estimation.verdict import misfit_text
     from hydrolog.io import read_log
     from hydrolog.rig import rig_to_toml

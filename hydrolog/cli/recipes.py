@@ -49,7 +49,12 @@ def recipes(ctx, as_json):
 def copy(name, dest, force):
     """Copy recipe NAME (``lab4dof``-style, or ``kind/name`` when names clash: ``rigs/lab4dof``)
     to DIR/<kind>/<file>, to edit; then pass the file's path, or --recipes DIR to use it by name."""
-    from hydrolog import recipes as rc
+    import shutil
 
-    out = rc.copy(name, dest, force=force)
+    from hydrolog import recipes as rc
+    from hydrolog.io.atomic import atomic_file
+
+    src, out = rc.copy_target(name, dest, force=force)
+    with atomic_file(out) as tmp:
+        shutil.copyfile(src, tmp)
     click.echo(str(out))

@@ -26,7 +26,7 @@ def report(inputs, out_dir, rig_file, controller, channel_map, title, as_json):
     import json
 
     from hydrolog.cli.common import echo_json
-    from hydrolog.report.render import report_runs
+    from hydrolog.report.runs import report_runs
 
     check_output(out_dir, [*inputs, rig_file, channel_map], kind="folder",
                  writes=("report.md", "report.html", "summary.json"))

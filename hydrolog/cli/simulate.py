@@ -49,7 +49,7 @@ def simulate(scenario, rig_file, controller, load_mass, load_schedule, duration,
     from hydrolog.cli.common import echo_json
     from hydrolog.cli.progress import working
     from hydrolog.io import write_log
-    from hydrolog.report.tracking import log_tracking
+    from hydrolog.metrics.tracking import log_tracking
     from hydrolog.rig import load_rig
     from hydrolog.sim import simulate as run
 

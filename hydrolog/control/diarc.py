@@ -33,13 +33,14 @@ The control law takes theta_hat projected onto the box Omega_theta that eq. 29's
 
 The indirect part: theta_hat (payload, link masses, friction, offsets: ``rig.arm.param_names``)
 is the attribute of one :class:`hydrolog.estimation.PayloadEstimator` fed the same samples
-(until that package is present, the rig file's theta with no payload, behind the same names).
+(with ``use_estimator = false``, the rig file's theta with no payload, behind the same
+:class:`hydrolog.step.Estimator` interface).
 C3 (section 4, 5.2) is the same controller, gains, bounds and projection with theta_1 = m_t = 0:
 held at 0 in the control law, and (``c3_estimator = "paper"``, the default) in its estimator too, whose
 other parameters then adapt without the payload, as "theta_1 = 0 and other coefficients and the
 initial values of parameter estimation the same as C2" reads (docs/tuning.md).
 
-The controller sees only :class:`hydrolog.control.base.Sample`: velocities come from a
+The controller sees only :class:`hydrolog.step.Sample`: velocities come from a
 deterministic alpha-beta-gamma tracker and the reference derivatives from a polynomial fit
 (hydrolog.control.filters), so replaying a log gives back its commands.
 
@@ -59,11 +60,14 @@ from pathlib import Path
 import numpy as np
 
 from hydrolog import recipes
-from hydrolog.control.base import Sample
 from hydrolog.control.filters import FadingMemoryFilter, ReferenceDifferentiator
+from hydrolog.control.tuning import derive_diarc
 from hydrolog.errors import ConfigError, ControlError
+from hydrolog.estimation import PayloadEstimator, load_estimator_config
 from hydrolog.model import hydraulics as hyd
 from hydrolog.model.kernel import THETA
+from hydrolog.rig import Rig, load_rig
+from hydrolog.step import Estimator, Sample
 
 _COULOMB = THETA.diagonal(THETA.coulomb)  # (joint, column) of the Coulomb columns of Y
 #: the packaged gains file (``load_diarc_config()`` looks the name ``diarc`` up on the recipe path)
@@ -125,8 +129,6 @@ class DiarcConfig:
     def with_derived(self, rig) -> "DiarcConfig":
         """The same config with the gains and bounds derived from ``rig``'s file (gain set
         ``derived``: hydrolog.control.tuning.derive_diarc, docs/tuning.md)."""
-        from hydrolog.control.tuning import derive_diarc
-
         g = derive_diarc(rig, self.beta_min_ratio, self.theta_max_scale)
         gains = DiarcGains(k1=g.k1, k2=g.k2, k3=g.k3, gamma1=g.gamma1, gamma2=g.gamma2)
         sets = tuple((k, v) for k, v in self.sets if k != "derived") + (("derived", gains),)
@@ -371,7 +373,8 @@ def valve_command(Q_Ld, pa, pb, ps, pt, kq, V_a, V_b, A_a, A_b, u_max, deadband=
 
 def _fixed_theta_source(rig):
     class _Fixed:
-        """Stand-in for the payload estimator: the rig file's theta, no payload."""
+        """Stand-in for the payload estimator (a :class:`hydrolog.step.Estimator`): the rig
+        file's theta, no payload, no interval, no excitation figure, nothing learnt."""
 
         def __init__(self):
             self.reset()
@@ -380,9 +383,13 @@ def _fixed_theta_source(rig):
             self.theta_hat = rig.arm.theta(0.0)
             self.m_hat = 0.0
             self.ci95 = (float("nan"), float("nan"))
+            self.excitation = float("nan")
             self.events = []
 
         def update(self, sample):
+            return None
+
+        def finish(self):
             return None
 
     return _Fixed()
@@ -394,16 +401,11 @@ def _fixed_theta_source(rig):
 PAYLOAD_HELD_P0 = 1e-8
 
 
-def _make_estimator(rig, use_estimator: bool, hold_payload: bool = False):
+def _make_estimator(rig, use_estimator: bool, hold_payload: bool = False) -> Estimator:
     if not use_estimator:
         return _fixed_theta_source(rig)
-    try:
-        from hydrolog.estimation import PayloadEstimator, load_estimator_config
-    except ImportError:
-        return _fixed_theta_source(rig)
     if hold_payload:
-        cfg = dataclasses.replace(load_estimator_config(), p0_mass=PAYLOAD_HELD_P0)
-        return PayloadEstimator(rig, cfg)
+        return PayloadEstimator(rig, dataclasses.replace(load_estimator_config(), p0_mass=PAYLOAD_HELD_P0))
     return PayloadEstimator(rig)
 
 
@@ -415,7 +417,7 @@ class DiarcController:
     rig : hydrolog.rig.Rig (the model rig: what the controller believes)
     config : DiarcConfig
     payload : bool, False holds theta_1 = m_t at 0 in the control law (C3)
-    estimator : object with reset(), update(Sample) and theta_hat (17,), or None to build one
+    estimator : :class:`hydrolog.step.Estimator`, or None to build one
     """
 
     def __init__(self, rig, config: DiarcConfig, payload: bool = True, estimator=None):
@@ -581,8 +583,6 @@ def _build(rig, payload: bool, options: dict) -> DiarcController:
     if model_rig is not None:
         # a calibrated rig file (hydrolog calibrate) for the model and the estimator: the
         # loop keeps the sample time of the rig it runs on
-        from hydrolog.rig import Rig, load_rig
-
         mr = model_rig if isinstance(model_rig, Rig) else load_rig(model_rig)
         rig = mr.replace(sample_time=rig.sample_time)
     config = config.for_rig(rig, gain_set)  # the file's set on its own rig, else derived (docs/tuning.md)

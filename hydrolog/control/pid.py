@@ -35,6 +35,7 @@ from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
+from hydrolog.control.tuning import derive_pid
 from hydrolog.errors import ConfigError
 from hydrolog.recipes import default, read_toml
 
@@ -98,8 +99,6 @@ def pid_file_rig(path=None) -> str:
 
 def derived_pid_gains(rig) -> PIDGains:
     """C1 gains derived from ``rig``'s file (hydrolog.control.tuning.derive_pid, docs/tuning.md)."""
-    from hydrolog.control.tuning import derive_pid
-
     d = derive_pid(rig)
     return PIDGains(kp=d.kp, ki=d.ki, kd=d.kd, kff=d.kff, i_max=d.i_max, deriv_tau=d.deriv_tau)
 

@@ -32,6 +32,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hydrolog.model.hydraulics import a_o
+
 #: position loop: k1 Ts at most this (a flow-driven position loop sampled with a zero-order hold
 #: rings above k1 Ts ~ 1; 0.4 keeps a phase margin for the velocity estimate's lag)
 C_SAMPLE = 0.4
@@ -92,8 +94,6 @@ def scan_joints(rig, grid: int = GRID) -> JointScan:
     omega_h = sqrt(beta A_O mu^2 / M_ii): the oil columns' stiffness beta A_O mu^2 (eq. 4,
     N m/rad) against the joint's own inertia.
     """
-    from hydrolog.model.hydraulics import a_o
-
     acts, arm = rig.actuators, rig.arm
     beta = rig.hydraulics.bulk_modulus
     axes = [np.linspace(j.q_min, j.q_max, grid) for j in rig.joints]

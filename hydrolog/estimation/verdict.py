@@ -2,7 +2,7 @@
 
 What fires (docs/verdicts.md has the table):
 
-- everything :func:`hydrolog.plausibility.check_log` found before estimating;
+- everything :func:`hydrolog.io.plausibility.check_log` found before estimating;
 - no update: the estimator learnt from no sample (``unusable``);
 - the model does not fit (:func:`model_fit`): a joint's torque residual, measured
   ``mu (pa A_a - pb A_b)`` minus the model with the estimated parameters, beyond
@@ -20,7 +20,8 @@ import math
 
 import numpy as np
 
-from hydrolog.plausibility import Finding, worst_level
+from hydrolog.estimation.filters import lowpass_array
+from hydrolog.io.plausibility import Finding, worst_level
 
 #: a joint's residual RMS above this multiple of its allowance (an RMS, one sigma) does not fit
 FIT_FACTOR = 3.0
@@ -31,8 +32,6 @@ POOR_EXCITATION = 0.1
 def noise_gain(sigmas, ts: float, n: int = 4000) -> float:
     """Variance gain of white noise through the cascade of first-order filters ``1/(sigma s+1)``
     (eq. 31) at the sample step ``ts``: the sum of the squared impulse response."""
-    from hydrolog.estimation.filters import lowpass_array
-
     x = np.zeros(n)
     x[0] = 1.0
     for s in sigmas:

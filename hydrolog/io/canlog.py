@@ -102,7 +102,7 @@ def load_dbc(cmap: ChannelMap, dbc=None):
     return map_dbc(cmap, dbc)
 
 
-def _plan(db, cmap: ChannelMap, dbc_path):
+def signal_plan(db, cmap: ChannelMap, dbc_path):
     """frame id -> (cantools message, [channel spec]) of every CAN entry of the map, resolved by
     the one CAN resolver (:func:`hydrolog.io.canmap.routes_from_map`: strict, the rules live
     mode uses)."""
@@ -172,7 +172,7 @@ def read_can_log(path, channel_map=None) -> Log:
     path = Path(path)
     cmap = resolve_map(channel_map, "can_default")
     db, dbc_path = load_dbc(cmap)
-    plan, missing_specs = _plan(db, cmap, dbc_path)
+    plan, missing_specs = signal_plan(db, cmap, dbc_path)
     try:
         with tempfile.TemporaryDirectory(prefix="hydrolog_can_") as spill_dir:
             spills = {fid: open(Path(spill_dir) / f"{fid:x}.f64", "w+b") for fid in plan}
@@ -356,7 +356,7 @@ def write_can_log(log: Log, path, channel_map=None) -> None:
     path = Path(path)
     cmap = resolve_map(channel_map, "can_default")
     db, dbc_path = load_dbc(cmap)
-    plan, _ = _plan(db, cmap, dbc_path)
+    plan, _ = signal_plan(db, cmap, dbc_path)
     cols = set(log.frame.columns)
     frames = []
     for fid, (m, specs) in sorted(plan.items()):

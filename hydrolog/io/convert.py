@@ -44,12 +44,12 @@ def carried_columns(columns, fmt: str) -> list[str]:
     """The columns a writer of ``fmt`` keeps (CAN: the DBC's signals; others: all)."""
     if fmt not in _CAN:
         return list(columns)
-    from hydrolog.io.canlog import _plan, load_dbc
+    from hydrolog.io.canlog import signal_plan, load_dbc
     from hydrolog.io.channelmap import resolve_map
 
     cmap = resolve_map(None, "can_default")
     db, path = load_dbc(cmap)
-    plan, _ = _plan(db, cmap, path)
+    plan, _ = signal_plan(db, cmap, path)
     placed = {s.channel for _, specs in plan.values() for s in specs}
     return [c for c in columns if c == "t" or c in placed]
 

@@ -10,8 +10,11 @@ import numpy as np
 import pandas as pd
 
 from hydrolog.errors import LogReadError
-from hydrolog.io.log import Log, canonical_order
 from hydrolog.io.atomic import atomic_file
+from hydrolog.io.channelmap import resolve_map
+from hydrolog.io.log import Log, canonical_order
+from hydrolog.io.matlog import log_from_rows
+from hydrolog.io.rosmsg import TopicInfo
 
 
 def meta_path(path: Path) -> Path:
@@ -108,10 +111,6 @@ def read_csv_log(path, channel_map=None) -> Log:
     ``channel_map``, columns are taken by the map's ``column`` names (or ``row`` numbers) and
     units instead, which reads any CSV with a header.
     """
-    from hydrolog.io.channelmap import resolve_map
-    from hydrolog.io.matlog import _from_rows
-    from hydrolog.io.rosmsg import TopicInfo
-
     path = Path(path)
     frame, warn = read_table(path, "CSV log")
     if len(frame) == 0:
@@ -131,13 +130,38 @@ def read_csv_log(path, channel_map=None) -> Log:
             raise LogReadError(f"{mp}: bad metadata sidecar: {err}") from err
     if channel_map is not None:
         cmap = resolve_map(channel_map, "quarc_default")
-        log = _from_rows(frame.to_numpy(float).T, None, cmap, path, "csv", meta_json, topics, [],
-                         header=cols, warnings=warn)
+        log = log_from_rows(frame.to_numpy(float).T, None, cmap, path, "csv", meta_json, topics, [],
+                            header=cols, warnings=warn)
     else:
         if "t" not in cols:
             raise LogReadError(f"{path}: no time column 't'")
         order = ["t"] + [c for c in cols if c != "t"]
         cmap = resolve_map(None, "quarc_default")
-        log = _from_rows(frame[order].to_numpy(float).T, order, cmap, path, "csv", meta_json, topics,
-                         [], warnings=warn)
+        log = log_from_rows(frame[order].to_numpy(float).T, order, cmap, path, "csv", meta_json, topics,
+                            [], warnings=warn)
     return log.with_meta(channel_map=None if channel_map is None else log.meta.channel_map)
+
+
+def read_quarc_csv(path, channel_map=None) -> Log:
+    """QUARC CSV: time in column 1, one column per signal, optional header row."""
+    path = Path(path)
+    cmap = resolve_map(channel_map, "quarc_default")
+    try:
+        with open(path, "rb") as f:
+            first = f.readline(1 << 16).decode("utf-8").lstrip("\ufeff").strip()
+    except (OSError, UnicodeDecodeError) as err:
+        raise LogReadError(f"{path}: not a readable QUARC CSV: {type(err).__name__}: {err}") from err
+    cells = [c.strip() for c in first.split(",")]
+    try:
+        [float(c) for c in cells]
+        header = None
+    except ValueError:
+        header = cells
+    frame, warn = read_table(path, "QUARC CSV", header=None, skiprows=1 if header else 0,
+                             encoding="utf-8-sig")
+    if frame.shape[0] == 0 or frame.shape[1] < 2:
+        raise LogReadError(f"{path}: not a QUARC CSV (want time in column 1 and signals after it)")
+    topics = [TopicInfo(h if header else f"column {k + 1}", "column", int(frame.shape[0]))
+              for k, h in enumerate(header or [None] * frame.shape[1])]
+    return log_from_rows(frame.to_numpy(float).T, None, cmap, path, "quarc-csv", None, topics, [],
+                         header=header, warnings=warn)

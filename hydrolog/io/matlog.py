@@ -6,7 +6,8 @@ Files written by hydrolog carry two more variables, ``hydrolog_columns`` (the ro
 comma-separated) and ``hydrolog_meta`` (the LogMeta JSON), so that any column (traces)
 round-trips bit-exact.  MAT v7.3 files are HDF5, which scipy.io does not read: the error says
 to re-save them with ``save -v7`` or export CSV.  A QUARC CSV has time in column 1 and one
-column per signal (header row optional); its columns are the MAT rows of the same map.
+column per signal (header row optional); its columns are the MAT rows of the same map
+(:func:`hydrolog.io.csvlog.read_quarc_csv` reads it through :func:`log_from_rows`).
 """
 
 from __future__ import annotations
@@ -18,10 +19,10 @@ import numpy as np
 
 from hydrolog.errors import HydrologError, LogReadError
 from hydrolog.io.align import Stream, assemble
+from hydrolog.io.atomic import atomic_file
 from hydrolog.io.channelmap import UNITS, ChannelMap, map_label, resolve_map
 from hydrolog.io.log import MissingChannelsError, Log, LogMeta, canonical_order
 from hydrolog.io.rosmsg import TRANSIENT_EXTRA, TopicInfo, compact
-from hydrolog.io.atomic import atomic_file
 
 COLUMNS_VAR = "hydrolog_columns"
 META_VAR = "hydrolog_meta"
@@ -87,9 +88,9 @@ def _matrix(data: dict, cmap: ChannelMap, path: Path) -> tuple[str, np.ndarray]:
                        f"'{cmap.name}' names '{cmap.variable}'); numeric 2-D variables: {names}")
 
 
-def _from_rows(rows: np.ndarray, names: list[str] | None, cmap: ChannelMap, path: Path, fmt: str,
-               meta_json: str | None, topics: list[TopicInfo], issues: list[str],
-               header: list[str] | None = None, warnings: list[str] | None = None) -> Log:
+def log_from_rows(rows: np.ndarray, names: list[str] | None, cmap: ChannelMap, path: Path, fmt: str,
+                  meta_json: str | None, topics: list[TopicInfo], issues: list[str],
+                  header: list[str] | None = None, warnings: list[str] | None = None) -> Log:
     """Rows (signals x steps) -> Log, via the stored row names or the map."""
     rows = np.asarray(rows, dtype=float)
     n_rows = rows.shape[0]
@@ -178,7 +179,7 @@ def read_mat_log(path, channel_map=None) -> Log:
         issues.append(f"{var}: {mat.shape[0]} x {mat.shape[1]} with time down column 1: read as one "
                       "row per step (transposed from the QUARC layout)")
         mat = mat.T
-    return _from_rows(mat, names, cmap, path, "mat", _text(data.get(META_VAR)), topics, issues)
+    return log_from_rows(mat, names, cmap, path, "mat", _text(data.get(META_VAR)), topics, issues)
 
 
 def write_mat_log(log: Log, path, channel_map=None) -> None:
@@ -194,30 +195,3 @@ def write_mat_log(log: Log, path, channel_map=None) -> None:
     with atomic_file(path) as tmp, open(tmp, "wb") as f:
         scipy.io.savemat(f, {"data": rows, COLUMNS_VAR: ",".join(cols),
                              META_VAR: json.dumps(d, default=str)}, format="5", do_compression=True)
-
-
-def read_quarc_csv(path, channel_map=None) -> Log:
-    """QUARC CSV: time in column 1, one column per signal, optional header row."""
-    from hydrolog.io.csvlog import read_table
-
-    path = Path(path)
-    cmap = resolve_map(channel_map, "quarc_default")
-    try:
-        with open(path, "rb") as f:
-            first = f.readline(1 << 16).decode("utf-8").lstrip("\ufeff").strip()
-    except (OSError, UnicodeDecodeError) as err:
-        raise LogReadError(f"{path}: not a readable QUARC CSV: {type(err).__name__}: {err}") from err
-    cells = [c.strip() for c in first.split(",")]
-    try:
-        [float(c) for c in cells]
-        header = None
-    except ValueError:
-        header = cells
-    frame, warn = read_table(path, "QUARC CSV", header=None, skiprows=1 if header else 0,
-                             encoding="utf-8-sig")
-    if frame.shape[0] == 0 or frame.shape[1] < 2:
-        raise LogReadError(f"{path}: not a QUARC CSV (want time in column 1 and signals after it)")
-    topics = [TopicInfo(h if header else f"column {k + 1}", "column", int(frame.shape[0]))
-              for k, h in enumerate(header or [None] * frame.shape[1])]
-    return _from_rows(frame.to_numpy(float).T, None, cmap, path, "quarc-csv", None, topics, [],
-                      header=header, warnings=warn)

@@ -22,7 +22,7 @@ from hydrolog.io.log import Log
 #: format -> "module:function" (imported only when used)
 READERS = {
     "csv": "hydrolog.io.csvlog:read_csv_log",
-    "quarc-csv": "hydrolog.io.matlog:read_quarc_csv",
+    "quarc-csv": "hydrolog.io.csvlog:read_quarc_csv",
     "mcap": "hydrolog.io.mcaplog:read_mcap_log",
     "bag": "hydrolog.io.bags:read_bag_log",
     "ros2": "hydrolog.io.bags:read_bag_log",
@@ -47,6 +47,11 @@ _READ_SUFFIX = {".csv": "csv", ".mcap": "mcap", ".bag": "bag", ".db3": "db3", ".
                 ".log": "can", ".asc": "can", ".blf": "can", ".trc": "can"}
 _WRITE_SUFFIX = {".csv": "csv", ".mcap": "mcap", ".bag": "bag", ".mat": "mat", ".log": "candump",
                  ".asc": "asc", ".blf": "blf", ".trc": "trc", "": "ros2"}
+
+
+def read_suffixes() -> tuple[str, ...]:
+    """File suffixes a reader is known for (``.csv``, ``.mcap``, ``.bag``, ...), sorted."""
+    return tuple(sorted(_READ_SUFFIX))
 
 
 def _load(target: str):

@@ -21,10 +21,10 @@ from typing import Iterable, Mapping
 
 import numpy as np
 
-from hydrolog.control.base import Sample
 from hydrolog.errors import ConfigError, LiveError
 from hydrolog.io.canmap import Route, load_dbc, routes_from_dbc, routes_from_map  # noqa: F401 - the one resolver
 from hydrolog.io.channelmap import channel_kind
+from hydrolog.step import Sample
 
 SENSOR_KINDS = ("q", "pa", "pb", "ps", "qref")
 

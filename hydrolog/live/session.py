@@ -14,9 +14,12 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 from hydrolog.errors import LiveError
+from hydrolog.io.channelmap import load_channel_map
 from hydrolog.live.adapter import CanCodec
 from hydrolog.live.config import LiveConfig, dbc_path
-from hydrolog.live.loop import LiveLoop, LiveResult
+from hydrolog.live.emulator import RigEmulator
+from hydrolog.live.loop import LiveLoop, LiveResult, StopRequested
+from hydrolog.metrics.segments import estimate_summary
 
 
 @contextlib.contextmanager
@@ -24,8 +27,6 @@ def stop_on_sigterm():
     """While inside, SIGTERM raises StopRequested (a KeyboardInterrupt) so the loop stops as on
     Ctrl-C; outside the main thread (where signals cannot be set) it does nothing."""
     import signal
-
-    from hydrolog.live.loop import StopRequested
 
     def handler(signum, frame):
         raise StopRequested("stopped by SIGTERM")
@@ -55,8 +56,6 @@ def make_codec(rig, config: LiveConfig, dbc=None, channel_map=None) -> CanCodec:
     """The CanCodec of ``dbc`` (a path or a recipes/dbc name; default the settings' DBC)."""
     cmap = None
     if channel_map is not None:
-        from hydrolog.io.channelmap import load_channel_map
-
         cmap = load_channel_map(channel_map)
         if dbc is None and cmap.dbc:
             dbc = cmap.dbc_path()
@@ -107,8 +106,6 @@ class EmulatedRun:
 
     def estimation(self) -> dict:
         """docs/design.md estimation figures per constant-load segment against the emulator's truth."""
-        from hydrolog.report.segments import estimate_summary
-
         f = self.live.to_frame()
         return estimate_summary(f["t"].to_numpy(), f["m_hat"].to_numpy(), f["m_lo"].to_numpy(),
                                 f["m_hi"].to_numpy(), self.m_true(), self.live.stats.get("events", ()))
@@ -133,8 +130,6 @@ def run_emulated(rig, scenario, controller, config: LiveConfig, codec: CanCodec,
     channel : virtual bus channel (default: a fresh unique one)
     live_bus : a bus to use on the live side instead of a new virtual one (fault tests)
     """
-    from hydrolog.live.emulator import RigEmulator
-
     duration = float(scenario.duration if duration is None else duration)
     lockstep = lockstep and not observe_only
     channel = channel or f"hydrolog-{uuid.uuid4().hex[:12]}"

@@ -1,7 +1,7 @@
 """Estimation studies on the simulated rig, worked as a user works on a real machine.
 
 Every study first runs one empty-arm calibration on the same physical rig (its own noise
-seed), identifies it with :func:`hydrolog.estimation.batch.calibrate` and writes
+seed), identifies it with :func:`hydrolog.estimation.calibrate.calibrate` and writes
 ``calibrated_rig.toml``; every payload run is then estimated with that rig file and, as a
 second column, with the nominal rig file.  With C2 (``controller = "diarc"``, the *_diarc.toml
 recipes) the estimator runs inside the controller, so each rig file gets its own closed-loop run
@@ -32,10 +32,18 @@ from pathlib import Path
 import numpy as np
 
 from hydrolog.errors import ConfigError
-from hydrolog.studies.runs import run_all
+from hydrolog.estimation import estimate_log, load_estimator_config
+from hydrolog.estimation.calibrate import calibrate, calibration_notes
+from hydrolog.io import read_log, write_log
+from hydrolog.io.atomic import write_text_atomic
+from hydrolog.metrics.segments import covered as in_interval
+from hydrolog.report.render import Section
+from hydrolog.rig import load_rig, rig_to_toml
+from hydrolog.sim import simulate
 from hydrolog.studies.output import (figure_estimate_errors, figure_payload_runs, recipe_value, series, table,
                                      write_study)
 from hydrolog.studies.output import fmt as _f
+from hydrolog.studies.runs import run_all
 
 # ---------------------------------------------------------------- recipe helpers
 
@@ -61,8 +69,6 @@ def _common(recipe):
 
 
 def _resolve_rig_path(name):
-    from hydrolog.rig import load_rig
-
     return load_rig(name).source
 
 
@@ -71,11 +77,6 @@ def _resolve_rig_path(name):
 
 def calibrate_job(c: dict, out_dir: str) -> dict:
     """Simulate the empty-arm run, calibrate, write ``calibrated_rig.toml``; returns a report."""
-    from hydrolog.estimation import load_estimator_config
-    from hydrolog.estimation.batch import calibrate, calibration_notes
-    from hydrolog.io.atomic import write_text_atomic
-    from hydrolog.rig import load_rig, rig_to_toml
-
     rig = load_rig(c["rig"])
     log = _simulate_cached({"scenario": c["calibration_scenario"], "rig": c["rig"], "controller": c["controller"],
                             "mass": 0.0, "duration": c["calibration_duration"], "rig_seed": c["rig_seed"],
@@ -100,9 +101,6 @@ def _simulate_cached(job: dict, nominal):
     """simulate() the job's run, or read it back from ``job['log_cache']`` (a folder) if an
     earlier study wrote it there (the recipe's ``log_cache`` key: re-estimating is then cheap)."""
     import hashlib
-
-    from hydrolog.io import read_log, write_log
-    from hydrolog.sim import simulate
 
     key = {k: job.get(k) for k in ("scenario", "rig", "controller", "mass", "load_schedule", "duration",
                                    "rig_seed", "seed")}
@@ -143,9 +141,6 @@ def run_job(job: dict) -> dict:
     Returns the per-rig segments, events, excitation, the settled samples of each segment
     (for pooled Table 3 statistics) and the estimate sampled at ``job['probe_times']``.
     """
-    from hydrolog.estimation import estimate_log, load_estimator_config
-    from hydrolog.rig import load_rig
-
     nominal = load_rig(job["rig"])
     closed = closed_loop(job)
     log = None if closed else _simulate_cached(job, nominal)
@@ -172,12 +167,12 @@ def run_job(job: dict) -> dict:
             k1 = int(np.searchsorted(res.t, s["t_start_s"] + COVERAGE_FROM_S - 1e-9))
             m = s.get("true_mass_kg")
             late.append(None if m is None or k1 >= i1 else {
-                "n": i1 - k1, "covered": int(np.sum((res.m_lo[k1:i1] <= m + 1e-12) & (m - 1e-12 <= res.m_hi[k1:i1])))})
+                "n": i1 - k1, "covered": int(np.sum(in_interval(res.m_lo[k1:i1], res.m_hi[k1:i1], m, tol=1e-12)))})
             if s["settled"]:
                 k0 = int(np.searchsorted(res.t, s["t_start_s"] + s["convergence_s"] - 1e-9))
                 settled.append({"m_hat": res.m_hat[k0:i1].tolist(),
-                                "covered": int(np.sum((res.m_lo[k0:i1] <= s["true_mass_kg"] + 1e-12)
-                                                      & (s["true_mass_kg"] - 1e-12 <= res.m_hi[k0:i1])))})
+                                "covered": int(np.sum(in_interval(res.m_lo[k0:i1], res.m_hi[k0:i1],
+                                                                  s["true_mass_kg"], tol=1e-12)))})
             else:
                 settled.append(None)
         probes = {}
@@ -359,8 +354,6 @@ def run_table3(recipe: dict, out: Path, jobs: int = 2, on_run=None) -> dict:
     results = run_all(run_job, jl, jobs, on_run)
     data = {"kind": "table3", "recipe": recipe.get("_source"), "scenario": scenario,
             "rig_seed": c["rig_seed"], "seeds": seeds, "calibration": cal, "rigs": {}}
-    from hydrolog.report.render import Section
-
     title = f"Table 3 on the simulated rig: {scenario}, {len(seeds)} noise seeds per payload"
     sections = [Section("Setup", text=f"Rig seed: {c['rig_seed'] if c['rig_seed'] is not None else 'the lab default'}; "
                         f"controller {c['controller']}; calibration run seed {c['calibration_seed']} -> "
@@ -451,8 +444,6 @@ def run_load_changes(recipe: dict, out: Path, jobs: int = 2, on_run=None) -> dic
     results = run_all(run_job, jl, jobs, on_run)
     data = {"kind": "load_changes", "recipe": recipe.get("_source"), "rig_seed": c["rig_seed"],
             "calibration": cal, "rigs": {}}
-    from hydrolog.report.render import Section
-
     title = f"Load changes on the simulated rig ({', '.join(scenarios)}; {len(seeds)} seeds)"
     sections = []
     headers = ["Scenario", "Seed", "t change s", "kg", "Detected after s", "Re-converged after s", "False alarms"]
@@ -508,8 +499,6 @@ def run_handling(recipe: dict, out: Path, jobs: int = 2, on_run=None) -> dict:
     results = run_all(run_job, jl, jobs, on_run)
     data = {"kind": "handling", "recipe": recipe.get("_source"), "rig_seed": c["rig_seed"],
             "calibration": cal, "probe_time_s": tp, "rigs": {}}
-    from hydrolog.report.render import Section
-
     title = f"Handling (Set 2) on the simulated rig: {scenario}"
     sections = []
     headers = ["Mass kg", "Seed", f"m_hat at {tp:g} s", "Error %", f"Max error % after {tp:g} s", "Final kg"]

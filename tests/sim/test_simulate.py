@@ -4,13 +4,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from hydrolog.control.base import Sample
 from hydrolog.control.pid import make_pid
 from hydrolog.errors import ConfigError
 from hydrolog.io import read_log, write_log
 from hydrolog.io.registry import WRITERS
 from hydrolog.sim import LAB_RIG_SEED, simulate
 from hydrolog.sim.scenario import load_scenario
+from hydrolog.step import Sample
 
 COLUMNS = (["t"] + [f"q{i}" for i in range(1, 5)] + [f"pa{i}" for i in range(1, 5)]
            + [f"pb{i}" for i in range(1, 5)] + ["ps"] + [f"u{i}" for i in range(1, 5)]
@@ -36,7 +36,7 @@ def test_log_has_the_canonical_columns_and_meta(p2p_5kg):
 
 
 def test_pid_follows_paper_p2p_without_stops_saturation_or_pump_overdemand(rig, p2p_5kg):
-    from hydrolog.report.tracking import log_tracking
+    from hydrolog.metrics.tracking import log_tracking
 
     d = p2p_5kg.meta.extra["plant"]
     assert max(d["end_stop_time_s"]) == 0.0 and min(d["min_stop_margin_m"]) > 0.01
