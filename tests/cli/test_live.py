@@ -205,7 +205,9 @@ def test_emulate_human_summary_lists_segments(scenario_file, tmp_path):
     assert f"record: {tmp_path / 'x.csv'}" in res.output
 
 
-def test_sim_rig_serves_a_live_loop(rig, codec, channel, scenario_file):
+def _sim_rig_against_a_live_loop(rig, codec, channel, scenario_file, max_samples):
+    """``sim-rig --lockstep`` for 1 s against a PID live loop (in a thread) that stops after
+    ``max_samples`` periods; returns (CLI result, the loop's result)."""
     from hydrolog.control import make_controller
     from hydrolog.live.config import load_live_config
     from hydrolog.live.loop import LiveLoop
@@ -213,12 +215,18 @@ def test_sim_rig_serves_a_live_loop(rig, codec, channel, scenario_file):
     bus = can.Bus(interface="virtual", channel=channel)
     loop = LiveLoop(bus, codec, rig, make_controller("pid", rig), load_live_config(), lockstep=True)
     box = {}
-    th = threading.Thread(target=lambda: box.setdefault("r", loop.run(max_samples=40)), daemon=True)
+    th = threading.Thread(target=lambda: box.setdefault("r", loop.run(max_samples=max_samples)),
+                          daemon=True)
     th.start()
     res = _invoke(["sim-rig", "--can", "--interface", "virtual", "--channel", channel, "--scenario",
                    str(scenario_file), "--duration", "1.0", "--lockstep"])
     th.join(10.0)
     bus.shutdown()
+    return res, box
+
+
+def test_sim_rig_serves_a_live_loop(rig, codec, channel, scenario_file):
+    res, box = _sim_rig_against_a_live_loop(rig, codec, channel, scenario_file, 40)
     assert res.exit_code == 0, res.output
     assert "stopped: done" in res.output and "periods: 40" in res.output
     assert "40 valve commands received" in res.output
@@ -226,18 +234,7 @@ def test_sim_rig_serves_a_live_loop(rig, codec, channel, scenario_file):
 
 
 def test_sim_rig_lockstep_whose_partner_falls_silent_exits_1(rig, codec, channel, scenario_file):
-    from hydrolog.control import make_controller
-    from hydrolog.live.config import load_live_config
-    from hydrolog.live.loop import LiveLoop
-
-    bus = can.Bus(interface="virtual", channel=channel)
-    loop = LiveLoop(bus, codec, rig, make_controller("pid", rig), load_live_config(), lockstep=True)
-    th = threading.Thread(target=lambda: loop.run(max_samples=10), daemon=True)  # stops after 10 periods
-    th.start()
-    res = _invoke(["sim-rig", "--can", "--interface", "virtual", "--channel", channel, "--scenario",
-                   str(scenario_file), "--duration", "1.0", "--lockstep"])
-    th.join(10.0)
-    bus.shutdown()
+    res, _ = _sim_rig_against_a_live_loop(rig, codec, channel, scenario_file, 10)  # partner stops after 10
     assert res.exit_code == 1, res.output
     assert "stopped: no valve command within" in res.output
     assert res.stderr.strip().splitlines()[-1].startswith("Error: the live side fell silent: no valve command")
