@@ -55,7 +55,7 @@ def test_an_installed_hydrolog_finds_the_same_folder_with_importlib_resources():
 def test_a_path_always_wins_and_a_missing_name_says_where_it_looked(tmp_path):
     p = _user_rig(tmp_path)
     assert load_rig(p).source == str(p)
-    with pytest.raises(ConfigError, match=r"nosuch: no such rig file \(not a file, nor a name in .*known: lab4dof"):
+    with pytest.raises(ConfigError, match=r"nosuch: no such rig file \(not a file, nor a name in .*known: .*lab4dof"):
         load_rig("nosuch")
     with pytest.raises(ConfigError, match=r"absent\.toml: no such rig file \(no such file\)"):
         load_rig(tmp_path / "absent.toml")

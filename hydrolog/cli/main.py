@@ -29,6 +29,7 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "calibrate": ("hydrolog.cli.calibrate", "calibrate", "Identify link masses, friction and offsets from an empty-arm log."),
     "study": ("hydrolog.cli.study", "study", "Run a paper experiment (recipes/studies/*.toml)."),
     "replay": ("hydrolog.cli.replay", "replay", "Open-loop replay: what a controller and the estimator would have done."),
+    "tune": ("hydrolog.cli.tune", "tune", "Derive DIARC (and PID) gains from a rig file, with how each was found."),
     "recipes": ("hydrolog.cli.recipes", "recipes", "List the known recipes and where each comes from; copy one out to edit."),
 }
 

@@ -35,7 +35,10 @@ The indirect part: theta_hat (payload, link masses, friction, offsets: ``rig.arm
 is the attribute of one :class:`hydrolog.estimation.PayloadEstimator` fed the same samples
 (with ``use_estimator = false``, the rig file's theta with no payload, behind the same
 :class:`hydrolog.step.Estimator` interface).
-C3 (section 4) is the same controller with theta_1 = m_t held at 0 in the control law.
+C3 (section 4, 5.2) is the same controller, gains, bounds and projection with theta_1 = m_t = 0:
+held at 0 in the control law, and (``c3_estimator = "paper"``, the default) in its estimator too, whose
+other parameters then adapt without the payload, as "theta_1 = 0 and other coefficients and the
+initial values of parameter estimation the same as C2" reads (docs/tuning.md).
 
 The controller sees only :class:`hydrolog.step.Sample`: velocities come from a
 deterministic alpha-beta-gamma tracker and the reference derivatives from a polynomial fit
@@ -58,8 +61,9 @@ import numpy as np
 
 from hydrolog import recipes
 from hydrolog.control.filters import FadingMemoryFilter, ReferenceDifferentiator
+from hydrolog.control.tuning import derive_diarc
 from hydrolog.errors import ConfigError, ControlError
-from hydrolog.estimation import PayloadEstimator
+from hydrolog.estimation import PayloadEstimator, load_estimator_config
 from hydrolog.model import hydraulics as hyd
 from hydrolog.model.kernel import THETA
 from hydrolog.rig import Rig, load_rig
@@ -106,11 +110,46 @@ class DiarcConfig:
     coulomb_velocity: float = 0.02
     fd_step: float = 1e-4
     use_estimator: bool = True
+    #: C3's indirect part. "paper" (section 5.2: "theta_1 = 0 and ... the initial values of parameter
+    #: estimation the same as C2"): the estimator runs with the payload held at its initial 0 (its
+    #: prior variance PAYLOAD_HELD_P0), so the other estimated parameters (friction) adapt without
+    #: it, as in the paper.  "joint": C2's estimator as it stands, the payload it finds dropped in
+    #: the control law only (what hydrolog's C3 was before; docs/tuning.md gives both figures).
+    c3_estimator: str = "paper"
     deadband_comp: float = 0.0
     deadband_width: float = 0.02
     start_seed: bool = True
     project_theta: bool = True
     source: str = ""
+    #: the rig (its ``name``) the file's gain sets were tuned on; "" for a set meant for any rig.
+    #: On another rig the controller derives its gains from that rig's file instead
+    #: (:func:`for_rig`, docs/tuning.md)
+    rig: str = ""
+
+    def with_derived(self, rig) -> "DiarcConfig":
+        """The same config with the gains and bounds derived from ``rig``'s file (gain set
+        ``derived``: hydrolog.control.tuning.derive_diarc, docs/tuning.md)."""
+        g = derive_diarc(rig, self.beta_min_ratio, self.theta_max_scale)
+        gains = DiarcGains(k1=g.k1, k2=g.k2, k3=g.k3, gamma1=g.gamma1, gamma2=g.gamma2)
+        sets = tuple((k, v) for k, v in self.sets if k != "derived") + (("derived", gains),)
+        return dataclasses.replace(self, gain_set="derived", gains=gains, sets=sets, d1_max=g.d1_max,
+                                   d2_max=g.d2_max, rig=rig.name)
+
+    def for_rig(self, rig, gain_set: str | None = None) -> "DiarcConfig":
+        """The config the controller runs on ``rig``.
+
+        ``gain_set`` named: that set (``derived`` without such a table in the file: derived from
+        ``rig``).  Otherwise the file's own set when the file names no rig or names this one
+        (``rig = "..."`` at its top, compared with the rig file's ``name``); on any other rig
+        the set derived from ``rig``'s file, since a hand-tuned set does not carry over.
+        """
+        if gain_set is not None:
+            if gain_set == "derived" and "derived" not in dict(self.sets):
+                return self.with_derived(rig)
+            return self.with_gain_set(gain_set)
+        if self.rig and self.rig != rig.name:
+            return self.with_derived(rig)
+        return self
 
     def with_gain_set(self, name: str) -> "DiarcConfig":
         """The same config with gain set ``name`` (``table1`` or ``retuned``)."""
@@ -149,6 +188,9 @@ def load_diarc_config(path=None) -> DiarcConfig:
     """
     data, p = recipes.read_toml(path if path is not None else "diarc", "controllers", "controller config")
     name = data.get("gains", "retuned")
+    tuned_on = data.get("rig", "")
+    if not isinstance(tuned_on, str):
+        raise ConfigError(f"{p}: 'rig' must be the name of the rig the gains were tuned on, got {tuned_on!r}")
     sets = []
     for key, tab in data.items():
         if isinstance(tab, dict) and key != "common":
@@ -181,11 +223,17 @@ def load_diarc_config(path=None) -> DiarcConfig:
             if isinstance(v, bool) or not isinstance(v, int) or v < 2:
                 raise ConfigError(f"{p}: 'common.reference_window' must be an integer >= 2")
             kw[k] = v
+        elif k == "c3_estimator":
+            if v not in ("paper", "joint"):
+                raise ConfigError(f"{p}: 'common.c3_estimator' must be \"paper\" or \"joint\", got {v!r}")
+            kw[k] = v
         elif k in ("use_estimator", "start_seed", "project_theta"):
             if not isinstance(v, bool):
                 raise ConfigError(f"{p}: 'common.{k}' must be true or false")
             kw[k] = v
-    cfg = DiarcConfig(gain_set=sets[0][0], gains=sets[0][1], sets=tuple(sets), source=str(p), **kw)
+    if "rig" in common:
+        raise ConfigError(f"{p}: 'rig' belongs at the top of the file, not in [common]")
+    cfg = DiarcConfig(gain_set=sets[0][0], gains=sets[0][1], sets=tuple(sets), source=str(p), rig=tuned_on, **kw)
     return cfg.with_gain_set(name) if isinstance(name, str) else cfg
 
 
@@ -347,8 +395,18 @@ def _fixed_theta_source(rig):
     return _Fixed()
 
 
-def _make_estimator(rig, use_estimator: bool) -> Estimator:
-    return PayloadEstimator(rig) if use_estimator else _fixed_theta_source(rig)
+#: kg^2: the payload's prior variance in C3's estimator with ``c3_estimator = "paper"``: the payload
+#: stays at its initial 0 (moves < 1e-3 kg) while RLS adapts the other parameters, i.e. theta_1 = 0
+#: in the estimation as well as in the control law (section 5.2, C3)
+PAYLOAD_HELD_P0 = 1e-8
+
+
+def _make_estimator(rig, use_estimator: bool, hold_payload: bool = False) -> Estimator:
+    if not use_estimator:
+        return _fixed_theta_source(rig)
+    if hold_payload:
+        return PayloadEstimator(rig, dataclasses.replace(load_estimator_config(), p0_mass=PAYLOAD_HELD_P0))
+    return PayloadEstimator(rig)
 
 
 class DiarcController:
@@ -392,7 +450,8 @@ class DiarcController:
         self.kq = np.array([j.valve.kq for j in rig.joints])
         self.u_max = np.array([j.valve.u_max for j in rig.joints])
         self.leak_max = (1.0 + config.theta_max_scale) * self.acts.leakage
-        self.estimator = estimator if estimator is not None else _make_estimator(rig, config.use_estimator)
+        self.estimator = estimator if estimator is not None else _make_estimator(
+            rig, config.use_estimator, hold_payload=not payload and config.c3_estimator == "paper")
         self.reset()
 
     # ------------------------------------------------------------ protocol
@@ -519,8 +578,6 @@ def _build(rig, payload: bool, options: dict) -> DiarcController:
     if config is None or isinstance(config, (str, Path)):
         config = load_diarc_config(config)
     gain_set = opts.pop("gains", None)
-    if gain_set is not None:
-        config = config.with_gain_set(gain_set)
     estimator = opts.pop("estimator", None)
     model_rig = opts.pop("model_rig", None)
     if model_rig is not None:
@@ -528,6 +585,7 @@ def _build(rig, payload: bool, options: dict) -> DiarcController:
         # loop keeps the sample time of the rig it runs on
         mr = model_rig if isinstance(model_rig, Rig) else load_rig(model_rig)
         rig = mr.replace(sample_time=rig.sample_time)
+    config = config.for_rig(rig, gain_set)  # the file's set on its own rig, else derived (docs/tuning.md)
     gain_over = {k: tuple(float(x) for x in np.broadcast_to(np.asarray(opts.pop(k), float), (N,)))
                  for k in _VEC if k in opts}
     if gain_over:
@@ -550,7 +608,8 @@ def _build(rig, payload: bool, options: dict) -> DiarcController:
 def make_diarc(rig, **options) -> DiarcController:
     """C2: DIARC with payload compensation.
 
-    Options: ``config`` (DiarcConfig or TOML path), ``gains`` (gain set name), ``estimator``
+    Options: ``config`` (DiarcConfig or TOML path), ``gains`` (gain set name; ``derived``: from the
+    rig file; by default the file's own set on the rig it names, derived on any other), ``estimator``
     (an object with the PayloadEstimator attributes), ``model_rig`` (a rig file, e.g. the
     calibrated one from ``hydrolog calibrate``, for the model and the estimator), the gains
     ``k1 .. gamma2`` and any DiarcConfig field.

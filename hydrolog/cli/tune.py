@@ -1,0 +1,43 @@
+"""``hydrolog tune RIG [-o diarc.toml]``: DIARC (and C1) gains derived from a rig file."""
+
+from __future__ import annotations
+
+import click
+
+from hydrolog.cli.options import json_option, output_option
+
+
+@click.command()
+@click.argument("rig_file", metavar="RIG")
+@output_option("Write the controller config (a diarc.toml) here instead of stdout.", kind="file",
+               metavar="FILE")
+@json_option("Print the derived gains and how each was found as one JSON object.")
+def tune(rig_file, output, as_json):
+    """Derive DIARC's k1, k2, k3, gamma1, gamma2, d1_max and d2_max (and C1's PID gains, as
+    comments) for RIG (a rig file or a name in recipes/rigs) from its sample time, valves, and
+    each joint's inertia and hydraulic natural frequency over its workspace and payload range
+    (docs/tuning.md).  Each number carries a comment saying how it was derived."""
+    from hydrolog.cli.common import echo_json, rig_option_value
+    from hydrolog.cli.options import check_output
+    from hydrolog.control.diarc import DEFAULT_CONFIG
+    from hydrolog.control.tuning import derive_diarc, derive_pid, tuned_config_toml
+    from hydrolog.recipes import read_toml
+
+    rig = rig_option_value(rig_file)
+    check_output(output, [p for p in (rig.source, DEFAULT_CONFIG) if p], kind="file")
+    common, _ = read_toml(DEFAULT_CONFIG, "controllers", "controller config")
+    text = tuned_config_toml(rig, dict(common.get("common", {})))
+    if output:
+        from hydrolog.io.atomic import write_text_atomic
+
+        write_text_atomic(output, text)
+    if as_json:
+        g, p = derive_diarc(rig), derive_pid(rig)
+        echo_json({"rig": rig.name, "output": output,
+                   "diarc": {k: list(getattr(g, k)) for k in ("k1", "k2", "k3", "gamma1", "gamma2", "d1_max", "d2_max")},
+                   "pid": {k: list(getattr(p, k)) for k in ("kp", "ki", "kd", "kff", "i_max")},
+                   "why": {**g.why, **{f"pid.{k}": v for k, v in p.why.items()}}})
+    elif output:
+        click.echo(f"{output}: DIARC gains for rig {rig.name} (docs/tuning.md)")
+    else:
+        click.echo(text, nl=False)
