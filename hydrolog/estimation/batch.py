@@ -66,18 +66,31 @@ def _vif_sub(H, cols) -> float:
     return float(Hs[0, 0] * Hi[0, 0])
 
 
-def excitation_report(y, Phi, learnt, est) -> dict:
+#: rows moved per step when excitation_report builds its rows in place
+_CHUNK = 4096
+
+
+def excitation_report(y, Phi, learnt, est, overwrite: bool = False) -> dict:
     """How well the log excites the payload against what is estimated, over the learnt samples.
 
     ``payload_excitation`` = 1 / VIF of the payload column against the other estimated columns
     (weighted rows, whole log).  Also the VIF if constant offsets were estimated too and if
-    everything of eq. 6 were, and a sentence for the user.
+    everything of eq. 6 were, and a sentence for the user.  ``overwrite``: Phi (N, 4, 17) may
+    be overwritten (the weighted learnt rows are built in its first rows instead of a copy).
     """
     mask = np.asarray(learnt, bool)
     if mask.sum() < 20:
         return {"payload_excitation": 0.0, "vif": None, "vif_with_offsets": None, "vif_all": None,
                 "message": "too few usable samples to judge the excitation"}
-    A = Phi[mask] * est.w[None, :, None]  # (K, 4, 17)
+    if overwrite:
+        idx = np.nonzero(mask)[0]
+        for a in range(0, len(idx), _CHUNK):  # forward: row idx[j] >= j is read before it is written
+            b = min(a + _CHUNK, len(idx))
+            Phi[a:b] = Phi[idx[a:b]]
+        A = Phi[:len(idx)]
+        A *= est.w[None, :, None]  # (K, 4, 17)
+    else:
+        A = Phi[mask] * est.w[None, :, None]  # (K, 4, 17)
     H = np.einsum("kin,kim->nm", A, A)  # the weighted normal matrix of all 17 columns
     E = [int(i) for i in est.E]
     v = _vif_sub(H, E)

@@ -914,17 +914,17 @@ def estimate_log(log, rig, config: EstimatorConfig | None = None, vectorised: bo
         "theta_final": {nm: float(v) for nm, v in zip(est.param_names, out["theta"][-1])},
     })
     if vec:
-        ex = excitation_report(out["y"], out["Phi"], out["learnt"], est)
+        y, Phi = out["y"], out["Phi"]
+    else:
+        y, Phi = log_regressors(est, t, qe, pa, pb)[:2]
+    fit = model_fit(est, t, qe, y, Phi, out["theta"], out["learnt"], est.events)
+    if vec:  # last: without keep_regressor it builds its rows in Phi's memory
+        ex = excitation_report(y, Phi, out["learnt"], est, overwrite=not keep_regressor)
         stats["excitation"] = ex["payload_excitation"]
         stats["excitation_detail"] = ex
     else:
         stats["excitation"] = float(out["excitation"][-1])
     stats["events"] = list(est.events)
-    if vec:
-        y, Phi = out["y"], out["Phi"]
-    else:
-        y, Phi = log_regressors(est, t, qe, pa, pb)[:2]
-    fit = model_fit(est, t, qe, y, Phi, out["theta"], out["learnt"], est.events)
     stats["model_fit"] = fit or None
     verdict, findings = judge(plaus, stats, fit, rig)
     stats["verdict"] = verdict

@@ -39,7 +39,11 @@ def noise_gain(sigmas, ts: float, n: int = 4000) -> float:
     return float(np.sum(x**2))
 
 
-def fit_allowance(est, q, PhiX=None) -> np.ndarray:
+#: samples per step of the tolerance sum in fit_allowance (bounds its temporaries)
+_CHUNK = 4096
+
+
+def fit_allowance(est, q, Phi=None, rows=None) -> np.ndarray:
     """What each joint's filtered torque residual may be (RMS, N m, shape (4,)) on a rig that
     its file describes.
 
@@ -48,8 +52,10 @@ def fit_allowance(est, q, PhiX=None) -> np.ndarray:
     friction model's own inexactness, estimated or not); and, for an uncalibrated file, the
     tolerances of the parameters taken from it (link masses, offsets) through their columns.
 
-    q : (K, 4) rad of the samples judged; PhiX : (K, 4, nX) their unweighted fixed columns
-    (None: every parameter but the geometry was identified from this log, as in calibration).
+    q : (K, 4) rad of the samples judged; Phi : (N, 4, 17) the unweighted regressor of the log
+    and rows : (K,) the indices of the samples judged in it, whose fixed columns ``est.X`` are
+    used (None: every parameter but the geometry was identified from this log, as in
+    calibration).
     """
     rig = est.rig
     s = rig.sensors
@@ -62,8 +68,15 @@ def fit_allowance(est, q, PhiX=None) -> np.ndarray:
     var = (arm * sig_p) ** 2 * gain
     fc = np.array([j.friction.coulomb for j in rig.joints])
     var = var + (rig.tolerances.friction * fc) ** 2
-    if PhiX is not None and PhiX.shape[-1] and est.tol_X.any():
-        var = var + np.mean(np.sum((PhiX * est.tol_X) ** 2, axis=-1), axis=0) / 3.0
+    if Phi is not None and len(est.X) and est.tol_X.any():
+        rows = np.asarray(rows)
+        cols = (np.arange(Phi.shape[1])[:, None], np.asarray(est.X)[None, :])
+        pw = np.empty((len(rows), Phi.shape[1]))  # sum_i (Phi_X,i h_i)^2 per sample and joint
+        for a in range(0, len(rows), _CHUNK):  # a bounded number of rows at a time
+            sq = Phi[(rows[a:a + _CHUNK, None, None],) + cols] * est.tol_X
+            sq *= sq
+            pw[a:a + _CHUNK] = np.sum(sq, axis=-1)
+        var = var + np.mean(pw, axis=0) / 3.0
     return np.sqrt(var)
 
 
@@ -89,7 +102,7 @@ def model_fit(est, t, q, y, Phi, theta, use, events) -> dict:
         r[a:b] = y[a:b] - Phi[a:b] @ th
     r = r[use]
     rms = np.sqrt(np.nanmean(r**2, axis=0))
-    return fit_figures(rms, fit_allowance(est, q[use], Phi[use][:, :, est.X]))
+    return fit_figures(rms, fit_allowance(est, q[use], Phi, np.nonzero(use)[0]))
 
 
 def fit_figures(rms, allow) -> dict:

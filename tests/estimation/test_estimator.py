@@ -209,3 +209,15 @@ def test_compiled_block_loop_equals_plain_python():
     for a, b in zip(compiled["events"], plain["events"]):
         assert a["t"] == b["t"]
         np.testing.assert_allclose(a["residual_kg"], b["residual_kg"], rtol=1e-9)
+
+
+def test_figures_do_not_depend_on_keeping_the_regressor(rig):
+    """Without keep_regressor the excitation report builds its rows in Phi's memory and the
+    model fit sums its tolerance term in chunks: every figure equals the kept-regressor run."""
+    log = _gappy(synth_log(rig, 0.0, duration=24, seed=3, load_schedule=[(12.0, 5.0)]))
+    kept = estimate_log(log, rig, keep_regressor=True)
+    lean = estimate_log(log, rig)
+    assert kept.Phi is not None and np.isfinite(kept.Phi[kept.learnt]).all()  # not overwritten
+    for key in ("excitation", "excitation_detail", "model_fit"):
+        assert lean.stats[key] == kept.stats[key]
+    assert lean.stats["excitation_detail"]["vif"] is not None and lean.stats["model_fit"]

@@ -198,3 +198,20 @@ def test_calibrate_refuses_a_log_in_the_wrong_unit(tmp_path):
     out = tmp_path / "cal.toml"
     r = CliRunner().invoke(cli, ["calibrate", str(p), "-o", str(out)])
     assert r.exit_code == 1 and 'unit = "ms"' in r.output and not out.exists(), r.output
+
+
+def test_tolerance_allowance_is_chunk_independent(rig, monkeypatch):
+    """fit_allowance sums the fixed columns' tolerance term a bounded number of rows at a
+    time: the chunk size changes nothing."""
+    import hydrolog.estimation.verdict as verdict
+    from hydrolog.estimation import PayloadEstimator
+
+    est = PayloadEstimator(rig)
+    rng = np.random.default_rng(3)
+    Phi = rng.normal(size=(300, 4, 17))
+    rows = np.sort(rng.choice(300, 250, replace=False))
+    q = rng.uniform(-0.5, 0.5, (250, 4))
+    whole = verdict.fit_allowance(est, q, Phi, rows)
+    monkeypatch.setattr(verdict, "_CHUNK", 7)
+    np.testing.assert_array_equal(verdict.fit_allowance(est, q, Phi, rows), whole)
+    assert (whole > verdict.fit_allowance(est, q)).all()  # the tolerances add to the allowance
