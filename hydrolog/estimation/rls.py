@@ -134,8 +134,9 @@ _project_box_c = jit(_project_box_loop)
 
 
 def _rls_step(theta, P, phi, y, lam, P_bar, lo, hi):
-    """:func:`rls_update` in place on ``theta`` (n,) and ``P`` (n, n), the same arithmetic in
-    the same order, compiled by :func:`hydrolog.compiled.jit` (plain Python without numba).
+    """:func:`rls_update` in place on ``theta`` (n,) and ``P`` (n, n), compiled by
+    :func:`hydrolog.compiled.jit` (plain Python without numba): the same forgetting, bound
+    and projection, the measurement update row by row (equal to the block form to rounding).
 
     ``P_bar``, ``lo``, ``hi`` of shape (0,) mean "none".  Returns the a priori residual (m,).
     """
@@ -152,18 +153,37 @@ def _rls_step(theta, P, phi, y, lam, P_bar, lo, hi):
             for i in range(n):
                 for j in range(n):
                     P[i, j] = P[i, j] * (d[i] * d[j])
-    phiT = np.ascontiguousarray(phi.T)
-    PhT = np.dot(P, phiT)  # (n, m)
-    S = np.dot(phi, PhT)
-    for i in range(S.shape[0]):
-        S[i, i] += 1.0
-    K = np.linalg.solve(S, np.ascontiguousarray(PhT.T)).T  # (n, m), S symmetric
-    e = y - np.dot(phi, theta)
-    theta += np.dot(np.ascontiguousarray(K), e)  # eq. 35
-    Pn = P - np.dot(np.ascontiguousarray(K), np.ascontiguousarray(PhT.T))  # eq. 34
+    m = phi.shape[0]
+    e = np.empty(m)
+    for r in range(m):  # the a priori residual, against the estimate before the update
+        acc = 0.0
+        for c in range(n):
+            acc += phi[r, c] * theta[c]
+        e[r] = y[r] - acc
+    # the m rows one at a time: with unit noise per row, m scalar updates without forgetting
+    # between them are exactly the block update of rls_update (S = I + phi P phi^T), at
+    # O(m n^2) instead of an m x m solve
+    Pp = np.empty(n)
+    for r in range(m):
+        s = 1.0
+        er = y[r]
+        for i in range(n):
+            acc = 0.0
+            for c in range(n):
+                acc += P[i, c] * phi[r, c]
+            Pp[i] = acc  # P phi_r^T
+            s += phi[r, i] * acc  # 1 + phi_r P phi_r^T (eq. 34's normalisation)
+            er -= phi[r, i] * theta[i]
+        g = er / s
+        for i in range(n):
+            theta[i] += Pp[i] * g  # eq. 35
+            for c in range(n):
+                P[i, c] -= Pp[i] * Pp[c] / s  # eq. 34
     for i in range(n):
-        for j in range(n):
-            P[i, j] = 0.5 * (Pn[i, j] + Pn[j, i])
+        for j in range(i + 1, n):
+            v = 0.5 * (P[i, j] + P[j, i])
+            P[i, j] = v
+            P[j, i] = v
     if lo.shape[0] != 0:
         _project_box_c(theta, P, lo, hi)
     return e
