@@ -267,13 +267,16 @@ def _learn_blocks(k, yE, PhiE, g, PhiX, dts, lams, theta, P, P0, bound, lo, hi, 
         for j in range(a0, a1):
             gs += g[j]
         sc[0] = lam0 * sc[0] + gs
+        acc = np.zeros((n, nx))  # this block's cross information, summed over (j, i) in order
+        for j in range(a0, a1):
+            for i in range(m):
+                for r in range(n):
+                    pe = PhiE[j, i, r]
+                    for c in range(nx):
+                        acc[r, c] += pe * PhiX[j, i, c]
         for r in range(n):
             for c in range(nx):
-                acc = 0.0
-                for j in range(a0, a1):
-                    for i in range(m):
-                        acc += PhiE[j, i, r] * PhiX[j, i, c]
-                SX[r, c] = SX[r, c] * lam_b + acc
+                SX[r, c] = SX[r, c] * lam_b + acc[r, c]
         P00 = P[0, 0]
         var = st[5] * st[0] * P00 / (1.0 + lams[a1 - 1])
         m_hat = theta[0]
