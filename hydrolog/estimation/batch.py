@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from hydrolog.compiled import jit
 from hydrolog.errors import EstimationError
 from hydrolog.model.kernel import THETA
 
@@ -66,32 +67,53 @@ def _vif_sub(H, cols) -> float:
     return float(Hs[0, 0] * Hi[0, 0])
 
 
-#: rows moved per step when excitation_report builds its rows in place
-_CHUNK = 4096
+def _normal_matrix(Phi, use, w, H):
+    """H += sum over the samples k with use[k] of A_k^T A_k, A_k = diag(w) Phi_k (plain loops,
+    compiled as :data:`normal_matrix`).
+
+    Phi : (K, m, n); use : (K,) bool; w : (m,) row weights; H : (n, n), updated in place.
+    Sample by sample, joint by joint, in order, so that a log fed piece by piece sums exactly
+    as it would at once; the regressor's zeros (friction and offsets are diagonal) are skipped,
+    which changes no sum.
+    """
+    K, m, n = Phi.shape
+    nz = np.empty(n, np.int64)
+    val = np.empty(n)
+    for k in range(K):
+        if not use[k]:
+            continue
+        for i in range(m):
+            cnt = 0
+            for c in range(n):
+                v = Phi[k, i, c] * w[i]
+                if v != 0.0:
+                    nz[cnt] = c
+                    val[cnt] = v
+                    cnt += 1
+            for a in range(cnt):
+                va = val[a]
+                ra = nz[a]
+                for b in range(a, cnt):
+                    H[ra, nz[b]] += va * val[b]
+    for r in range(n):  # the lower triangle from the upper
+        for c in range(r):
+            H[r, c] = H[c, r]
 
 
-def excitation_report(y, Phi, learnt, est, overwrite: bool = False) -> dict:
+normal_matrix = jit(_normal_matrix)
+
+
+def excitation_report(H, count: int, est) -> dict:
     """How well the log excites the payload against what is estimated, over the learnt samples.
 
     ``payload_excitation`` = 1 / VIF of the payload column against the other estimated columns
     (weighted rows, whole log).  Also the VIF if constant offsets were estimated too and if
-    everything of eq. 6 were, and a sentence for the user.  ``overwrite``: Phi (N, 4, 17) may
-    be overwritten (the weighted learnt rows are built in its first rows instead of a copy).
+    everything of eq. 6 were, and a sentence for the user.  H : (17, 17) the weighted normal
+    matrix of the learnt samples (:func:`normal_matrix`); count : how many they are.
     """
-    mask = np.asarray(learnt, bool)
-    if mask.sum() < 20:
+    if count < 20:
         return {"payload_excitation": 0.0, "vif": None, "vif_with_offsets": None, "vif_all": None,
                 "message": "too few usable samples to judge the excitation"}
-    if overwrite:
-        idx = np.nonzero(mask)[0]
-        for a in range(0, len(idx), _CHUNK):  # forward: row idx[j] >= j is read before it is written
-            b = min(a + _CHUNK, len(idx))
-            Phi[a:b] = Phi[idx[a:b]]
-        A = Phi[:len(idx)]
-        A *= est.w[None, :, None]  # (K, 4, 17)
-    else:
-        A = Phi[mask] * est.w[None, :, None]  # (K, 4, 17)
-    H = np.einsum("kin,kim->nm", A, A)  # the weighted normal matrix of all 17 columns
     E = [int(i) for i in est.E]
     v = _vif_sub(H, E)
     v2 = _vif_sub(H, sorted(set(E) | set(THETA.indices("off"))))

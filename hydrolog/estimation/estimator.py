@@ -52,10 +52,10 @@ import pandas as pd
 
 from hydrolog.compiled import jit
 from hydrolog.errors import EstimationError
-from hydrolog.estimation.batch import excitation_report
+from hydrolog.estimation.batch import excitation_report, normal_matrix
 from hydrolog.estimation.config import ESTIMATE_SETS, EstimatorConfig, load_estimator_config
 from hydrolog.estimation.detect import LoadChangeDetector, detect_scalar_c
-from hydrolog.estimation.filters import FirstOrderFilter, foh_coeffs, lowpass_array
+from hydrolog.estimation.filters import FirstOrderFilter, foh_coeffs, lowpass_piece, rest_state
 from hydrolog.estimation.regressor import BodyTerms
 from hydrolog.estimation.rls import NO_BOUND, RLS, rls_step as rls_step_c
 from hydrolog.estimation.verdict import judge, model_fit
@@ -614,8 +614,6 @@ class EstimationResult:
     stats: dict[str, Any]
     log: Any
     param_names: tuple[str, ...]
-    y: np.ndarray | None = field(default=None, repr=False)
-    Phi: np.ndarray | None = field(default=None, repr=False)
     learnt: np.ndarray | None = field(default=None, repr=False)
 
     # the ``estimate --json`` figures by name (``hydrolog.EstimateResult`` is this class)
@@ -714,20 +712,6 @@ def snap_steps(dt, ts: float):
     return np.where(np.abs(np.asarray(dt, float) - ts) <= 1e-9 * ts, ts, dt)
 
 
-def _lowpass_run(x, sigma, dts):
-    """1/(sigma s+1) over one run, from rest on x[0]; uniform (snapped) steps use lfilter."""
-    if len(x) == 1:
-        return x.copy()
-    if np.all(dts == dts[0]):
-        return lowpass_array(x, sigma, float(dts[0]))
-    y = np.empty_like(x)
-    y[0] = x[0]
-    for k in range(1, len(x)):
-        a, b0, b1 = foh_coeffs(sigma, float(dts[k - 1]))
-        y[k] = a * y[k - 1] + b0 * x[k - 1] + b1 * x[k]
-    return y
-
-
 def _runs(est: PayloadEstimator, t, good):
     """(start, stop) index pairs of the runs of good, evenly spaced samples."""
     N = len(t)
@@ -744,61 +728,176 @@ def _runs(est: PayloadEstimator, t, good):
     return [(int(i), int(j)) for i, j in zip(starts, ends)]
 
 
+class _RunFilter:
+    """1/(sigma s+1) over one run of samples fed piece by piece, from rest on its first sample.
+
+    sigma : s; dts : (n - 1,) the run's (snapped) steps.  Uniform steps go through
+    scipy.signal.lfilter with the state carried from piece to piece, other runs through the
+    exact step per sample; either way the pieces give the numbers of the whole run at once.
+    """
+
+    def __init__(self, sigma: float, dts):
+        self.sigma = sigma
+        self.dts = dts
+        self.uniform = len(dts) > 0 and bool(np.all(dts == dts[0]))
+        self.coeffs = foh_coeffs(sigma, float(dts[0])) if self.uniform else None
+        self.state = None  # lfilter's zf, or (y, x) of the last sample
+
+    def __call__(self, x, k0: int):
+        """Filter the run's samples k0..k0 + len(x) - 1 (x : (n, ...))."""
+        if self.uniform:
+            zi = rest_state(self.coeffs, x[0]) if self.state is None else self.state
+            y, self.state = lowpass_piece(x, self.coeffs, zi)
+            return y
+        y = np.empty_like(x)
+        yp, xp = (x[0], x[0]) if self.state is None else self.state
+        for n in range(len(x)):
+            k = k0 + n
+            if k == 0:
+                y[n] = x[0]
+            else:
+                a, b0, b1 = foh_coeffs(self.sigma, float(self.dts[k - 1]))
+                y[n] = a * yp + b0 * xp + b1 * x[n]  # eq. 31, exact FOH step
+            yp, xp = y[n], x[n]
+        self.state = (yp, xp)
+        return y
+
+
+def good_samples(t, q, pa, pb):
+    """(N,) bool: t, q, pa and pb all finite."""
+    return (np.isfinite(t) & np.all(np.isfinite(q), 1) & np.all(np.isfinite(pa), 1)
+            & np.all(np.isfinite(pb), 1))
+
+
+#: samples per piece of the log path: bounds what the regressor holds at once (about 1.5 kB a
+#: sample: channels, filtered channels, Phi) whatever the log's length
+_PIECE = 8192
+
+
+def run_pieces(est: PayloadEstimator, t, q, pa, pb, i: int, j: int, size: int | None = None):
+    """Filtered torque and regressor of the run of good samples i..j-1, a piece at a time.
+
+    Yields (a, b, y, Phi, learnable) for consecutive pieces a..b-1 of at most ``size``
+    samples: y (b - a, 4) N m, Phi (b - a, 4, 17), learnable (b - a,) bool (past the
+    warm-up; never the run's first sample).  The filters start at rest on the run's first
+    sample and carry their state across pieces, the Coulomb sign its held value, so the
+    numbers do not depend on ``size``.
+    """
+    cfg = est.cfg
+    size = _PIECE if size is None else int(size)
+    dts = snap_steps(np.diff(t[i:j]), est.ts)
+    fv = _RunFilter(cfg.sigma_v, dts)
+    fx = _RunFilter(cfg.sigma, dts)
+    s_held = None
+    for a in range(i, j, size):
+        b = min(a + size, j)
+        qq = q[a:b]
+        tau = est.acts.torque(qq, pa[a:b], pb[a:b])  # eq. 2
+        qtv = fv(np.hstack([qq, tau]), a - i)
+        qd = (qq - qtv[:, :4]) / cfg.sigma_v  # velocity: s/(sigma_v s+1)[q] = d/dt q_v
+        learnable = t[a:b] - t[i] >= cfg.warmup - 1e-12
+        if a == i:
+            qd[0] = 0.0
+            learnable[0] = False
+        x = raw_channels(qtv[:, :4], qd, qtv[:, 4:], est.bt, cfg.coulomb_eps, cfg.coulomb_hold, s_held)
+        s_held = x[-1, 44:48].copy()
+        xf = fx(x, a - i)
+        y, Phi = filtered_regressor(x, xf, cfg.sigma)
+        yield a, b, y, Phi, learnable
+
+
+def log_pieces(est: PayloadEstimator, t, q, pa, pb, good=None, size: int | None = None):
+    """:func:`run_pieces` of every run of good samples in turn (the log path's one pass)."""
+    good = good_samples(t, q, pa, pb) if good is None else good
+    for i, j in _runs(est, t, good):
+        yield from run_pieces(est, t, q, pa, pb, i, j, size)
+
+
 def log_regressors(est: PayloadEstimator, t, q, pa, pb):
-    """Filtered torque and regressor of every sample, computed per run at once.
+    """Filtered torque and regressor of every sample, held whole (calibration, tests; the
+    estimate itself goes piece by piece, :func:`run_vectorised`).
 
     Returns y : (N, 4) N m, Phi : (N, 4, 17), good : (N,) bool, start : (N,) bool (a run
     starts here: filters restart at rest), learnable : (N,) bool (past the warm-up).
     Rows that are not good hold NaN.
     """
-    cfg = est.cfg
     N = len(t)
-    good = (np.isfinite(t) & np.all(np.isfinite(q), 1) & np.all(np.isfinite(pa), 1)
-            & np.all(np.isfinite(pb), 1))
-    y = np.empty((N, 4))
-    Phi = np.empty((N, 4, THETA.size))
-    y[~good] = np.nan
-    Phi[~good] = np.nan
+    good = good_samples(t, q, pa, pb)
+    y = np.full((N, 4), np.nan)
+    Phi = np.full((N, 4, THETA.size), np.nan)
     start = np.zeros(N, bool)
     learnable = np.zeros(N, bool)
     for i, j in _runs(est, t, good):
-        tt = t[i:j]
-        dts = snap_steps(np.diff(tt), est.ts)
-        qq = q[i:j]
-        tau = est.acts.torque(qq, pa[i:j], pb[i:j])  # eq. 2
-        qtv = _lowpass_run(np.hstack([qq, tau]), cfg.sigma_v, dts)
-        qd = (qq - qtv[:, :4]) / cfg.sigma_v  # velocity: s/(sigma_v s+1)[q] = d/dt q_v
-        qd[0] = 0.0
-        x = raw_channels(qtv[:, :4], qd, qtv[:, 4:], est.bt, cfg.coulomb_eps, cfg.coulomb_hold)
-        xf = _lowpass_run(x, cfg.sigma, dts)
-        y[i:j], Phi[i:j] = filtered_regressor(x, xf, cfg.sigma)
         start[i] = True
-        learnable[i + 1:j] = tt[1:] - tt[0] >= cfg.warmup - 1e-12
+        for a, b, ya, Pa, la in run_pieces(est, t, q, pa, pb, i, j):
+            y[a:b], Phi[a:b], learnable[a:b] = ya, Pa, la
     return y, Phi, good, start, learnable
 
 
-#: blocks learnt per call of the compiled loop: bounds the weighted rows held at once
+#: blocks learnt per call of the compiled loop at most (a piece holds fewer)
 _CHUNK_BLOCKS = 512
 
 
-def run_vectorised(est: PayloadEstimator, t, q, pa, pb, keep_regressor=False):
+class _Blocks:
+    """Learnable samples of one run gathered into whole RLS blocks across pieces."""
+
+    def __init__(self, est, out, changed):
+        self.est, self.out, self.changed = est, out, changed
+        self.idx = np.zeros(0, np.int64)
+        self.y = np.zeros((0, 4))
+        self.Phi = np.zeros((0, 4, THETA.size))
+
+    def add(self, t, idx, y, Phi):
+        """Learn from every whole block of the waiting samples plus these (idx : (n,) indices
+        into t, y (n, 4), Phi (n, 4, 17)); the rest waits for the next piece."""
+        est, out = self.est, self.out
+        k = est._k
+        if len(self.idx):
+            idx = np.concatenate([self.idx, idx])
+            y = np.concatenate([self.y, y])
+            Phi = np.concatenate([self.Phi, Phi])
+        full = len(idx) // k * k
+        nE = len(est.E)
+        for c0 in range(0, full, k * _CHUNK_BLOCKS):
+            c1 = min(c0 + k * _CHUNK_BLOCKS, full)
+            ii = idx[c0:c1]
+            dts = snap_steps(t[ii] - t[ii - 1], est.ts)
+            res, _ = est._learn_rows(t[ii], dts, *est.rows(y[c0:c1], Phi[c0:c1]), k=k)
+            ends = ii[k - 1::k]
+            out["m_hat"][ends] = res[:, 0]
+            out["m_lo"][ends] = res[:, 1]
+            out["m_hi"][ends] = res[:, 2]
+            out["excitation"][ends] = res[:, 3]
+            th = np.repeat(est.theta_hat[None], len(ends), 0)
+            th[:, est.E] = res[:, 4:4 + nE]
+            out["theta"][ends] = th
+            self.changed[ends] = True
+        self.idx, self.y, self.Phi = idx[full:], y[full:], Phi[full:]
+
+    def leave(self, t):
+        """At the run's end: a partial block waits for the next restart or the end, as per sample."""
+        dts = snap_steps(t[self.idx] - t[self.idx - 1], self.est.ts)
+        self.est._buf = [(float(t[m]), float(dts[n]), self.y[n], self.Phi[n]) for n, m in enumerate(self.idx)]
+
+
+def run_vectorised(est: PayloadEstimator, t, q, pa, pb, size: int | None = None):
     """The same trace as :func:`run_per_sample`: filters and regressors computed per run of
-    good samples at once (scipy.signal.lfilter), RLS stepping per block of samples."""
+    good samples, a piece of at most ``size`` samples at a time (:func:`run_pieces`), RLS
+    stepping per block of samples.  Besides the trace, ``out["normal"]`` is the weighted
+    normal matrix of all 17 columns over the learnt samples (:func:`batch.normal_matrix`)."""
     N = len(t)
     out = _alloc(N, est.param_names)
-    y, Phi, good, start, learnable = log_regressors(est, t, q, pa, pb)
+    good = good_samples(t, q, pa, pb)
     for key in ("m_hat", "m_lo", "m_hi", "theta", "excitation"):
         out[key][:] = np.nan
-    out["learnt"][:] = learnable
+    learnt = out["learnt"]
     changed = np.zeros(N, bool)
+    H = np.zeros((THETA.size, THETA.size))
 
     def rec(i):
-        _record(out, i, est, bool(learnable[i]))
+        _record(out, i, est, bool(learnt[i]))
         changed[i] = True
 
-    k = est._k
-    chunk = k * _CHUNK_BLOCKS
-    nE = len(est.E)
     prev_end = 0
     for i, j in _runs(est, t, good):
         bad = np.arange(prev_end, i)
@@ -812,24 +911,14 @@ def run_vectorised(est: PayloadEstimator, t, q, pa, pb, keep_regressor=False):
         est._restart(ti, None if est._t_prev is None else ti - est._t_prev)
         est._buf_event = None
         rec(i)
-        lrn = np.nonzero(learnable[i:j])[0] + i
-        if len(lrn):
-            dts = snap_steps(t[lrn] - t[lrn - 1], est.ts)
-            full = len(lrn) // k * k
-            for c0 in range(0, full, chunk):  # whole blocks, a bounded number at a time
-                idx = lrn[c0:min(c0 + chunk, full)]
-                res, _ = est._learn_rows(t[idx], dts[c0:c0 + len(idx)], *est.rows(y[idx], Phi[idx]), k=k)
-                ends = idx[k - 1::k]
-                out["m_hat"][ends] = res[:, 0]
-                out["m_lo"][ends] = res[:, 1]
-                out["m_hi"][ends] = res[:, 2]
-                out["excitation"][ends] = res[:, 3]
-                th = np.repeat(est.theta_hat[None], len(ends), 0)
-                th[:, est.E] = res[:, 4:4 + nE]
-                out["theta"][ends] = th
-                changed[ends] = True
-            if full < len(lrn):  # a partial block waits for the next restart or the end, as per sample
-                est._buf = [(float(t[m]), float(dts[full + n]), y[m], Phi[m]) for n, m in enumerate(lrn[full:])]
+        blocks = _Blocks(est, out, changed)
+        for a, b, y, Phi, lrn in run_pieces(est, t, q, pa, pb, i, j, size):
+            learnt[a:b] = lrn
+            if lrn.any():
+                normal_matrix(Phi, lrn, est.w, H)
+                blocks.add(t, np.nonzero(lrn)[0] + a, y[lrn], Phi[lrn])
+        if len(blocks.idx):
+            blocks.leave(t)
         est._t_prev = float(t[j - 1])
         est._t_seen = float(t[j - 1])
         est._just_started = False
@@ -848,9 +937,8 @@ def run_vectorised(est: PayloadEstimator, t, q, pa, pb, keep_regressor=False):
         a[:] = np.where((idx >= 0).reshape((-1,) + (1,) * (a.ndim - 1)), a[np.maximum(idx, 0)],
                         est.theta0 if key == "theta" else init[key])
     if N:
-        _record(out, N - 1, est, bool(learnable[N - 1]))
-    if keep_regressor:
-        out["y"], out["Phi"] = y, Phi
+        _record(out, N - 1, est, bool(learnt[N - 1]))
+    out["normal"] = H
     return out
 
 
@@ -865,8 +953,8 @@ def withheld(stats: dict) -> None:
                 seg[k] = None
 
 
-def estimate_log(log, rig, config: EstimatorConfig | None = None, vectorised: bool | None = None,
-                 keep_regressor: bool = False) -> EstimationResult:
+def estimate_log(log, rig, config: EstimatorConfig | None = None,
+                 vectorised: bool | None = None) -> EstimationResult:
     """Run the payload estimator over a whole log and compute the docs/design.md figures.
 
     Parameters
@@ -876,14 +964,17 @@ def estimate_log(log, rig, config: EstimatorConfig | None = None, vectorised: bo
     config : EstimatorConfig or None (default settings)
     vectorised : override ``config.vectorised``
 
+    Memory: the regressor is computed piece by piece (:func:`run_pieces`), twice (the
+    model fit judges each constant-load stretch with the parameters held at its end, known
+    after the first pass); what grows with the log is the per-sample trace only.
+
     Raises
     ------
     LogReadError naming the missing channels; EstimationError for a log it cannot use.
     """
     t, q, pa, pb = log_arrays(log)
     plaus = check_log(log, rig)  # before estimating: implausible samples are left out
-    finite = np.isfinite(t) & np.all(np.isfinite(q), 1) & np.all(np.isfinite(pa), 1) & np.all(np.isfinite(pb), 1)
-    rejected = int(np.sum(plaus.bad & finite))
+    rejected = int(np.sum(plaus.bad & good_samples(t, q, pa, pb)))
     qe = q
     if plaus.bad.any():
         qe = q.copy()
@@ -892,7 +983,7 @@ def estimate_log(log, rig, config: EstimatorConfig | None = None, vectorised: bo
     vec = est.cfg.vectorised if vectorised is None else vectorised
     t0 = time.perf_counter()
     if vec:
-        out = run_vectorised(est, t, qe, pa, pb, keep_regressor=True)
+        out = run_vectorised(est, t, qe, pa, pb)
     else:
         out = run_per_sample(est, t, qe, pa, pb)
     wall = max(time.perf_counter() - t0, 1e-9)
@@ -916,13 +1007,9 @@ def estimate_log(log, rig, config: EstimatorConfig | None = None, vectorised: bo
         "ci95_tolerance_kg": est.ci_tol_kg,
         "theta_final": {nm: float(v) for nm, v in zip(est.param_names, out["theta"][-1])},
     })
-    if vec:
-        y, Phi = out["y"], out["Phi"]
-    else:
-        y, Phi = log_regressors(est, t, qe, pa, pb)[:2]
-    fit = model_fit(est, t, qe, y, Phi, out["theta"], out["learnt"], est.events)
-    if vec:  # last: without keep_regressor it builds its rows in Phi's memory
-        ex = excitation_report(y, Phi, out["learnt"], est, overwrite=not keep_regressor)
+    fit = model_fit(est, t, qe, log_pieces(est, t, qe, pa, pb), out["theta"], out["learnt"], est.events)
+    if vec:  # over the whole log (the per-sample path reports its own, per sample)
+        ex = excitation_report(out["normal"], int(np.sum(out["learnt"])), est)
         stats["excitation"] = ex["payload_excitation"]
         stats["excitation_detail"] = ex
     else:
@@ -937,7 +1024,4 @@ def estimate_log(log, rig, config: EstimatorConfig | None = None, vectorised: bo
     stats["findings"] = [f.to_dict() for f in findings]
     return EstimationResult(t=t, m_hat=out["m_hat"], m_lo=out["m_lo"], m_hi=out["m_hi"],
                             theta=out["theta"], excitation=out["excitation"], events=list(est.events),
-                            stats=stats, log=log, param_names=est.param_names,
-                            y=out.get("y") if keep_regressor else None,
-                            Phi=out.get("Phi") if keep_regressor else None,
-                            learnt=out["learnt"])
+                            stats=stats, log=log, param_names=est.param_names, learnt=out["learnt"])

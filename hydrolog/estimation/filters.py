@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from hydrolog.compiled import HAVE_NUMBA, jit
+
 
 def foh_coeffs(sigma: float, h: float) -> tuple[float, float, float]:
     """(a, b0, b1) of the exact first-order-hold discretisation of 1/(sigma s + 1).
@@ -41,15 +43,57 @@ def lowpass_array(x, sigma: float, h: float, x0=None):
     Starts at rest on ``x0`` (default ``x[0]``): the same numbers as repeated
     :func:`lowpass_step` from ``xf = x[0]``.
     """
-    from scipy.signal import lfilter  # ~1 s of import: only the offline path needs it
-
     x = np.asarray(x, float)
-    a, b0, b1 = foh_coeffs(sigma, h)
     x0 = x[0] if x0 is None else np.asarray(x0, float)
-    # y[k] - a y[k-1] = b1 x[k] + b0 x[k-1]; steady state on x0: zi = (1 - b1) x0 ... from lfiltic
-    zi = (a * x0 + b0 * x0)[None]  # state of direct form II transposed for y[-1] = x[-1] = x0
-    y, _ = lfilter([b1, b0], [1.0, -a], x, axis=0, zi=zi)
-    return y
+    return lowpass_piece(x, foh_coeffs(sigma, h), rest_state(foh_coeffs(sigma, h), x0))[0]
+
+
+def rest_state(coeffs, x0):
+    """The state of :func:`lowpass_piece` at rest on ``x0`` (shape (...)): y[-1] = x[-1] = x0."""
+    a, b0, _ = coeffs
+    x0 = np.asarray(x0, float)
+    return (a * x0 + b0 * x0)[None]  # direct form II transposed, as scipy.signal.lfiltic gives
+
+
+def _lowpass_loop(x, a, b0, b1, z, y):
+    """scipy.signal.lfilter([b1, b0], [1, -a]) along axis 0 of x (n, m), state z (m,) updated
+    in place, output into y (n, m): its direct form II transposed with its order of operations,
+    so the numbers are lfilter's (plain loops, compiled as :data:`lowpass_loop`)."""
+    n, m = x.shape
+    na = -a
+    for k in range(n):
+        for c in range(m):
+            xk = x[k, c]
+            yk = z[c] + b1 * xk
+            z[c] = xk * b0 - yk * na
+            y[k, c] = yk
+
+
+lowpass_loop = jit(_lowpass_loop)
+
+
+def lowpass_piece(x, coeffs, zi):
+    """One piece of a signal through 1/(sigma s+1) at a uniform step: (y, zf).
+
+    x : (n, ...) along axis 0; coeffs : (a, b0, b1) of :func:`foh_coeffs`; zi : (1, ...) the
+    state after the previous piece (:func:`rest_state` to start).  Feeding a signal piece by
+    piece, each with the last piece's ``zf``, gives the numbers of the whole signal at once.
+    Compiled (:data:`lowpass_loop`) when numba imports, else scipy.signal.lfilter (the same
+    arithmetic; scipy.signal costs about 1 s and 55 MB to import).
+    """
+    a, b0, b1 = coeffs
+    x = np.asarray(x, float)
+    if not HAVE_NUMBA:
+        from scipy.signal import lfilter
+
+        # y[k] - a y[k-1] = b1 x[k] + b0 x[k-1]
+        return lfilter([b1, b0], [1.0, -a], x, axis=0, zi=zi)
+    shape = x.shape
+    x2 = np.ascontiguousarray(x).reshape(shape[0], -1)
+    z = np.array(zi, float).reshape(-1)
+    y = np.empty_like(x2)
+    lowpass_loop(x2, float(a), float(b0), float(b1), z, y)
+    return y.reshape(shape), z.reshape((1,) + shape[1:])
 
 
 class FirstOrderFilter:

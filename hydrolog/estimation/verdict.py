@@ -39,11 +39,7 @@ def noise_gain(sigmas, ts: float, n: int = 4000) -> float:
     return float(np.sum(x**2))
 
 
-#: samples per step of the tolerance sum in fit_allowance (bounds its temporaries)
-_CHUNK = 4096
-
-
-def fit_allowance(est, q, Phi=None, rows=None) -> np.ndarray:
+def fit_allowance(est, q=None, *, mu_ms=None, tol_ms=None) -> np.ndarray:
     """What each joint's filtered torque residual may be (RMS, N m, shape (4,)) on a rig that
     its file describes.
 
@@ -52,57 +48,84 @@ def fit_allowance(est, q, Phi=None, rows=None) -> np.ndarray:
     friction model's own inexactness, estimated or not); and, for an uncalibrated file, the
     tolerances of the parameters taken from it (link masses, offsets) through their columns.
 
-    q : (K, 4) rad of the samples judged; Phi : (N, 4, 17) the unweighted regressor of the log
-    and rows : (K,) the indices of the samples judged in it, whose fixed columns ``est.X`` are
-    used (None: every parameter but the geometry was identified from this log, as in
-    calibration).
+    q : (K, 4) rad of the samples judged, or mu_ms : (4,) the mean of mu(q)^2 over them (m^2);
+    tol_ms : (4,) the mean over them of ``sum_i (Phi_X,i h_i)^2`` (N^2 m^2, :func:`tolerance_sq`;
+    None: every parameter but the geometry was identified from this log, as in calibration).
     """
     rig = est.rig
     s = rig.sensors
     acts = est.acts
     lsb = s.pressure_max / 2.0**s.pressure_bits
     sig_p = math.sqrt(s.pressure_noise**2 + lsb**2 / 12.0)
-    mu = acts.mu(q)  # (K, 4), elementwise over the leading axis
-    arm = np.sqrt(np.mean(mu**2, axis=0)) * np.sqrt(acts.area_a**2 + acts.area_b**2)
+    if mu_ms is None:
+        mu_ms = np.mean(acts.mu(q) ** 2, axis=0)  # (K, 4), elementwise over the leading axis
+    arm = np.sqrt(mu_ms) * np.sqrt(acts.area_a**2 + acts.area_b**2)
     gain = noise_gain((est.cfg.sigma_v, est.cfg.sigma), est.ts)
     var = (arm * sig_p) ** 2 * gain
     fc = np.array([j.friction.coulomb for j in rig.joints])
     var = var + (rig.tolerances.friction * fc) ** 2
-    if Phi is not None and len(est.X) and est.tol_X.any():
-        rows = np.asarray(rows)
-        cols = (np.arange(Phi.shape[1])[:, None], np.asarray(est.X)[None, :])
-        pw = np.empty((len(rows), Phi.shape[1]))  # sum_i (Phi_X,i h_i)^2 per sample and joint
-        for a in range(0, len(rows), _CHUNK):  # a bounded number of rows at a time
-            sq = Phi[(rows[a:a + _CHUNK, None, None],) + cols] * est.tol_X
-            sq *= sq
-            pw[a:a + _CHUNK] = np.sum(sq, axis=-1)
-        var = var + np.mean(pw, axis=0) / 3.0
+    if tol_ms is not None:
+        var = var + tol_ms / 3.0  # uniform within +-h
     return np.sqrt(var)
 
 
-def model_fit(est, t, q, y, Phi, theta, use, events) -> dict:
+def has_tolerances(est) -> bool:
+    """Whether a parameter taken from the rig file has a tolerance (not after calibration)."""
+    return bool(len(est.X) and est.tol_X.any())
+
+
+def tolerance_sq(est, Phi) -> np.ndarray | None:
+    """``sum_i (Phi_X,i h_i)^2`` per sample and joint, shape (K, 4) (N^2 m^2), from the
+    unweighted regressor Phi (K, 4, 17) and the fixed parameters' half-widths ``est.tol_X``;
+    None when nothing fixed has a tolerance (a calibrated rig file)."""
+    if not has_tolerances(est):
+        return None
+    sq = Phi[:, :, est.X] * est.tol_X
+    sq *= sq
+    return np.sum(sq, axis=-1)
+
+
+def model_fit(est, t, q, pieces, theta, use, events) -> dict:
     """Torque residual per joint against its allowance.
 
     Each constant-load stretch (between load-change events) is judged with the parameters
     the estimator held at its end; samples are those RLS learnt from (``use``).
 
-    t : (N,) s; q : (N, 4) rad; y : (N, 4) N m filtered torque; Phi : (N, 4, 17); theta : (N, 17);
-    use : (N,) bool; events : dicts with ``t``.  Returns residual_rms_Nm, allowance_rms_Nm,
-    ratio (4 lists), worst_joint (1-based) and fits (bool), or {} with too few samples.
+    t : (N,) s; q : (N, 4) rad; pieces : the log's filtered torque and regressor piece by
+    piece, (a, b, y (b - a, 4) N m, Phi (b - a, 4, 17), ...) for samples a..b-1
+    (:func:`hydrolog.estimation.estimator.log_pieces`; samples in no piece are not judged);
+    theta : (N, 17); use : (N,) bool; events : dicts with ``t``.  Returns residual_rms_Nm,
+    allowance_rms_Nm, ratio (4 lists), worst_joint (1-based) and fits (bool), or {} with too
+    few samples.
     """
-    use = np.asarray(use, bool) & np.all(np.isfinite(y), 1)
-    if use.sum() < 20:
-        return {}
-    cuts = [0] + [int(np.searchsorted(t, float(e["t"]))) for e in events] + [len(t)]
-    r = np.full(y.shape, np.nan)
-    for a, b in zip(cuts[:-1], cuts[1:]):
-        if b <= a:
+    N = len(t)
+    cuts = np.array([0] + [int(np.searchsorted(t, float(e["t"]))) for e in events] + [N])
+    ss = np.zeros(4)  # residual sum of squares
+    nr = np.zeros(4)  # finite residuals
+    mu2 = np.zeros(4)
+    tol = np.zeros(4)
+    n = 0
+    for a, b, y, Phi, *_ in pieces:
+        u = np.asarray(use[a:b], bool) & np.all(np.isfinite(y), 1)
+        if not u.any():
             continue
-        th = theta[b - 1]
-        r[a:b] = y[a:b] - Phi[a:b] @ th
-    r = r[use]
-    rms = np.sqrt(np.nanmean(r**2, axis=0))
-    return fit_figures(rms, fit_allowance(est, q[use], Phi, np.nonzero(use)[0]))
+        # stretch s holds samples cuts[s]..cuts[s+1]-1 and is judged with theta[cuts[s+1] - 1]
+        stretch = np.searchsorted(cuts, np.arange(a, b), side="right") - 1
+        for sg in np.unique(stretch[u]):
+            m = u & (stretch == sg)
+            r = y[m] - Phi[m] @ theta[cuts[sg + 1] - 1]
+            ss += np.nansum(r**2, axis=0)
+            nr += np.sum(np.isfinite(r), axis=0)
+        n += int(u.sum())
+        mu2 += np.sum(est.acts.mu(q[a:b][u]) ** 2, axis=0)
+        sq = tolerance_sq(est, Phi[u])
+        if sq is not None:
+            tol += np.sum(sq, axis=0)
+    if n < 20:
+        return {}
+    rms = np.sqrt(ss / nr)
+    tol_ms = tol / n if has_tolerances(est) else None
+    return fit_figures(rms, fit_allowance(est, mu_ms=mu2 / n, tol_ms=tol_ms))
 
 
 def fit_figures(rms, allow) -> dict:

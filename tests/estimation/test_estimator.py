@@ -17,7 +17,8 @@ from hydrolog.compiled import HAVE_NUMBA
 from hydrolog.errors import LogReadError
 from hydrolog.estimation import EstimatorConfig, PayloadEstimator, estimate_log
 from hydrolog.estimation.batch import batch_ls
-from hydrolog.estimation.estimator import run_vectorised
+import hydrolog.estimation.estimator as estimator
+from hydrolog.estimation.estimator import log_regressors, run_vectorised
 from hydrolog.io import read_log, write_log
 from hydrolog.io.log import Log
 
@@ -98,9 +99,12 @@ def _rls_vs_batch(rig, p0, block):
     est = PayloadEstimator(rig, cfg)
     est.rls.lo[:] = -np.inf  # lift the bounds, so that both solve the same problem
     est.rls.hi[:] = np.inf
-    out = run_vectorised(est, log.t, log.block("q"), log.block("pa"), log.block("pb"), keep_regressor=True)
+    arrays = (log.t, log.block("q"), log.block("pa"), log.block("pb"))
+    y, Phi, _, _, learnable = log_regressors(est, *arrays)
+    out = run_vectorised(est, *arrays)
     m = out["learnt"]
-    y, Phi = out["y"][m], out["Phi"][m]
+    assert (m == learnable).all()
+    y, Phi = y[m], Phi[m]
     yE = (y - np.einsum("kij,j->ki", Phi[:, :, est.X], est.theta_rig[est.X])) * est.w
     A = Phi[:, :, est.E] * est.w[None, :, None]
     th_prior, _, _ = batch_ls(A, yE, theta0=est.theta0[est.E], P0=est.rls.P0)
@@ -211,13 +215,32 @@ def test_compiled_block_loop_equals_plain_python():
         np.testing.assert_allclose(a["residual_kg"], b["residual_kg"], rtol=1e-9)
 
 
-def test_figures_do_not_depend_on_keeping_the_regressor(rig):
-    """Without keep_regressor the excitation report builds its rows in Phi's memory and the
-    model fit sums its tolerance term in chunks: every figure equals the kept-regressor run."""
+def _same_estimate(a, b, rtol_fit=0.0):
+    for key in ("m_hat", "m_lo", "m_hi", "theta", "excitation", "learnt"):
+        np.testing.assert_array_equal(getattr(a, key), getattr(b, key))
+    assert a.events == b.events
+    for key in ("excitation", "excitation_detail", "segments", "verdict", "warnings"):
+        assert a.stats[key] == b.stats[key], key
+    for key in ("residual_rms_Nm", "allowance_rms_Nm"):
+        np.testing.assert_allclose(a.stats["model_fit"][key], b.stats["model_fit"][key], rtol=rtol_fit)
+
+
+@pytest.mark.parametrize("jitter", [False, True])
+def test_figures_do_not_depend_on_the_piece_size(rig, monkeypatch, jitter):
+    """estimate_log computes the regressor a piece at a time (filters, Coulomb sign and RLS
+    blocks carried across pieces): pieces of 37 samples give the estimate of pieces longer
+    than the log, figures included (the model fit's sums to rounding)."""
     log = _gappy(synth_log(rig, 0.0, duration=24, seed=3, load_schedule=[(12.0, 5.0)]))
-    kept = estimate_log(log, rig, keep_regressor=True)
-    lean = estimate_log(log, rig)
-    assert kept.Phi is not None and np.isfinite(kept.Phi[kept.learnt]).all()  # not overwritten
-    for key in ("excitation", "excitation_detail", "model_fit"):
-        assert lean.stats[key] == kept.stats[key]
-    assert lean.stats["excitation_detail"]["vif"] is not None and lean.stats["model_fit"]
+    if jitter:  # steps that are not uniform take the per-sample filter step
+        fr = log.frame.copy()
+        fr["t"] = fr["t"] + np.r_[0.0, np.random.default_rng(0).uniform(-0.004, 0.004, len(fr) - 1)]
+        log = Log(fr, log.meta)
+    whole = estimate_log(log, rig)
+    monkeypatch.setattr(estimator, "_PIECE", 37)
+    monkeypatch.setattr(estimator, "_CHUNK_BLOCKS", 3)
+    pieces = estimate_log(log, rig)
+    assert len(pieces.events) >= 1 and pieces.stats["model_fit"]
+    _same_estimate(whole, pieces, rtol_fit=1e-12)
+    y, Phi, good, _, learnable = log_regressors(estimator.PayloadEstimator(rig), log.t, log.block("q"),
+                                                log.block("pa"), log.block("pb"))
+    assert (learnable == pieces.learnt).all() and np.isnan(y[~good]).all() and np.isfinite(Phi[good]).all()

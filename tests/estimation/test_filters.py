@@ -57,3 +57,23 @@ def test_derivative_filter_gives_the_velocity_of_a_ramp():
 def test_filter_rejects_a_non_positive_time_constant():
     with pytest.raises(ValueError, match="sigma must be positive"):
         FirstOrderFilter(0.0)
+
+
+def test_pieces_with_carried_state_give_lfilter_on_the_whole_signal():
+    """lowpass_piece (compiled when numba imports) fed in pieces equals scipy's lfilter on the
+    whole signal bit for bit: the log path filters a piece at a time."""
+    from scipy.signal import lfilter
+
+    from hydrolog.estimation.filters import lowpass_piece, rest_state
+
+    rng = np.random.default_rng(1)
+    x = rng.normal(size=(1000, 2, 3)) * 100
+    c = foh_coeffs(0.05, 0.025)
+    zi = rest_state(c, x[0])
+    ref, zf = lfilter([c[2], c[1]], [1.0, -c[0]], x, axis=0, zi=zi)
+    parts, z = [], zi
+    for a, b in ((0, 1), (1, 400), (400, 1000)):
+        y, z = lowpass_piece(x[a:b], c, z)
+        parts.append(y)
+    np.testing.assert_array_equal(np.concatenate(parts), ref)
+    np.testing.assert_array_equal(z, zf)

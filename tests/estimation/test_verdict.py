@@ -200,18 +200,19 @@ def test_calibrate_refuses_a_log_in_the_wrong_unit(tmp_path):
     assert r.exit_code == 1 and 'unit = "ms"' in r.output and not out.exists(), r.output
 
 
-def test_tolerance_allowance_is_chunk_independent(rig, monkeypatch):
-    """fit_allowance sums the fixed columns' tolerance term a bounded number of rows at a
-    time: the chunk size changes nothing."""
+def test_tolerances_add_to_the_allowance(rig):
+    """The fixed parameters' tolerance term (tolerance_sq) widens every joint's allowance;
+    mu's mean square or the angles give the same allowance."""
     import hydrolog.estimation.verdict as verdict
     from hydrolog.estimation import PayloadEstimator
 
     est = PayloadEstimator(rig)
     rng = np.random.default_rng(3)
-    Phi = rng.normal(size=(300, 4, 17))
-    rows = np.sort(rng.choice(300, 250, replace=False))
+    Phi = rng.normal(size=(250, 4, 17))
     q = rng.uniform(-0.5, 0.5, (250, 4))
-    whole = verdict.fit_allowance(est, q, Phi, rows)
-    monkeypatch.setattr(verdict, "_CHUNK", 7)
-    np.testing.assert_array_equal(verdict.fit_allowance(est, q, Phi, rows), whole)
-    assert (whole > verdict.fit_allowance(est, q)).all()  # the tolerances add to the allowance
+    sq = verdict.tolerance_sq(est, Phi)
+    np.testing.assert_allclose(sq, np.sum((Phi[:, :, est.X] * est.tol_X) ** 2, -1), rtol=1e-15)
+    mu_ms = np.mean(est.acts.mu(q) ** 2, axis=0)
+    plain = verdict.fit_allowance(est, q)
+    np.testing.assert_array_equal(verdict.fit_allowance(est, mu_ms=mu_ms), plain)
+    assert (verdict.fit_allowance(est, q, tol_ms=sq.mean(0)) > plain).all()
