@@ -10,7 +10,8 @@ import click
 
 from hydrolog.cli.common import echo_json, rig_option_value
 from hydrolog.cli.options import (Finite, bus_options, check_output, check_payload, controller_option, duration_option,
-                                  json_option, load_options, map_option, output_option, rig_option, rig_seed_option, seed_option)
+                                  gains_controller_options, gains_options, json_option, load_options, map_option,
+                                  output_option, rig_option, rig_seed_option, seed_option)
 
 
 def _output_path(output: str) -> Path:
@@ -24,6 +25,7 @@ def _output_path(output: str) -> Path:
 @bus_options
 @map_option("Channel map naming the DBC signals (default: signal names).")
 @controller_option()
+@gains_options
 @rig_option()
 @click.option("--observe-only", is_flag=True, help="Estimate only: send no frame at all.")
 @click.option("--lockstep", is_flag=True,
@@ -41,7 +43,8 @@ def _output_path(output: str) -> Path:
                    "(default: --rig; give it when --rig is a calibrated file).")
 @output_option("Record everything received and sent (MCAP unless the suffix says).", metavar="LOG")
 @json_option("Print the run's figures as JSON.")
-def live(use_can, interface, channel, bitrate, dbc, channel_map, controller, rig_file, settings, observe_only,
+def live(use_can, interface, channel, bitrate, dbc, channel_map, controller, gains_file, force_gains, rig_file,
+         settings, observe_only,
          lockstep, duration, rate_limit, scenario, load_mass, load_schedule, rig_seed, seed, plant_rig, output,
          as_json):
     """Run the controller and the payload estimator live on the rig's CAN bus.
@@ -61,6 +64,7 @@ def live(use_can, interface, channel, bitrate, dbc, channel_map, controller, rig
         raise click.UsageError("live mode needs --can (the rig's CAN bus is the one transport)")
     rig = rig_option_value(rig_file)
     plant = rig_option_value(plant_rig) if plant_rig else rig
+    options = gains_controller_options(gains_file, rig, controller, force_gains)
     if scenario is not None:
         from hydrolog.sim import load_scenario
         from hydrolog.sim.budget import check_fits
@@ -75,13 +79,13 @@ def live(use_can, interface, channel, bitrate, dbc, channel_map, controller, rig
 
         check_fits(duration, rig.sample_time)  # the run is recorded in memory
     if output:
-        check_output(_output_path(output), [rig_file, plant_rig, settings, dbc, channel_map, scenario])
+        check_output(_output_path(output), [rig_file, plant_rig, settings, dbc, channel_map, scenario, gains_file])
     config = load_live_config(settings)
     if rate_limit is not None:
         config = dataclasses.replace(config, safety=dataclasses.replace(config.safety, rate_limit=rate_limit))
     config = validate_config(config, "--rate-limit")
     codec = make_codec(rig, config, dbc=dbc, channel_map=channel_map)
-    ctrl = None if observe_only else make_controller(controller, rig)
+    ctrl = None if observe_only else make_controller(controller, rig, **options)
 
     status = None
     if sys.stderr.isatty() and not as_json:

@@ -105,6 +105,29 @@ def controller_option(from_log: bool = False):
                         show_default=True, help="Controller driving the valves.")
 
 
+def gains_options(f):
+    """``--gains FILE`` (a DIARC gains file, ``hydrolog tune -o``) -> ``gains_file``, and
+    ``--force-gains`` -> ``force_gains`` (take a file written for another rig).  Turned into
+    controller options by :func:`gains_controller_options`."""
+    f = click.option("--force-gains", "force_gains", is_flag=True,
+                     help="Use --gains FILE even though it names another rig (its `rig = ...`).")(f)
+    return click.option("--gains", "gains_file", default=None, metavar="FILE", type=click.Path(dir_okay=False),
+                        help="DIARC gains file from `hydrolog tune -o` (C2 and C3; default: the rig's "
+                             "own set, derived from the rig file where none was hand-tuned).")(f)
+
+
+def gains_controller_options(gains_file, rig, controller: str, force: bool = False) -> dict:
+    """The controller options of ``--gains FILE`` for ``rig`` ({} without it); a file for another
+    rig, or ``--gains`` with ``pid``, is a ConfigError (one Error line, exit 1)."""
+    if gains_file is None:
+        if force:
+            raise click.UsageError("--force-gains needs --gains FILE")
+        return {}
+    from hydrolog.control.gainsfile import gains_file_options
+
+    return gains_file_options(gains_file, rig, controller, force)
+
+
 def output_option(help: str, required: bool = False, kind: str = "log", metavar: str | None = None):
     """``-o/--output``: a log (-> ``output``; a ROS 2 bag is a folder), one plain file
     (``kind="file"`` -> ``output``) or a folder the command fills (``kind="folder"`` ->

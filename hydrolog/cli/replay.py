@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import click
 
-from hydrolog.cli.options import (check_output, controller_option, json_option, map_option, output_option,
-                                  rig_option)
+from hydrolog.cli.options import (check_output, controller_option, gains_controller_options, gains_options, json_option,
+                                  map_option, output_option, rig_option)
 
 
 def render_replay(source, result, output=None) -> str:
@@ -46,12 +46,13 @@ def render_replay(source, result, output=None) -> str:
 @click.command()
 @click.argument("log_path", metavar="LOG", type=click.Path(dir_okay=True))
 @controller_option(from_log=True)
+@gains_options
 @rig_option()
 @map_option()
 @output_option("Write the trace (input columns + ucmd1..4 + the estimator's); suffix picks the format.",
                metavar="TRACE")
 @json_option()
-def replay(log_path, controller, rig_file, channel_map, output, as_json):
+def replay(log_path, controller, gains_file, force_gains, rig_file, channel_map, output, as_json):
     """Open-loop replay of LOG: recompute, sample by sample, what the controller would have
     commanded (ucmd) and what the payload estimator would have estimated; report the tracking
     of the recorded motion, commanded against recorded valve voltage, and the estimate."""
@@ -61,10 +62,12 @@ def replay(log_path, controller, rig_file, channel_map, output, as_json):
     from hydrolog.replay import replay_log
     from hydrolog.rig import load_rig
 
-    check_output(output, [log_path, rig_file, channel_map])
+    check_output(output, [log_path, rig_file, channel_map, gains_file])
     rig = load_rig(rig_file)
     log = read_log(log_path, channel_map=channel_map)
-    result = replay_log(log, rig, controller=controller_for(log.meta.extra, controller))
+    name = controller_for(log.meta.extra, controller)
+    options = gains_controller_options(gains_file, rig, name, force_gains)
+    result = replay_log(log, rig, controller=name, controller_options=options)
     written = str(write_log(result.trace, output)) if output else None
     if as_json:
         echo_json({"log": str(log_path), "output": written, **result.stats})

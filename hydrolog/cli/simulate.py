@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import click
 
-from hydrolog.cli.options import (check_output, check_payload, controller_option, duration_option, json_option,
-                                  load_options, output_option, rig_option, rig_seed_option, seed_option)
+from hydrolog.cli.options import (check_output, check_payload, controller_option, duration_option, gains_controller_options,
+                                  gains_options, json_option, load_options, output_option, rig_option, rig_seed_option,
+                                  seed_option)
 
 
 def render_simulation(path, log, tracking) -> str:
@@ -34,6 +35,7 @@ def render_simulation(path, log, tracking) -> str:
 @click.argument("scenario", metavar="SCENARIO")
 @rig_option()
 @controller_option()
+@gains_options
 @load_options()
 @duration_option()
 @rig_seed_option()
@@ -42,8 +44,8 @@ def render_simulation(path, log, tracking) -> str:
 @output_option("Log to write; its suffix picks the format (.csv, .mcap, ...; none: a ROS 2 bag folder).",
                required=True)
 @json_option("Print the run's figures as one JSON object.")
-def simulate(scenario, rig_file, controller, load_mass, load_schedule, duration, rig_seed, seed, ideal,
-             output, as_json):
+def simulate(scenario, rig_file, controller, gains_file, force_gains, load_mass, load_schedule, duration, rig_seed,
+             seed, ideal, output, as_json):
     """Run SCENARIO (a file or a name in recipes/scenarios: paper_p2p, handling, load_steps,
     load_switch, paper_sim) in closed loop on the simulated rig and write the log to OUT."""
     from hydrolog.cli.common import echo_json
@@ -55,10 +57,11 @@ def simulate(scenario, rig_file, controller, load_mass, load_schedule, duration,
 
     rig = load_rig(rig_file)
     check_payload(rig, load_mass, load_schedule)
-    check_output(output, [scenario, rig_file])
+    options = gains_controller_options(gains_file, rig, controller, force_gains)
+    check_output(output, [scenario, rig_file, gains_file])
     with working("simulate", quiet=as_json):
         log = run(scenario, rig=rig, controller=controller, load_mass=load_mass, load_schedule=load_schedule,
-                  duration=duration, rig_seed=rig_seed, seed=seed, ideal=ideal)
+                  duration=duration, rig_seed=rig_seed, seed=seed, ideal=ideal, controller_options=options)
         path = write_log(log, output)
     tracking = log_tracking(log, rig)
     if as_json:
