@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hydrolog.compiled import jit
+from hydrolog.compiled import HAVE_NUMBA, jit
 from hydrolog.errors import EstimationError
 from hydrolog.model.kernel import THETA
 
@@ -100,7 +100,17 @@ def _normal_matrix(Phi, use, w, H):
             H[r, c] = H[c, r]
 
 
-normal_matrix = jit(_normal_matrix)
+_normal_matrix_c = jit(_normal_matrix)
+
+
+def normal_matrix(Phi, use, w, H) -> None:
+    """:func:`_normal_matrix` compiled; without numba numpy's einsum on the used rows (the
+    plain loops would take seconds an hour of log; the sum then differs in order only)."""
+    if HAVE_NUMBA:
+        _normal_matrix_c(Phi, use, w, H)
+    else:
+        A = Phi[use] * w[None, :, None]
+        H += np.einsum("kin,kim->nm", A, A)
 
 
 def excitation_report(H, count: int, est) -> dict:

@@ -45,12 +45,12 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import pandas as pd
 
-from hydrolog.compiled import jit
+from hydrolog.compiled import HAVE_NUMBA, jit
 from hydrolog.errors import EstimationError
 from hydrolog.estimation.batch import excitation_report, normal_matrix
 from hydrolog.estimation.config import ESTIMATE_SETS, EstimatorConfig, load_estimator_config
@@ -120,11 +120,9 @@ def raw_channels(q, qd, tau, bt: BodyTerms, eps: float, hold: float = 0.0, s0=No
     q = np.atleast_2d(q)
     qd = np.atleast_2d(qd)
     N = q.shape[0]
-    p, k, G = bt.compute(q, qd)
     x = np.empty((N, N_CH))
     x[:, 0:4] = tau
-    x[:, 4:24] = p.reshape(N, 20)
-    x[:, 24:44] = (G - k).reshape(N, 20)
+    bt.parts(q, qd, x[:, 4:24], x[:, 24:44])  # p_b, G_b - k_b
     x[:, 44:48] = coulomb_sign(qd, eps, hold, s0)
     x[:, 48:52] = qd
     x[:, 52:56] = 1.0
@@ -135,10 +133,16 @@ def filtered_regressor(x, xf, sigma: float):
     """Filtered torque and regressor of eq. 32 from raw and filtered channels.
 
     x, xf : (N, 56).  Returns y : (N, 4) N m and Phi : (N, 4, 17) in Arm.param_names order.
+    One compiled loop when numba imports (:data:`regressor_rows`, the same arithmetic).
     """
     N = x.shape[0]
-    body = ((x[:, 4:24] - xf[:, 4:24]) / sigma + xf[:, 24:44]).reshape(N, 5, 4)  # eq. 32
     L = THETA
+    if HAVE_NUMBA:
+        Phi = np.empty((N, 4, L.size))
+        regressor_rows(x, xf, float(sigma), L.payload, L.link_masses.start, L.coulomb.start,
+                       L.viscous.start, L.offsets.start, Phi)
+        return xf[:, 0:4], Phi
+    body = ((x[:, 4:24] - xf[:, 4:24]) / sigma + xf[:, 24:44]).reshape(N, 5, 4)  # eq. 32
     Phi = np.zeros((N, 4, L.size))
     Phi[:, :, L.payload] = body[:, 4]  # payload m_t
     Phi[:, :, L.link_masses] = np.swapaxes(body[:, :4], 1, 2)  # link masses
@@ -146,6 +150,55 @@ def filtered_regressor(x, xf, sigma: float):
     Phi[_VISCOUS] = xf[:, 48:52]
     Phi[_OFFSETS] = xf[:, 52:56]
     return xf[:, 0:4], Phi
+
+
+def _regressor_rows(x, xf, sigma, i_payload, i_links, i_coulomb, i_viscous, i_offsets, Phi):
+    """:func:`filtered_regressor`'s Phi (N, 4, 17) written sample by sample (plain loops,
+    compiled as :data:`regressor_rows`); ``i_*`` are where THETA puts each group."""
+    N = x.shape[0]
+    m = Phi.shape[1]
+    for n in range(N):
+        for i in range(m):
+            for c in range(Phi.shape[2]):
+                Phi[n, i, c] = 0.0
+            for b in range(5):
+                v = (x[n, 4 + 4 * b + i] - xf[n, 4 + 4 * b + i]) / sigma + xf[n, 24 + 4 * b + i]  # eq. 32
+                if b == 4:
+                    Phi[n, i, i_payload] = v
+                else:
+                    Phi[n, i, i_links + b] = v
+            Phi[n, i, i_coulomb + i] = xf[n, 44 + i]
+            Phi[n, i, i_viscous + i] = xf[n, 48 + i]
+            Phi[n, i, i_offsets + i] = xf[n, 52 + i]
+
+
+regressor_rows = jit(_regressor_rows)
+
+
+def _weighted_rows(Y, Ph, w0, E, X, fixed, v_min, rest_weight, i_viscous, yE, PhiE, g, PhiX):
+    """:meth:`PayloadEstimator.rows` sample by sample (plain loops, compiled as
+    :data:`weighted_rows`): Y (k, m), Ph (k, m, 17) in; yE (k, m), PhiE (k, m, n), g (k,),
+    PhiX (k, m, 17 - n) written.  ``i_viscous``: the viscous group's first column (the
+    filtered qd on the diagonal)."""
+    k, m, _ = Ph.shape
+    for j in range(k):
+        gj = 0.0
+        for i in range(m):
+            w = w0[i]
+            if v_min > 0 and not abs(Ph[j, i, i_viscous + i]) >= v_min:
+                w = w * rest_weight
+            fx = 0.0
+            for c in range(X.shape[0]):
+                fx += Ph[j, i, X[c]] * fixed[c]
+                PhiX[j, i, c] = Ph[j, i, X[c]] * w
+            yE[j, i] = w * (Y[j, i] - fx)
+            for c in range(E.shape[0]):
+                PhiE[j, i, c] = Ph[j, i, E[c]] * w
+            gj += PhiE[j, i, 0] * PhiE[j, i, 0]
+        g[j] = gj
+
+
+weighted_rows = jit(_weighted_rows)
 
 
 def _block_statistics(yE, PhiE, g, theta, dts, lams, m_max, detect, det, st, B, tau,
@@ -521,9 +574,18 @@ class PayloadEstimator:
         Y : (k, 4) N m; Ph : (k, 4, 17).  Returns yE (k, 4), PhiE (k, 4, n), the payload
         column's squared norm g (k,) and the weighted fixed columns PhiX (k, 4, 17 - n).  Rows of joints inside the stiction band weigh
         ``rest_weight``: at rest a seal holds an unknown, history-dependent part of the load
-        (static friction the model lacks).
+        (static friction the model lacks).  One compiled loop when numba imports
+        (:data:`weighted_rows`, the same arithmetic but for the order of the fixed part's sum).
         """
         cfg = self.cfg
+        if HAVE_NUMBA:
+            k, m, _ = Ph.shape
+            yE, PhiE = np.empty((k, m)), np.empty((k, m, len(self.E)))
+            g, PhiX = np.empty(k), np.empty((k, m, len(self.X)))
+            weighted_rows(np.ascontiguousarray(Y, float), np.ascontiguousarray(Ph, float), self.w, self.E,
+                          self.X, self._fixed, float(cfg.v_min), float(cfg.rest_weight), THETA.viscous.start,
+                          yE, PhiE, g, PhiX)
+            return yE, PhiE, g, PhiX
         w = self.w[None, :]
         if cfg.v_min > 0:
             w = w * np.where(np.abs(Ph[_VISCOUS]) >= cfg.v_min, 1.0, cfg.rest_weight)  # filtered qd
@@ -774,12 +836,24 @@ def good_samples(t, q, pa, pb):
 _PIECE = 8192
 
 
+class Piece(NamedTuple):
+    """Samples a..b-1 of one run of good samples: y (b - a, 4) N m filtered torque, Phi
+    (b - a, 4, 17) filtered regressor (eq. 32), learnable (b - a,) bool (past the warm-up;
+    never the run's first sample), mu (b - a, 4) m/rad the moment arms of eq. 2."""
+
+    a: int
+    b: int
+    y: np.ndarray
+    Phi: np.ndarray
+    learnable: np.ndarray
+    mu: np.ndarray
+
+
 def run_pieces(est: PayloadEstimator, t, q, pa, pb, i: int, j: int, size: int | None = None):
     """Filtered torque and regressor of the run of good samples i..j-1, a piece at a time.
 
-    Yields (a, b, y, Phi, learnable) for consecutive pieces a..b-1 of at most ``size``
-    samples: y (b - a, 4) N m, Phi (b - a, 4, 17), learnable (b - a,) bool (past the
-    warm-up; never the run's first sample).  The filters start at rest on the run's first
+    Yields a :class:`Piece` for each of the consecutive pieces a..b-1 of at most ``size``
+    samples.  The filters start at rest on the run's first
     sample and carry their state across pieces, the Coulomb sign its held value, so the
     numbers do not depend on ``size``.
     """
@@ -792,7 +866,8 @@ def run_pieces(est: PayloadEstimator, t, q, pa, pb, i: int, j: int, size: int | 
     for a in range(i, j, size):
         b = min(a + size, j)
         qq = q[a:b]
-        tau = est.acts.torque(qq, pa[a:b], pb[a:b])  # eq. 2
+        mu = est.acts.mu(qq)
+        tau = mu * est.acts.force(pa[a:b], pb[a:b])  # eq. 2 (ActuatorSet.torque)
         qtv = fv(np.hstack([qq, tau]), a - i)
         qd = (qq - qtv[:, :4]) / cfg.sigma_v  # velocity: s/(sigma_v s+1)[q] = d/dt q_v
         learnable = t[a:b] - t[i] >= cfg.warmup - 1e-12
@@ -803,7 +878,7 @@ def run_pieces(est: PayloadEstimator, t, q, pa, pb, i: int, j: int, size: int | 
         s_held = x[-1, 44:48].copy()
         xf = fx(x, a - i)
         y, Phi = filtered_regressor(x, xf, cfg.sigma)
-        yield a, b, y, Phi, learnable
+        yield Piece(a, b, y, Phi, learnable, mu)
 
 
 def log_pieces(est: PayloadEstimator, t, q, pa, pb, good=None, size: int | None = None):
@@ -829,8 +904,8 @@ def log_regressors(est: PayloadEstimator, t, q, pa, pb):
     learnable = np.zeros(N, bool)
     for i, j in _runs(est, t, good):
         start[i] = True
-        for a, b, ya, Pa, la in run_pieces(est, t, q, pa, pb, i, j):
-            y[a:b], Phi[a:b], learnable[a:b] = ya, Pa, la
+        for pc in run_pieces(est, t, q, pa, pb, i, j):
+            y[pc.a:pc.b], Phi[pc.a:pc.b], learnable[pc.a:pc.b] = pc.y, pc.Phi, pc.learnable
     return y, Phi, good, start, learnable
 
 
@@ -880,14 +955,15 @@ class _Blocks:
         self.est._buf = [(float(t[m]), float(dts[n]), self.y[n], self.Phi[n]) for n, m in enumerate(self.idx)]
 
 
-def run_vectorised(est: PayloadEstimator, t, q, pa, pb, size: int | None = None):
+def run_vectorised(est: PayloadEstimator, t, q, pa, pb, size: int | None = None, good=None):
     """The same trace as :func:`run_per_sample`: filters and regressors computed per run of
     good samples, a piece of at most ``size`` samples at a time (:func:`run_pieces`), RLS
     stepping per block of samples.  Besides the trace, ``out["normal"]`` is the weighted
-    normal matrix of all 17 columns over the learnt samples (:func:`batch.normal_matrix`)."""
+    normal matrix of all 17 columns over the learnt samples (:func:`batch.normal_matrix`).
+    ``good`` : (N,) :func:`good_samples` if known."""
     N = len(t)
     out = _alloc(N, est.param_names)
-    good = good_samples(t, q, pa, pb)
+    good = good_samples(t, q, pa, pb) if good is None else good
     for key in ("m_hat", "m_lo", "m_hi", "theta", "excitation"):
         out[key][:] = np.nan
     learnt = out["learnt"]
@@ -912,11 +988,12 @@ def run_vectorised(est: PayloadEstimator, t, q, pa, pb, size: int | None = None)
         est._buf_event = None
         rec(i)
         blocks = _Blocks(est, out, changed)
-        for a, b, y, Phi, lrn in run_pieces(est, t, q, pa, pb, i, j, size):
-            learnt[a:b] = lrn
+        for pc in run_pieces(est, t, q, pa, pb, i, j, size):
+            lrn = pc.learnable
+            learnt[pc.a:pc.b] = lrn
             if lrn.any():
-                normal_matrix(Phi, lrn, est.w, H)
-                blocks.add(t, np.nonzero(lrn)[0] + a, y[lrn], Phi[lrn])
+                normal_matrix(pc.Phi, lrn, est.w, H)
+                blocks.add(t, np.nonzero(lrn)[0] + pc.a, pc.y[lrn], pc.Phi[lrn])
         if len(blocks.idx):
             blocks.leave(t)
         est._t_prev = float(t[j - 1])
@@ -974,7 +1051,9 @@ def estimate_log(log, rig, config: EstimatorConfig | None = None,
     """
     t, q, pa, pb = log_arrays(log)
     plaus = check_log(log, rig)  # before estimating: implausible samples are left out
-    rejected = int(np.sum(plaus.bad & good_samples(t, q, pa, pb)))
+    good = good_samples(t, q, pa, pb)
+    rejected = int(np.sum(plaus.bad & good))
+    good &= ~plaus.bad
     qe = q
     if plaus.bad.any():
         qe = q.copy()
@@ -983,7 +1062,7 @@ def estimate_log(log, rig, config: EstimatorConfig | None = None,
     vec = est.cfg.vectorised if vectorised is None else vectorised
     t0 = time.perf_counter()
     if vec:
-        out = run_vectorised(est, t, qe, pa, pb)
+        out = run_vectorised(est, t, qe, pa, pb, good=good)
     else:
         out = run_per_sample(est, t, qe, pa, pb)
     wall = max(time.perf_counter() - t0, 1e-9)
@@ -1007,7 +1086,7 @@ def estimate_log(log, rig, config: EstimatorConfig | None = None,
         "ci95_tolerance_kg": est.ci_tol_kg,
         "theta_final": {nm: float(v) for nm, v in zip(est.param_names, out["theta"][-1])},
     })
-    fit = model_fit(est, t, qe, log_pieces(est, t, qe, pa, pb), out["theta"], out["learnt"], est.events)
+    fit = model_fit(est, t, log_pieces(est, t, qe, pa, pb, good), out["theta"], out["learnt"], est.events)
     if vec:  # over the whole log (the per-sample path reports its own, per sample)
         ex = excitation_report(out["normal"], int(np.sum(out["learnt"])), est)
         stats["excitation"] = ex["payload_excitation"]

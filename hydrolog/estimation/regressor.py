@@ -12,7 +12,8 @@ for body b with unit-mass kinetic energy ``T_b(q, qd) = 1/2 qd^T M_b(q) qd``,
 
 ``p_b``, ``k_b`` and ``G_b`` come from the dynamics kernel
 (:meth:`hydrolog.model.kernel.Kernel.momenta`, docs/kernel.md), elementwise over a leading
-sample axis, so that a 1 h log costs milliseconds.
+sample axis; the estimator takes ``p_b`` and ``G_b - k_b`` from the kernel's compiled loop
+(:meth:`~hydrolog.model.kernel.Kernel.momentum_and_force`, checked against ``momenta``).
 """
 
 from __future__ import annotations
@@ -43,3 +44,8 @@ class BodyTerms:
         G : ndarray, shape (N, 5, 4), N m per kg (gravity column of eq. 3)
         """
         return self.kernel.momenta(q, qd)
+
+    def parts(self, q, qd, p=None, f=None):
+        """p_b and f_b = G_b - k_b, shape (N, 20) each (entry 4 b + i), into ``p``, ``f`` if
+        given (views allowed): :meth:`hydrolog.model.kernel.Kernel.momentum_and_force`."""
+        return self.kernel.momentum_and_force(q, qd, p, f)

@@ -85,15 +85,15 @@ def tolerance_sq(est, Phi) -> np.ndarray | None:
     return np.sum(sq, axis=-1)
 
 
-def model_fit(est, t, q, pieces, theta, use, events) -> dict:
+def model_fit(est, t, pieces, theta, use, events) -> dict:
     """Torque residual per joint against its allowance.
 
     Each constant-load stretch (between load-change events) is judged with the parameters
     the estimator held at its end; samples are those RLS learnt from (``use``).
 
-    t : (N,) s; q : (N, 4) rad; pieces : the log's filtered torque and regressor piece by
-    piece, (a, b, y (b - a, 4) N m, Phi (b - a, 4, 17), ...) for samples a..b-1
-    (:func:`hydrolog.estimation.estimator.log_pieces`; samples in no piece are not judged);
+    t : (N,) s; pieces : the log's filtered torque, regressor and moment arms piece by piece
+    (:class:`hydrolog.estimation.estimator.Piece` from ``log_pieces``; samples in no piece are
+    not judged);
     theta : (N, 17); use : (N,) bool; events : dicts with ``t``.  Returns residual_rms_Nm,
     allowance_rms_Nm, ratio (4 lists), worst_joint (1-based) and fits (bool), or {} with too
     few samples.
@@ -105,7 +105,8 @@ def model_fit(est, t, q, pieces, theta, use, events) -> dict:
     mu2 = np.zeros(4)
     tol = np.zeros(4)
     n = 0
-    for a, b, y, Phi, *_ in pieces:
+    for pc in pieces:
+        a, b, y, Phi = pc.a, pc.b, pc.y, pc.Phi
         u = np.asarray(use[a:b], bool) & np.all(np.isfinite(y), 1)
         if not u.any():
             continue
@@ -117,7 +118,7 @@ def model_fit(est, t, q, pieces, theta, use, events) -> dict:
             ss += np.nansum(r**2, axis=0)
             nr += np.sum(np.isfinite(r), axis=0)
         n += int(u.sum())
-        mu2 += np.sum(est.acts.mu(q[a:b][u]) ** 2, axis=0)
+        mu2 += np.sum(pc.mu[u] ** 2, axis=0)
         sq = tolerance_sq(est, Phi[u])
         if sq is not None:
             tol += np.sum(sq, axis=0)

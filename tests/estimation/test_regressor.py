@@ -38,3 +38,23 @@ def test_column_identity_reproduces_the_regressor(rig):
     i = 1000
     ref = rig.arm.body_columns(q[i], qd[i], qdd[i])
     np.testing.assert_allclose(lhs[i], ref, atol=2e-5)
+
+
+def test_compiled_regressor_and_rows_equal_the_numpy_forms(rig, monkeypatch):
+    """filtered_regressor and PayloadEstimator.rows run as compiled loops when numba imports:
+    the same numbers as their numpy forms (Phi bit for bit; the rows to rounding), rest
+    weights included."""
+    import hydrolog.estimation.estimator as E
+
+    est = E.PayloadEstimator(rig)
+    rng = np.random.default_rng(5)
+    x, xf = rng.normal(size=(2, 50, E.N_CH))
+    y, Phi = E.filtered_regressor(x, xf, 0.05)
+    rows = est.rows(y, Phi)
+    monkeypatch.setattr(E, "HAVE_NUMBA", False)
+    y0, Phi0 = E.filtered_regressor(x, xf, 0.05)
+    np.testing.assert_array_equal(Phi, Phi0)
+    np.testing.assert_array_equal(y, y0)
+    assert est.cfg.v_min > 0 and (np.abs(Phi0[:, range(4), range(9, 13)]) < est.cfg.v_min).any()
+    for a, b in zip(rows, est.rows(y0, Phi0)):
+        np.testing.assert_allclose(a, b, rtol=1e-14, atol=1e-14)
