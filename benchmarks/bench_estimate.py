@@ -1,4 +1,4 @@
-"""Estimator replay speed: log seconds per wall-clock second on a 1 h log (goal >= 1000x).
+"""Estimator replay speed: log seconds per CPU second on a 1 h log (goal >= 5000x), and its memory.
 
     python benchmarks/bench_estimate.py [--hours H] [--repeat N] [--per-sample-minutes M]
 
@@ -8,7 +8,9 @@ end to end with continuous time (40 Hz, 144 000 samples for 1 h).  Timed: the wh
 on one core; also the per-sample path (PayloadEstimator.update per sample, what live mode
 and the simulator call) on a few minutes of it.  The machine's load average is printed,
 because the team's machines are shared; the process CPU time is printed as well (log seconds
-per CPU second is what one unshared core would give).
+per CPU second is what one unshared core would give).  Memory: the process's peak RSS before
+and after the first ``estimate_log`` call, and what its result holds (the per-sample trace): the
+growth should be the result alone, whatever ``--hours`` (docs/kernel.md, "Bounded memory").
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import time
 from pathlib import Path
 
@@ -41,6 +44,15 @@ def long_log(hours: float) -> Log:
     return Log(big, base.meta.with_meta() if hasattr(base.meta, "with_meta") else base.meta)
 
 
+def _peak_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def _current_mb() -> float:
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--hours", type=float, default=1.0)
@@ -49,11 +61,15 @@ def main(argv=None) -> None:
     args = ap.parse_args(argv)
     rig = load_rig("lab4dof")
     log = long_log(args.hours)
+    estimate_log(Log(log.frame.iloc[:400].reset_index(drop=True), log.meta), rig)  # load the compiled code
+    rss0, cur0 = _peak_mb(), _current_mb()
     runs, cpus = [], []
     for _ in range(args.repeat):
         t0, c0 = time.perf_counter(), time.process_time()
         res = estimate_log(log, rig)
         wall = time.perf_counter() - t0
+        if not runs:
+            rss1, held = _peak_mb(), _current_mb() - cur0
         runs.append(wall)
         cpus.append(time.process_time() - c0)
         print(f"vectorised: {log.duration:.0f} log s, {len(log)} samples in {wall:.2f} s: "
@@ -70,6 +86,9 @@ def main(argv=None) -> None:
            "log_seconds_per_wall_s": log.duration / best, "samples_per_s": len(log) / best,
            "best_cpu_s": min(cpus), "log_seconds_per_cpu_s": log.duration / min(cpus),
            "per_sample_path_log_seconds_per_wall_s": short.duration / wall_ps,
+           "rss_before_mb": cur0, "peak_rss_before_mb": rss0, "peak_rss_after_mb": rss1,
+           "peak_growth_mb": rss1 - cur0,
+           "result_held_mb": held,
            "load_average": os.getloadavg(), "cpus": os.cpu_count()}
     print(json.dumps(out, indent=2))
 

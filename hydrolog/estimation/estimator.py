@@ -1009,10 +1009,12 @@ def run_vectorised(est: PayloadEstimator, t, q, pa, pb, size: int | None = None,
     init = {"m_hat": est.theta0[THETA.payload], "m_lo": 0.0, "m_hi": est.m_max, "excitation": 0.0}
     idx = np.where(changed, np.arange(N), -1)
     np.maximum.accumulate(idx, out=idx)
-    for key in ("m_hat", "m_lo", "m_hi", "excitation", "theta"):
-        a = out[key]
-        a[:] = np.where((idx >= 0).reshape((-1,) + (1,) * (a.ndim - 1)), a[np.maximum(idx, 0)],
-                        est.theta0 if key == "theta" else init[key])
+    for r0 in range(0, N, _PIECE):  # in place, a piece at a time: row idx[r] <= r is a recorded one
+        ix = idx[r0:r0 + _PIECE]
+        for key in ("m_hat", "m_lo", "m_hi", "excitation", "theta"):
+            a = out[key]
+            a[r0:r0 + _PIECE] = np.where((ix >= 0).reshape((-1,) + (1,) * (a.ndim - 1)), a[np.maximum(ix, 0)],
+                                         est.theta0 if key == "theta" else init[key])
     if N:
         _record(out, N - 1, est, bool(learnt[N - 1]))
     out["normal"] = H
