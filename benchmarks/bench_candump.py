@@ -4,10 +4,11 @@ Makes a candump log of ``--size-mb`` (default 1024 MB) in a temporary folder (ne
 from a block that hydrolog's CAN writer encodes with recipes/dbc/lab4dof.dbc (11 frames per
 25 ms sample), repeated with shifted timestamps; then reads it with ``hydrolog.io.read_log`` in
 a fresh child process and prints the file size, frames, rows, wall time, MB/s, frames/s, the
-child's peak RSS and the size of the decoded table it returns.  The reader streams the file
-(``can.LogReader`` is an iterator), decodes each frame with cantools into a fixed-size float64
-chunk per DBC message that is spilled to a temporary file when full, and fills the table one
-message's samples at a time: the peak should be the table plus one message's samples.
+child's peak RSS (VmHWM: its own high-water mark, not the parent's) and the size of the decoded
+table it returns.  The reader parses the file in blocks of lines and decodes the DBC signals in
+bulk (docs/reading.md, "candump .log"), spills each DBC message's samples to a temporary file,
+and fills the table one signal at a time: the peak should be the interpreter with its imports,
+the table, and one signal's stamps and values beside the reference clock.
 
     nice python benchmarks/bench_candump.py              # 1 GB (takes minutes)
     python benchmarks/bench_candump.py --size-mb 50      # a quick look
@@ -73,7 +74,19 @@ def make_log(path: Path, size_mb: float) -> int:
     return frames
 
 
-CHILD = """
+#: the process's own peak RSS in kB: VmHWM (Linux) is this process image's high-water mark;
+#: ru_maxrss, the fallback, also counts the parent's RSS when the child was spawned by vfork
+PEAK_KB = """
+def peak_kb():
+    import resource
+    try:
+        with open("/proc/self/status") as f:
+            return next(int(l.split()[1]) for l in f if l.startswith("VmHWM:"))
+    except (OSError, StopIteration):
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+"""
+
+CHILD = PEAK_KB + """
 import json, resource, sys, time
 from hydrolog.io import read_log
 t0 = time.perf_counter()
@@ -81,7 +94,7 @@ log = read_log(sys.argv[1])
 wall = time.perf_counter() - t0
 print(json.dumps({"wall_s": wall, "rows": len(log), "cols": log.frame.shape[1],
                   "table_bytes": int(log.frame.memory_usage(index=False).sum()),
-                  "peak_rss_kb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss,
+                  "peak_rss_kb": peak_kb(),
                   "cpu_s": resource.getrusage(resource.RUSAGE_SELF).ru_utime + resource.getrusage(resource.RUSAGE_SELF).ru_stime,
                   "issues": list(log.meta.issues)[:5]}))
 """
@@ -115,10 +128,9 @@ def main(argv=None):
         print(f"[{tree}] read in {r['wall_s']:.1f} s: {size / 2**20 / r['wall_s']:.2f} MB/s, "
               f"{r['cpu_s']:.1f} CPU s: {size / 2**20 / r['cpu_s']:.2f} MB per CPU second, "
               f"peak RSS {r['peak_rss_kb'] / 1024:.0f} MB", flush=True)
-    base = subprocess.run([sys.executable, "-c", "import hydrolog.io, can, cantools, pandas, resource;"
-                           "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)"],
-                          capture_output=True, text=True, check=True)
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    base = subprocess.run([sys.executable, "-c", PEAK_KB + "import hydrolog.io, can, cantools, pandas;"
+                           "print(peak_kb())"], capture_output=True, text=True, check=True, env=env)
     res = subprocess.run([sys.executable, "-c", CHILD, str(path)], capture_output=True, text=True, env=env, cwd=tmp)
     if res.returncode != 0:
         print(res.stderr, file=sys.stderr)

@@ -65,7 +65,7 @@ def clean_stream(s: Stream, issues: list[str]) -> Stream:
     v = np.asarray(s.v, dtype=float)
     if len(t) != len(v):
         raise LogReadError(f"{s.channel}: {len(t)} stamps but {len(v)} values")
-    if len(t) > 1:
+    if len(t) > 1 and not np.all(t[1:] > t[:-1]):   # strictly increasing: nothing to do here
         t, v = _drop_clock_jumps(s.channel, t, v, issues)
         d = np.diff(t)
         n_back = int(np.count_nonzero(d < 0))
@@ -123,19 +123,38 @@ def _drop_clock_jumps(channel, t, v, issues):
     return t[~drop], v[~drop]
 
 
-def onto_clock(ts: np.ndarray, vs: np.ndarray, tr: np.ndarray, max_gap) -> tuple[np.ndarray, int]:
+#: reference rows placed together by :func:`onto_clock` (its index arrays are this long)
+CLOCK_BLOCK = 65536
+
+
+def onto_clock(ts: np.ndarray, vs: np.ndarray, tr: np.ndarray, max_gap,
+               out: np.ndarray | None = None) -> tuple[np.ndarray, int]:
     """Values of (ts, vs) at the reference stamps ``tr``; returns (values (M,), n_unbridged).
 
     ``ts`` sorted strictly increasing; stamps and ``max_gap`` in the same unit.  Exact stamp
     matches are copied; interior points are interpolated linearly when the bracketing
     samples are at most ``max_gap`` apart; points before / after the stream hold the end
-    sample for at most ``max_gap``; everything else is NaN (counted).
+    sample for at most ``max_gap``; everything else is NaN (counted).  ``out`` (M,), when
+    given, receives the values (a table's column); the reference rows are taken
+    :data:`CLOCK_BLOCK` at a time, each row on its own, so the result does not depend on it.
     """
+    if out is None:
+        out = np.empty(len(tr))
     if ts is tr or (len(ts) == len(tr) and np.array_equal(ts, tr)):
-        return np.array(vs, dtype=float), 0        # the reference's own clock: every stamp exact
-    out = np.full(len(tr), np.nan)
+        out[:] = vs                                     # the reference's own clock: every stamp exact
+        return out, 0
     if len(ts) == 0:
+        out[:] = np.nan
         return out, len(tr)
+    n_bad = 0
+    for a in range(0, len(tr), CLOCK_BLOCK):
+        n_bad += _onto_block(ts, vs, tr[a:a + CLOCK_BLOCK], max_gap, out[a:a + CLOCK_BLOCK])
+    return out, n_bad
+
+
+def _onto_block(ts, vs, tr, max_gap, out) -> int:
+    """:func:`onto_clock` on the rows ``tr`` (into ``out``, same length); returns n_unbridged."""
+    out[:] = np.nan
     j = np.searchsorted(ts, tr, side="left")           # ts[j-1] < tr <= ts[j]
     jc = np.minimum(j, len(ts) - 1)
     exact = (j < len(ts)) & (ts[jc] == tr)
@@ -155,7 +174,22 @@ def onto_clock(ts: np.ndarray, vs: np.ndarray, tr: np.ndarray, max_gap) -> tuple
     hold_a = ~exact & (j >= len(ts)) & ((tr - ts[-1]) <= max_gap)
     out[hold_a] = vs[-1]
     filled |= hold_b | hold_a
-    return out, int(len(tr) - np.count_nonzero(filled))
+    return int(len(tr) - np.count_nonzero(filled))
+
+
+def _report_gaps(ref: np.ndarray, ns: bool, reference: str, issues: list[str]) -> None:
+    """Gaps in the reference clock: spacings above 1.5 x the median period (module notes)."""
+    if len(ref) <= 2:
+        return
+    d = np.diff(ref).astype(float) / (1e9 if ns else 1.0)
+    period = float(np.median(d))
+    big = d > 1.5 * period
+    if big.any():
+        k = int(np.argmax(d))
+        t_at = float(ref[k] - ref[0]) / (1e9 if ns else 1.0)
+        issues.append(f"clock {reference}: {int(big.sum())} gap(s) wider than 1.5 x the "
+                      f"{period:.4g} s period, longest {d[k]:.4g} s at t = {t_at:.4g} s; "
+                      "rows are not filled in")
 
 
 def assemble(streams: dict[str, Stream], reference: str, max_gap: float, *, ns: bool,
@@ -193,37 +227,23 @@ def assemble(streams: dict[str, Stream], reference: str, max_gap: float, *, ns: 
     if len(ref) == 0:
         raise LogReadError(f"{source}: channel {reference} ({r.where}) holds no samples")
     gap = int(round(max_gap * 1e9)) if ns else float(max_gap)
-    if len(ref) > 2:
-        d = np.diff(ref).astype(float) / (1e9 if ns else 1.0)
-        period = float(np.median(d))
-        big = d > 1.5 * period
-        if big.any():
-            k = int(np.argmax(d))
-            t_at = float(ref[k] - ref[0]) / (1e9 if ns else 1.0)
-            issues.append(f"clock {reference}: {int(big.sum())} gap(s) wider than 1.5 x the "
-                          f"{period:.4g} s period, longest {d[k]:.4g} s at t = {t_at:.4g} s; "
-                          "rows are not filled in")
+    _report_gaps(ref, ns, reference, issues)
     order = canonical_order(["t", *names_all])
-    out = np.empty((len(ref), len(order)))        # one block: the DataFrame wraps it, no copy
+    # column-major: pandas' own block layout, so the DataFrame wraps it without a copy, each
+    # column is contiguous, and a column's pages are touched only when it is filled
+    out = np.empty((len(ref), len(order)), order="F")
     col = {c: k for k, c in enumerate(order)}
-    if ns:
-        out[:, 0] = (ref - ref[0]).astype(float) / 1e9
-        t0 = float(ref[0]) / 1e9
-    else:
-        out[:, 0] = ref.astype(float) - float(ref[0]) if rebase else ref.astype(float)
-        t0 = float(ref[0])
     out[:, col[reference]] = r.v
     del r
 
     def place(batch: dict[str, Stream]) -> None:
         for c in list(batch):
             s = clean_stream(batch.pop(c), issues)   # release each raw stream once placed
-            vals, n_bad = onto_clock(s.t, s.v, ref, gap)
+            _, n_bad = onto_clock(s.t, s.v, ref, gap, out=out[:, col[c]])
             if n_bad:
                 issues.append(f"{c}: {n_bad} row(s) further than {max_gap:g} s from any sample "
                               f"of {s.where or c}: NaN")
-            out[:, col[c]] = vals
-            del s, vals
+            del s
 
     place(eager)
     for names, load in groups:
@@ -232,5 +252,12 @@ def assemble(streams: dict[str, Stream], reference: str, max_gap: float, *, ns: 
         if missing:
             raise LogReadError(f"{source}: channels {', '.join(missing)} promised but not loaded")
         place(batch)
+    if ns:                                        # t last, from the reference stamps
+        out[:, 0] = (ref - ref[0]).astype(float) / 1e9
+        t0 = float(ref[0]) / 1e9
+    else:
+        np.subtract(ref, float(ref[0]) if rebase else 0.0, out=out[:, 0], dtype=float)
+        t0 = float(ref[0])
+    del ref
     frame = pd.DataFrame(out, columns=order, copy=False)
     return frame, t0

@@ -30,31 +30,40 @@ CHUNK_ROWS = 65536
 
 
 class _Chunked:
-    """Append-only float64 table (rows of ``width``): one fixed-size numpy chunk in memory;
-    full chunks are appended to a spill file (``spill``, a binary file object) when given,
-    else kept in a list.  :meth:`array` returns all rows, shape (n, width)."""
+    """Append-only float64 table of rows of ``width``, read back one column at a time.
+
+    Rows gather in one fixed-size chunk held column by column, shape (width, CHUNK_ROWS); a full
+    chunk is appended to the spill file ``spill`` (a binary file object) when given, else kept
+    in a list.  :meth:`finish` moves the last, partial chunk to the spill file too, so that the
+    file holds every sample and memory none.  :meth:`column` returns one column, shape (n,),
+    read straight into its own array: a message's samples come back one signal at a time.
+    """
 
     def __init__(self, width: int, spill=None):
         self.width = width
         self.spill = spill
         self.chunks: list[np.ndarray] = []
-        self.spilled = 0                       # rows in the spill file
-        self.cur = np.empty((CHUNK_ROWS, width))
+        self.spilled = 0                       # rows in the spill file's full chunks
+        self.tail = 0                          # rows of the partial chunk after them (finish)
+        self.cur = np.empty((width, CHUNK_ROWS))
         self.n = 0
 
     def __len__(self) -> int:
-        return self.spilled + len(self.chunks) * CHUNK_ROWS + self.n
+        return self.spilled + len(self.chunks) * CHUNK_ROWS + self.tail + self.n
+
+    def _full(self) -> None:
+        if self.spill is not None:
+            self.cur.tofile(self.spill)
+            self.spilled += CHUNK_ROWS
+        else:
+            self.chunks.append(self.cur)
+            self.cur = np.empty((self.width, CHUNK_ROWS))
+        self.n = 0
 
     def append(self, row) -> None:
         if self.n == CHUNK_ROWS:
-            if self.spill is not None:
-                self.cur.tofile(self.spill)
-                self.spilled += CHUNK_ROWS
-            else:
-                self.chunks.append(self.cur)
-                self.cur = np.empty((CHUNK_ROWS, self.width))
-            self.n = 0
-        self.cur[self.n] = row
+            self._full()
+        self.cur[:, self.n] = row
         self.n += 1
 
     def extend(self, rows: np.ndarray) -> None:
@@ -62,38 +71,57 @@ class _Chunked:
         k = 0
         while k < len(rows):
             if self.n == CHUNK_ROWS:
-                self.append(rows[k])        # moves the full chunk away, then takes one row
-                k += 1
-                continue
+                self._full()
             m = min(CHUNK_ROWS - self.n, len(rows) - k)
-            self.cur[self.n:self.n + m] = rows[k:k + m]
+            self.cur[:, self.n:self.n + m] = rows[k:k + m].T
             self.n += m
             k += m
+
+    def finish(self) -> None:
+        """No more rows: the partial chunk goes to the spill file (when there is one)."""
+        if self.spill is not None and self.n and not self.tail:
+            np.ascontiguousarray(self.cur[:, :self.n]).tofile(self.spill)
+            self.spill.flush()
+            self.tail, self.n = self.n, 0
+            self.cur = np.empty((self.width, 0))
 
     def reset(self) -> None:
         """Forget every row (the spill file is emptied)."""
         if self.spill is not None:
             self.spill.seek(0)
             self.spill.truncate()
-        self.chunks, self.spilled, self.n = [], 0, 0
-        self.cur = np.empty((CHUNK_ROWS, self.width))
+        self.chunks, self.spilled, self.tail, self.n = [], 0, 0, 0
+        self.cur = np.empty((self.width, CHUNK_ROWS))
+
+    def _read(self, offset: int, out: np.ndarray) -> None:
+        self.spill.seek(offset * 8)
+        got = self.spill.readinto(memoryview(out).cast("B"))
+        if got != out.nbytes:
+            raise OSError(f"spill file gave {got} of {out.nbytes} bytes")
+
+    def column(self, j: int) -> np.ndarray:
+        """Column ``j`` of every row, shape (n,)."""
+        out = np.empty(len(self))
+        w, k = self.width, 0
+        if self.spill is not None:
+            self.spill.flush()
+        for c in range(self.spilled // CHUNK_ROWS):
+            self._read((c * w + j) * CHUNK_ROWS, out[k:k + CHUNK_ROWS])
+            k += CHUNK_ROWS
+        for chunk in self.chunks:
+            out[k:k + CHUNK_ROWS] = chunk[j]
+            k += CHUNK_ROWS
+        if self.tail:
+            self._read(self.spilled * w + j * self.tail, out[k:k + self.tail])
+            k += self.tail
+        out[k:] = self.cur[j, :self.n]
+        return out
 
     def array(self) -> np.ndarray:
-        """All rows, shape (n, width); held chunks are released while they are copied."""
+        """All rows, shape (n, width)."""
         out = np.empty((len(self), self.width))
-        k = self.spilled
-        if self.spill is not None and k:
-            self.spill.flush()
-            self.spill.seek(0)
-            buf = memoryview(out).cast("B")
-            got = self.spill.readinto(buf[: k * self.width * 8])
-            if got != k * self.width * 8:
-                raise OSError(f"spill file gave {got} of {k * self.width * 8} bytes")
-        while self.chunks:
-            out[k:k + CHUNK_ROWS] = self.chunks.pop(0)
-            k += CHUNK_ROWS
-        out[k:] = self.cur[: self.n]
-        self.cur, self.n, self.spilled = np.empty((0, self.width)), 0, 0
+        for j in range(self.width):
+            out[:, j] = self.column(j)
         return out
 
 
@@ -271,8 +299,8 @@ def _read_candump_bulk(path: Path, plan, acc, decoders):
 
 def _read_can(path: Path, cmap: ChannelMap, plan, missing_specs, spills) -> Log:
     """The streaming pass and the assembly of :func:`read_can_log`; decoded samples go to one
-    spill file per DBC message and are loaded back one message at a time while the table is
-    filled, so memory holds the table plus one message's samples."""
+    spill file per DBC message and are loaded back one signal at a time (its stamps and its
+    values) while the table is filled, so memory holds the table plus one signal's samples."""
     acc = {fid: _Chunked(1 + len(specs), spills[fid]) for fid, (_, specs) in plan.items()}
     decoders = {fid: (m.decode, [s.signal for s in specs]) for fid, (m, specs) in plan.items()}
     n_frames, counts, bad_decode = None, {}, 0
@@ -295,18 +323,21 @@ def _read_can(path: Path, cmap: ChannelMap, plan, missing_specs, spills) -> Log:
         else:
             present[fid] = (m, specs)
 
-    def loader(fid):
+    for a in acc.values():
+        a.finish()                        # every sample in the spill files, none in memory
+
+    def loader(fid, k):
         m, specs = present[fid]
+        spec = specs[k - 1]
 
         def load() -> dict[str, Stream]:
-            a = acc.pop(fid).array()
-            out = {}
-            for k, spec in enumerate(specs, 1):
-                lo, hi = spec.range
-                out[spec.channel] = Stream(spec.channel, a[:, 0], spec.to_si(a[:, k]), lo, hi,
-                                           where=spec.where() if spec.message else
-                                           f"CAN {m.name}.{spec.signal}")
-            return out
+            a = acc[fid]
+            lo, hi = spec.range
+            s = Stream(spec.channel, a.column(0), spec.to_si(a.column(k), inplace=True), lo, hi,
+                       where=spec.where() if spec.message else f"CAN {m.name}.{spec.signal}")
+            if k == len(specs):
+                del acc[fid]
+            return {spec.channel: s}
         return load
 
     have = {s.channel for _, specs in present.values() for s in specs}
@@ -324,7 +355,8 @@ def _read_can(path: Path, cmap: ChannelMap, plan, missing_specs, spills) -> Log:
         issues.append(f"{sum(counts.values())} frame(s) with ids not mapped: {frames_seen}; ignored")
     if bad_decode:
         issues.append(f"{bad_decode} frame(s) that the DBC could not decode (wrong length); dropped")
-    lazy = [([s.channel for s in specs], loader(fid)) for fid, (_, specs) in present.items()]
+    lazy = [([spec.channel], loader(fid, k)) for fid, (_, specs) in present.items()
+            for k, spec in enumerate(specs, 1)]
     frame, t0 = assemble({}, cmap.time.reference, cmap.time.max_gap, ns=False, issues=issues,
                          source=str(path), lazy=lazy)
     meta = LogMeta(start_time=t0, source=str(path), format="can", channel_map=map_label(cmap))
@@ -340,7 +372,7 @@ def _read_can(path: Path, cmap: ChannelMap, plan, missing_specs, spills) -> Log:
             issues.append(f"{mp}: unreadable metadata sidecar ({err}); ignored")
     t = frame["t"].to_numpy()
     period = meta.sample_period if meta.sample_period else (
-        float(np.median(np.diff(t))) if len(t) > 1 else None)
+        float(np.median(np.diff(t), overwrite_input=True)) if len(t) > 1 else None)
     extra = {**meta.extra, "source_topics": {f"0x{fid:X}": m.name for fid, (m, _) in plan.items()}}
     meta = LogMeta.from_dict({**meta.to_dict(), "sample_period": period, "extra": extra,
                               "issues": list(meta.issues) + [i for i in issues if i not in meta.issues]})

@@ -55,9 +55,20 @@ DEFAULT_RANGES: dict[str, tuple[float, float]] = {
 }
 
 
-def to_si(v, scale: float, offset: float, factor: float):
+def to_si(v, scale: float, offset: float, factor: float, *, inplace: bool = False):
     """Stored value(s) -> SI: ``(v * scale + offset) * factor``, skipping the identities (so that
-    a value in SI comes through bit-exact).  Every reader and live mode convert with this."""
+    a value in SI comes through bit-exact).  Every reader and live mode convert with this.
+    ``inplace``: ``v`` is a float64 array the caller gives up, converted in its own memory (the
+    same operations in the same order, so the same values)."""
+    if inplace:
+        import numpy as np
+
+        if scale != 1.0 or offset != 0.0:
+            np.multiply(v, scale, out=v)
+            np.add(v, offset, out=v)
+        if factor != 1.0:
+            np.multiply(v, factor, out=v)
+        return v
     if scale != 1.0 or offset != 0.0:
         v = v * scale + offset
     if factor != 1.0:
@@ -113,11 +124,12 @@ class ChannelSpec:
     def factor(self) -> float:
         return UNITS[self.unit][1]
 
-    def to_si(self, values):
-        """Stored values (any array) -> SI float64 array."""
+    def to_si(self, values, *, inplace: bool = False):
+        """Stored values (any array) -> SI float64 array (``inplace``: see :func:`to_si`)."""
         import numpy as np
 
-        return to_si(np.asarray(values, dtype=float), self.scale, self.offset, self.factor)
+        return to_si(np.asarray(values, dtype=float), self.scale, self.offset, self.factor,
+                     inplace=inplace)
 
     def from_si(self, values):
         """Inverse of :meth:`to_si` (writers)."""

@@ -155,6 +155,6 @@ class Log:
             raise LogReadError(f"{src}: the log holds no samples")
         if not np.all(np.isfinite(t)):
             raise LogReadError(f"{src}: time column holds NaN or infinite values")
-        if len(t) > 1 and not np.all(np.diff(t) > 0):
+        if len(t) > 1 and not np.all(t[1:] > t[:-1]):      # finite: the same as diff > 0
             raise LogReadError(f"{src}: time is not strictly increasing")
         return self

@@ -44,6 +44,23 @@ def test_onto_clock_matches_the_textbook_version(ts, tr, gap):
     assert n_bad == int(np.isnan(want).sum())
 
 
+@pytest.mark.parametrize("block", [1, 3, 64])
+def test_onto_clock_in_blocks_into_a_table_column_is_bit_identical(block, monkeypatch):
+    from hydrolog.io import align
+
+    rng = np.random.default_rng(block)
+    ts = np.sort(rng.choice(10_000, 300, replace=False)).astype(float)
+    tr = np.sort(rng.choice(np.arange(-50, 10_050), 400, replace=False)).astype(float)
+    vs = rng.normal(size=len(ts))
+    want, n_want = onto_clock(ts, vs, tr, 40.0)
+    monkeypatch.setattr(align, "CLOCK_BLOCK", block)
+    table = np.zeros((len(tr), 3))
+    got, n_got = onto_clock(ts, vs, tr, 40.0, out=table[:, 1])
+    assert n_got == n_want and np.shares_memory(got, table)
+    assert want.tobytes() == np.ascontiguousarray(table[:, 1]).tobytes()
+    assert not table[:, [0, 2]].any()
+
+
 def test_exact_stamps_copy_bit_for_bit():
     ts = np.arange(10) * 25_000_000 + 1_700_000_000_000_000_000
     vs = np.random.default_rng(1).normal(size=10)

@@ -17,15 +17,23 @@ from .conftest import can_tolerance, make_log
 
 
 @settings(max_examples=20, deadline=None)
-@given(st.integers(0, 5 * CHUNK_ROWS // 2), st.integers(1, 5), st.booleans())
-def test_chunked_accumulator_equals_a_plain_array(n, width, spill):
+@given(st.integers(0, 5 * CHUNK_ROWS // 2), st.integers(1, 5), st.booleans(), st.booleans(),
+       st.integers(1, CHUNK_ROWS + 7))
+def test_chunked_accumulator_equals_a_plain_array(n, width, spill, finish, step):
     rng = np.random.default_rng(n)
     rows = rng.normal(size=(n, width))
     with tempfile.TemporaryFile() as f:
         acc = _Chunked(width, f if spill else None)
-        for r in rows:
+        for r in rows[:step]:
             acc.append(r)
+        for k in range(step, n, step):               # blocks of rows across chunk boundaries
+            acc.extend(rows[k:k + step])
+        if finish:
+            acc.finish()
+            assert acc.n == 0 or not spill           # spilled: nothing left in memory
         assert len(acc) == n
+        for j in range(width):
+            np.testing.assert_array_equal(acc.column(j), rows[:, j])
         np.testing.assert_array_equal(acc.array(), rows)
 
 
