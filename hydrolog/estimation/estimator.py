@@ -55,7 +55,7 @@ from hydrolog.errors import EstimationError
 from hydrolog.estimation.batch import excitation_report, normal_matrix
 from hydrolog.estimation.config import ESTIMATE_SETS, EstimatorConfig, load_estimator_config
 from hydrolog.estimation.detect import LoadChangeDetector, detect_scalar_c
-from hydrolog.estimation.filters import FirstOrderFilter, foh_coeffs, lowpass_piece, rest_state
+from hydrolog.estimation.filters import FirstOrderFilter, foh_coeffs, foh_steps, lowpass_piece, rest_state
 from hydrolog.estimation.regressor import BodyTerms
 from hydrolog.estimation.rls import NO_BOUND, RLS, rls_step as rls_step_c
 from hydrolog.estimation.verdict import judge, model_fit
@@ -794,34 +794,35 @@ class _RunFilter:
     """1/(sigma s+1) over one run of samples fed piece by piece, from rest on its first sample.
 
     sigma : s; dts : (n - 1,) the run's (snapped) steps.  Uniform steps go through
-    scipy.signal.lfilter with the state carried from piece to piece, other runs through the
-    exact step per sample; either way the pieces give the numbers of the whole run at once.
+    :func:`~hydrolog.estimation.filters.lowpass_piece` (lfilter's arithmetic) with its state
+    carried from piece to piece, other runs through the exact step per sample
+    (:data:`~hydrolog.estimation.filters.foh_steps`); either way the pieces give the numbers
+    of the whole run at once.
     """
 
     def __init__(self, sigma: float, dts):
         self.sigma = sigma
-        self.dts = dts
+        self.dts = np.ascontiguousarray(dts, float)
         self.uniform = len(dts) > 0 and bool(np.all(dts == dts[0]))
         self.coeffs = foh_coeffs(sigma, float(dts[0])) if self.uniform else None
         self.state = None  # lfilter's zf, or (y, x) of the last sample
 
     def __call__(self, x, k0: int):
-        """Filter the run's samples k0..k0 + len(x) - 1 (x : (n, ...))."""
+        """Filter the run's samples k0..k0 + len(x) - 1 (x : (n, m))."""
         if self.uniform:
             zi = rest_state(self.coeffs, x[0]) if self.state is None else self.state
             y, self.state = lowpass_piece(x, self.coeffs, zi)
             return y
+        x = np.ascontiguousarray(x, float)
         y = np.empty_like(x)
-        yp, xp = (x[0], x[0]) if self.state is None else self.state
-        for n in range(len(x)):
-            k = k0 + n
-            if k == 0:
-                y[n] = x[0]
-            else:
-                a, b0, b1 = foh_coeffs(self.sigma, float(self.dts[k - 1]))
-                y[n] = a * yp + b0 * xp + b1 * x[n]  # eq. 31, exact FOH step
-            yp, xp = y[n], x[n]
-        self.state = (yp, xp)
+        if k0 == 0:  # at rest on the run's first sample
+            y[0] = x[0]
+            if len(x) > 1:
+                foh_steps(x[1:], self.sigma, self.dts[:len(x) - 1], x[0], x[0], y[1:])
+        else:
+            yp, xp = self.state
+            foh_steps(x, self.sigma, self.dts[k0 - 1:k0 - 1 + len(x)], yp, xp, y)
+        self.state = (y[-1].copy(), x[-1].copy())
         return y
 
 

@@ -16,6 +16,8 @@ removes the ``e^(-t/sigma) x(0)`` transient that the paper discusses after eq. 3
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from hydrolog.compiled import HAVE_NUMBA, jit
@@ -94,6 +96,29 @@ def lowpass_piece(x, coeffs, zi):
     y = np.empty_like(x2)
     lowpass_loop(x2, float(a), float(b0), float(b1), z, y)
     return y.reshape(shape), z.reshape((1,) + shape[1:])
+
+
+def _foh_steps(x, sigma, h, yp, xp, y):
+    """Eq. 31's exact step sample by sample at varying steps (plain loops, compiled as
+    :data:`foh_steps`): x (n, m) inputs, h (n,) s the step into each sample, yp, xp (m,) the
+    output and input before x[0]; y (n, m) written.  The coefficients are
+    :func:`foh_coeffs`' formulas, recomputed when the step changes."""
+    n, m = x.shape
+    h_last = -1.0
+    a = b0 = b1 = 0.0
+    for k in range(n):
+        if h[k] != h_last:
+            h_last = h[k]
+            a = math.exp(-h_last / sigma)
+            b1 = 1.0 - sigma * (1.0 - a) / h_last
+            b0 = (1.0 - a) - b1
+        for c in range(m):
+            prev = yp[c] if k == 0 else y[k - 1, c]
+            xprev = xp[c] if k == 0 else x[k - 1, c]
+            y[k, c] = a * prev + b0 * xprev + b1 * x[k, c]  # eq. 31, exact FOH step
+
+
+foh_steps = jit(_foh_steps)
 
 
 class FirstOrderFilter:
