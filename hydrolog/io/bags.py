@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from hydrolog.errors import HydrologError, LogReadError, LogWriteError
 from hydrolog.io.atomic import atomic_file, atomic_folder
 from hydrolog.io.channelmap import resolve_map
@@ -88,42 +90,112 @@ def bag_topics(path) -> list[TopicInfo]:
 
 def read_bag_log(path, channel_map=None) -> Log:
     """Read a ROS 1 bag, ROS 2 bag folder or .db3 into the canonical Log: only the map's topics
-    are read, straight into columns (:mod:`hydrolog.io.roscolumns`)."""
+    are read, straight into columns (:mod:`hydrolog.io.roscolumns`).  A ROS 1 bag is read chunk
+    by chunk without rosbags' message index (:mod:`hydrolog.io.bag1chunks`), a ROS 2 sqlite3
+    bag in batches of rows (:mod:`hydrolog.io.bag2rows`); a bag that is not as those expect
+    (and a ROS 2 bag in MCAP storage) goes through rosbags' own message iteration."""
+    from hydrolog.io.bag1chunks import NotBulk
+
     path = Path(path)
     cmap = resolve_map(channel_map, "ros_default")
-    meta_json = None
     try:
-        with _reader(path) as r:
-            topics = _topics(r)
-            want = wanted_topics(cmap, topics)
-            conns = [c for c in r.connections if c.topic in want]
-
-            def decoder(topic):
-                typ = types[topic]
-
-                def run(raw):
-                    try:
-                        return r.deserialize(raw, typ)
-                    except Exception as err:  # noqa: BLE001
-                        raise _wrap(path, err) from err
-                return run
-
-            types = {c.topic: c.msgtype for c in conns if c.topic != cmap.meta_topic}
-            sinks = make_sinks(cmap, types, decoder, typestore=r.typestore, ros1=not r.is2)
-            by_id = {c.id: sinks.get(c.topic) for c in conns}
-            for conn, stamp, raw in (r.messages(connections=conns) if conns else ()):
-                sink = by_id[conn.id]
-                if sink is not None:
-                    sink.add(stamp, raw)
-                elif conn.topic == cmap.meta_topic:
-                    meta_json = getattr(decoder_meta(r, raw, conn.msgtype, path), "data", None)
-            for sink in sinks.values():
-                sink.flush()
+        return _read_bag(path, cmap, bulk=True)
+    except NotBulk:
+        pass
+    except HydrologError:
+        raise
+    except Exception:  # noqa: BLE001 - anything unexpected: rosbags' own path decides below
+        pass
+    try:
+        return _read_bag(path, cmap, bulk=False)
     except HydrologError:
         raise
     except Exception as err:  # noqa: BLE001
         raise _wrap(path, err) from err
+
+
+def _read_bag(path: Path, cmap, bulk: bool) -> Log:
+    """One read of ``path``: ``bulk`` through the chunk walk (raises NotBulk when the bag is
+    not as it expects), else through rosbags' ``AnyReader.messages``."""
+    from hydrolog.io.bag1chunks import chunk_reader
+    from hydrolog.io.bag2rows import directory_reader
+
+    meta_json = None
+    reader = _reader(path)
+    if bulk and _kind(path) != "db3":   # rosbags' readers, less what the bulk paths do not need
+        reader.readers = [(chunk_reader if _kind(path) == "bag" else directory_reader)(path)]
+    with reader as r:
+        topics = _topics(r)
+        want = wanted_topics(cmap, topics)
+        conns = [c for c in r.connections if c.topic in want]
+
+        def decoder(topic):
+            typ = types[topic]
+
+            def run(raw):
+                try:
+                    return r.deserialize(raw, typ)
+                except Exception as err:  # noqa: BLE001
+                    raise _wrap(path, err) from err
+            return run
+
+        types = {c.topic: c.msgtype for c in conns if c.topic != cmap.meta_topic}
+        sinks = make_sinks(cmap, types, decoder, typestore=r.typestore, ros1=not r.is2)
+        by_id = {c.id: sinks.get(c.topic) for c in conns}
+        meta_ids = {c.id: c.msgtype for c in conns if c.topic == cmap.meta_topic}
+        if bulk:
+            for cid, times, block, items in _bulk_messages(r, conns):
+                sink = by_id[cid]
+                if sink is not None and block is not None:
+                    sink.add_block(times, block)
+                    continue
+                for t, raw in zip(times.tolist(), items):
+                    if sink is not None:
+                        sink.add(t, raw)
+                    elif cid in meta_ids:
+                        meta_json = getattr(decoder_meta(r, raw, meta_ids[cid], path), "data", None)
+        else:
+            for conn, stamp, raw in (r.messages(connections=conns) if conns else ()):
+                sink = by_id[conn.id]
+                if sink is not None:
+                    sink.add(stamp, raw)
+                elif conn.id in meta_ids:
+                    meta_json = getattr(decoder_meta(r, raw, conn.msgtype, path), "data", None)
+        for sink in sinks.values():
+            sink.flush()
     return log_from_sinks(sinks, topics, cmap, path=path, fmt=_kind(path), meta_json=meta_json)
+
+
+def _bulk_messages(r, conns):
+    """``(connection id, times (N,) int64 ns, (N, L) uint8 block or None, N raw messages)`` from
+    the bulk paths: a ROS 1 bag's chunks (:mod:`hydrolog.io.bag1chunks`), a ROS 2 sqlite3 bag's
+    rows (:mod:`hydrolog.io.bag2rows`); each raises NotBulk when the bag is not as it expects.
+    The block is there when every message of the group has one length."""
+    from hydrolog.io.bag1chunks import NotBulk, chunk_messages
+    from hydrolog.io.bag2rows import sqlite_batches
+
+    if not conns:
+        return
+    if r.is2:
+        for conn, times, data in sqlite_batches(r.readers[0], conns):
+            lengths = np.fromiter(map(len, data), np.int64, len(data))
+            block = np.frombuffer(b"".join(data), np.uint8).reshape(len(data), int(lengths[0])) \
+                if (lengths == lengths[0]).all() else None
+            yield conn.id, times, block, data
+        return
+    if len({c.topic for c in conns}) != len(conns):
+        raise NotBulk("a topic on more than one connection")
+    last: dict[int, int] = {}
+    for cid, times, raw, start, length in chunk_messages(r.readers[0], {c.id for c in conns}):
+        if times[0] < last.get(cid, times[0]) or (np.diff(times) < 0).any():
+            raise NotBulk("times out of order on a connection")   # rosbags would sort them
+        last[cid] = int(times[-1])
+        block = None
+        if (length == length[0]).all():
+            L = int(length[0])
+            block = np.lib.stride_tricks.sliding_window_view(np.frombuffer(raw, np.uint8), L)[start] \
+                if L else np.zeros((len(start), 0), np.uint8)
+        yield cid, times, block, (raw[s:s + L] for s, L in zip(start.tolist(), length.tolist()))
 
 
 def decoder_meta(reader, raw, msgtype, path):
