@@ -6,7 +6,8 @@
 
 The files: ``hydrolog simulate paper_p2p --load-mass 5 --duration 60`` (a 60 s simulated log,
 40 Hz), tiled end to end to one hour with continuous time and written as hydrolog CSV; then
-``hydrolog convert`` makes the MCAP, the ROS 1 bag and the ROS 2 sqlite3 bag of it.  Each file
+``hydrolog convert`` makes the MCAP, the ROS 1 bag and the ROS 2 sqlite3 bag of it (and, with
+``--formats ...,ros2-mcap``, a ROS 2 bag in MCAP storage).  Each file
 is timed as one whole ``hydrolog estimate FILE --json`` process (interpreter start, imports,
 read, estimate, output) under ``/usr/bin/time -v`` for the wall time and the peak RSS (with the
 estimator's own time from its JSON), and as a process that only reads it (``read_log``); beside it,
@@ -29,7 +30,9 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-FILES = {"csv": "hour.csv", "mcap": "hour.mcap", "bag": "hour.bag", "ros2-sqlite3": "hour_ros2"}
+FILES = {"csv": "hour.csv", "mcap": "hour.mcap", "bag": "hour.bag", "ros2-sqlite3": "hour_ros2",
+         "ros2-mcap": "hour_ros2_mcap"}
+DEFAULT_FORMATS = ("csv", "mcap", "bag", "ros2-sqlite3")   # ros2-mcap on request (--formats)
 
 READ_ONLY = """
 import sys
@@ -82,18 +85,21 @@ def tile_to_hour(src: Path, dst: Path, hours: float) -> int:
     return n
 
 
-def make_files(d: Path, hours: float, reuse: bool) -> dict[str, Path]:
+def make_files(d: Path, hours: float, reuse: bool, formats=DEFAULT_FORMATS) -> dict[str, Path]:
     paths = {k: d / v for k, v in FILES.items()}
-    if reuse and all(p.exists() for p in paths.values()):
+    if reuse and all(paths[f].exists() for f in formats):
         return paths
     t0 = time.perf_counter()
-    base = d / "base60.csv"
-    hydrolog("simulate", "paper_p2p", "--load-mass", "5", "--duration", "60", "--seed", "1", "-o", str(base))
-    rows = tile_to_hour(base, paths["csv"], hours)
-    print(f"made {paths['csv']}: {rows} rows ({time.perf_counter() - t0:.0f} s)", flush=True)
-    for fmt in ("mcap", "bag", "ros2-sqlite3"):
+    if not (reuse and paths["csv"].exists()):
+        base = d / "base60.csv"
+        hydrolog("simulate", "paper_p2p", "--load-mass", "5", "--duration", "60", "--seed", "1", "-o", str(base))
+        rows = tile_to_hour(base, paths["csv"], hours)
+        print(f"made {paths['csv']}: {rows} rows ({time.perf_counter() - t0:.0f} s)", flush=True)
+    for fmt in formats:
+        if fmt == "csv" or (reuse and paths[fmt].exists()):
+            continue
         t1 = time.perf_counter()
-        extra = ["--format", "ros2-sqlite3"] if fmt == "ros2-sqlite3" else []
+        extra = ["--format", fmt] if fmt.startswith("ros2") else []
         hydrolog("convert", str(paths["csv"]), "-o", str(paths[fmt]), *extra)
         print(f"made {paths[fmt]} ({time.perf_counter() - t1:.0f} s)", flush=True)
     return paths
@@ -119,13 +125,14 @@ def main(argv=None) -> None:
     ap.add_argument("--dir", type=Path, default=None, help="folder for the 1 h files (default: a temporary one)")
     ap.add_argument("--reuse", action="store_true", help="use the files in --dir when they are there")
     ap.add_argument("--hours", type=float, default=1.0)
-    ap.add_argument("--formats", default=",".join(FILES), help="comma-separated subset of " + ",".join(FILES))
+    ap.add_argument("--formats", default=",".join(DEFAULT_FORMATS),
+                    help="comma-separated subset of " + ",".join(FILES))
     ap.add_argument("--no-rosbags", action="store_true", help="skip rosbags' loop")
     ap.add_argument("--json", type=Path, default=None, help="write the figures and estimates here")
     args = ap.parse_args(argv)
     d = args.dir or Path(tempfile.mkdtemp(prefix="bench_read_"))
     d.mkdir(parents=True, exist_ok=True)
-    paths = make_files(d, args.hours, args.reuse)
+    paths = make_files(d, args.hours, args.reuse, args.formats.split(","))
     py = sys.executable
     rows, out = [], {"machine": f"{platform.node()} {platform.machine()}, {os.cpu_count()} CPUs",
                      "python": platform.python_version(), "runs": {}}
