@@ -86,9 +86,20 @@ def directory_reader(path):
     return reader
 
 
+def connection_map(storage, conns) -> dict[int, object]:
+    """Storage connection id -> the reader's connection, matched as rosbags'
+    ``DirectoryReader.messages`` matches them (topic, type, QoS and hash)."""
+    out = {}
+    for x in storage.connections:
+        y = next((y for y in conns if y.topic == x.topic and y.msgtype == x.msgtype and y.ext == x.ext
+                  and (not x.digest or not y.digest or y.digest == x.digest)), None)
+        if y is not None:
+            out[x.id] = y
+    return out
+
+
 def _storages(reader2, conns) -> list[tuple[object, dict[int, object]]]:
-    """(sqlite3 storage, storage connection id -> the reader's connection) per storage file,
-    matched as rosbags' ``DirectoryReader.messages`` matches them."""
+    """(sqlite3 storage, storage connection id -> the reader's connection) per storage file."""
     from rosbags.rosbag2.reader import DirectoryReader
     from rosbags.rosbag2.storage_sqlite3 import Sqlite3Reader
 
@@ -98,18 +109,9 @@ def _storages(reader2, conns) -> list[tuple[object, dict[int, object]]]:
         return [(storage, {c.id: c for c in storage.connections if c.id in ids})]
     if not isinstance(storage, DirectoryReader) or storage.metadata.compression_mode:
         raise NotBulk("not an uncompressed sqlite3 bag")
-    out = []
-    for st in storage.storages:
-        if not isinstance(st, Sqlite3Reader):
-            raise NotBulk("not a sqlite3 storage")
-        connmap = {}
-        for x in st.connections:
-            y = next((y for y in conns if y.topic == x.topic and y.msgtype == x.msgtype and y.ext == x.ext
-                      and (not x.digest or not y.digest or y.digest == x.digest)), None)
-            if y is not None:
-                connmap[x.id] = y
-        out.append((st, connmap))
-    return out
+    if not all(isinstance(st, Sqlite3Reader) for st in storage.storages):
+        raise NotBulk("not a sqlite3 storage")
+    return [(st, connection_map(st, conns)) for st in storage.storages]
 
 
 def sqlite_batches(reader2, conns) -> Iterator[tuple[object, np.ndarray, list]]:

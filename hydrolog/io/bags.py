@@ -92,8 +92,9 @@ def read_bag_log(path, channel_map=None) -> Log:
     """Read a ROS 1 bag, ROS 2 bag folder or .db3 into the canonical Log: only the map's topics
     are read, straight into columns (:mod:`hydrolog.io.roscolumns`).  A ROS 1 bag is read chunk
     by chunk without rosbags' message index (:mod:`hydrolog.io.bag1chunks`), a ROS 2 sqlite3
-    bag in batches of rows (:mod:`hydrolog.io.bag2rows`); a bag that is not as those expect
-    (and a ROS 2 bag in MCAP storage) goes through rosbags' own message iteration."""
+    bag in batches of rows (:mod:`hydrolog.io.bag2rows`), a ROS 2 bag in MCAP storage by the
+    bare-MCAP chunk walk (:mod:`hydrolog.io.bag2mcap`); a bag that is not as those expect goes
+    through rosbags' own message iteration."""
     from hydrolog.io.bag1chunks import NotBulk
 
     path = Path(path)
@@ -118,9 +119,9 @@ def _read_bag(path: Path, cmap, bulk: bool) -> Log:
     """One read of ``path``: ``bulk`` through the chunk walk (raises NotBulk when the bag is
     not as it expects), else through rosbags' ``AnyReader.messages``."""
     from hydrolog.io.bag1chunks import chunk_reader
+    from hydrolog.io.bag2mcap import feed_mcap_storage, mcap_storage
     from hydrolog.io.bag2rows import directory_reader
 
-    meta_json = None
     reader = _reader(path)
     if bulk and _kind(path) != "db3":   # rosbags' readers, less what the bulk paths do not need
         reader.readers = [(chunk_reader if _kind(path) == "bag" else directory_reader)(path)]
@@ -141,29 +142,47 @@ def _read_bag(path: Path, cmap, bulk: bool) -> Log:
 
         types = {c.topic: c.msgtype for c in conns if c.topic != cmap.meta_topic}
         sinks = make_sinks(cmap, types, decoder, typestore=r.typestore, ros1=not r.is2)
-        by_id = {c.id: sinks.get(c.topic) for c in conns}
-        meta_ids = {c.id: c.msgtype for c in conns if c.topic == cmap.meta_topic}
-        if bulk:
+        meta = _MetaSink(lambda raw, typ: decoder_meta(r, raw, typ, path))
+        by_id = {c.id: sinks.get(c.topic) or (meta.of(c.msgtype) if c.topic == cmap.meta_topic else None)
+                 for c in conns}
+        if bulk and r.is2 and mcap_storage(r.readers[0]):
+            feed_mcap_storage(r.readers[0], conns, lambda c: by_id[c.id])
+        elif bulk:
             for cid, times, block, items in _bulk_messages(r, conns):
                 sink = by_id[cid]
-                if sink is not None and block is not None:
+                if sink is None:
+                    continue
+                if block is not None:
                     sink.add_block(times, block)
                     continue
                 for t, raw in zip(times.tolist(), items):
-                    if sink is not None:
-                        sink.add(t, raw)
-                    elif cid in meta_ids:
-                        meta_json = getattr(decoder_meta(r, raw, meta_ids[cid], path), "data", None)
+                    sink.add(t, raw)
         else:
             for conn, stamp, raw in (r.messages(connections=conns) if conns else ()):
                 sink = by_id[conn.id]
                 if sink is not None:
                     sink.add(stamp, raw)
-                elif conn.id in meta_ids:
-                    meta_json = getattr(decoder_meta(r, raw, conn.msgtype, path), "data", None)
         for sink in sinks.values():
             sink.flush()
-    return log_from_sinks(sinks, topics, cmap, path=path, fmt=_kind(path), meta_json=meta_json)
+    return log_from_sinks(sinks, topics, cmap, path=path, fmt=_kind(path), meta_json=meta.json)
+
+
+class _MetaSink:
+    """The stored LogMeta's topic: the ``data`` of its last message (``add`` as a TopicSink's)."""
+
+    def __init__(self, decode):
+        self.decode, self.json, self.msgtype = decode, None, None
+
+    def of(self, msgtype: str) -> "_MetaSink":
+        self.msgtype = msgtype
+        return self
+
+    def add(self, stamp: int, raw) -> None:   # noqa: ARG002 - a sink's signature
+        self.json = getattr(self.decode(bytes(raw), self.msgtype), "data", None)
+
+    def add_block(self, stamps, block) -> None:
+        for row in block:
+            self.add(0, row.tobytes())
 
 
 def _bulk_messages(r, conns):

@@ -3,7 +3,8 @@
 - the storage opened without the message count lists what rosbags' lists;
 - each topic's batches are the messages, times and bytes rosbags' ``AnyReader.messages`` gives;
 - the whole read equals the read through rosbags' own iteration; bags whose order the rows
-  cannot give (equal or decreasing timestamps on a topic) and MCAP storage go through rosbags.
+  cannot give (equal or decreasing timestamps on a topic) go through rosbags; MCAP storage is
+  not taken for rows.
 """
 
 from __future__ import annotations
@@ -104,9 +105,12 @@ def test_read_equals_rosbags_iteration_and_falls_back(bags, name):
     cmap = resolve_map(None, "ros_default")
     slow = _read_bag(path, cmap, bulk=False)
     _same(read_log(path), slow)
-    if name in ("tie", "back", "mcap storage"):
+    if name in ("tie", "back"):
         with pytest.raises(NotBulk):
             _read_bag(path, cmap, bulk=True)
+    elif name == "mcap storage":        # not rows: hydrolog.io.bag2mcap's (tests/io/test_bag2mcap.py)
+        with _any(path, True) as r, pytest.raises(NotBulk):
+            list(sqlite_batches(r.readers[0], r.connections))
     else:
         _same(_read_bag(path, cmap, bulk=True), slow)
         assert np.isfinite(slow.frame["q1"].to_numpy()).sum() > 100
