@@ -72,7 +72,7 @@ def feed_mcap_storage(reader2, conns, consumer) -> None:
     ``consumer(connection)`` (an object with ``add(stamp, raw)`` and ``add_block(stamps,
     block)``, or None to skip), each storage file in turn."""
     from hydrolog.io.bag2rows import connection_map
-    from hydrolog.io.mcaplog import _scan
+    from hydrolog.io.mcaplog import scan_records
 
     if len({c.topic for c in conns}) != len(conns):
         raise NotBulk("a topic on more than one connection")
@@ -91,7 +91,7 @@ def feed_mcap_storage(reader2, conns, consumer) -> None:
             return _InOrder(target) if target is not None else None
 
         try:
-            sc = _scan(path, on_channel)
+            sc = scan_records(path, on_channel)
         except Exception as err:  # noqa: BLE001 - the walk wraps what it meets in a chunk
             cause = err
             while cause is not None and not isinstance(cause, NotBulk):

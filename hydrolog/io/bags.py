@@ -30,10 +30,19 @@ def _typestore(path: Path):
     return get_typestore(Stores.ROS1_NOETIC if _kind(path) == "bag" else Stores.ROS2_HUMBLE)
 
 
-def _reader(path: Path):
+def _reader(path: Path, light: bool = False):
+    """rosbags' ``AnyReader``; ``light``: with rosbags' readers less what the bulk paths do not
+    need (a ROS 1 bag's message index, a sqlite3 storage's count join), so without
+    ``messages()`` for ROS 1."""
     from rosbags.highlevel import AnyReader
 
-    return AnyReader([path], default_typestore=_typestore(path))
+    from hydrolog.io.bag1chunks import chunk_reader
+    from hydrolog.io.bag2rows import directory_reader
+
+    reader = AnyReader([path], default_typestore=_typestore(path))
+    if light and _kind(path) != "db3":
+        reader.readers = [(chunk_reader if _kind(path) == "bag" else directory_reader)(path)]
+    return reader
 
 
 def _wrap(path: Path, err: Exception) -> LogReadError:
@@ -80,7 +89,7 @@ def bag_topics(path) -> list[TopicInfo]:
     """Topics, types and message counts of a bag (the time range is the bag's)."""
     path = Path(path)
     try:
-        with _reader(path) as r:
+        with _reader(path, light=_size(path) > SCAN_LIMIT) as r:   # no scan: no index needed
             return _topics(r, path)
     except HydrologError:
         raise
@@ -118,14 +127,9 @@ def read_bag_log(path, channel_map=None) -> Log:
 def _read_bag(path: Path, cmap, bulk: bool) -> Log:
     """One read of ``path``: ``bulk`` through the chunk walk (raises NotBulk when the bag is
     not as it expects), else through rosbags' ``AnyReader.messages``."""
-    from hydrolog.io.bag1chunks import chunk_reader
     from hydrolog.io.bag2mcap import feed_mcap_storage, mcap_storage
-    from hydrolog.io.bag2rows import directory_reader
 
-    reader = _reader(path)
-    if bulk and _kind(path) != "db3":   # rosbags' readers, less what the bulk paths do not need
-        reader.readers = [(chunk_reader if _kind(path) == "bag" else directory_reader)(path)]
-    with reader as r:
+    with _reader(path, light=bulk) as r:
         topics = _topics(r)
         want = wanted_topics(cmap, topics)
         conns = [c for c in r.connections if c.topic in want]

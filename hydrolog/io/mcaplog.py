@@ -144,7 +144,7 @@ def _stream_reader():
     return Reader
 
 
-def _scan(path: Path, on_channel=None) -> _Scan:
+def scan_records(path: Path, on_channel=None) -> _Scan:
     """One pass over ``path`` with the mcap library's StreamReader (chunks CRC-checked, the data
     section's CRC checked when the file has one).  ``on_channel(schema, channel)`` returns the
     sink of a channel's messages (a :class:`~hydrolog.io.roscolumns.TopicSink`: ``add`` and
@@ -270,7 +270,7 @@ def mcap_topics(path) -> list[TopicInfo]:
     message is decoded)."""
     path = Path(path)
     try:
-        return _scan(path).topics()
+        return scan_records(path).topics()
     except HydrologError:
         raise
     except Exception as err:  # noqa: BLE001 - any library failure on a bad file is a read error
@@ -334,7 +334,7 @@ def read_mcap_log(path, channel_map=None) -> Log:
         return sink
 
     try:
-        sc = _scan(path, on_channel)
+        sc = scan_records(path, on_channel)
         warning = _cut_warning(path, sc)
         if sc.cut is not None and warning is None:
             issues.append(f"the file ends inside its summary (index) section: every message was read")

@@ -152,18 +152,25 @@ def _same(a, b):
     assert a.meta.to_dict() == b.meta.to_dict()
 
 
-@pytest.mark.parametrize("name", ["hydrolog", "varied", "bz2", "lz4", "small chunks", "rosbag layout",
-                                  "two connections", "out of order"])
-def test_read_equals_rosbags_iteration_and_falls_back(bags, name):
-    path = bags[name]
+def check_read(path: Path, refused: bool):
+    """``read_log`` gives what rosbags' own iteration gives; the bulk path gives it too, or
+    (``refused``) steps aside with NotBulk.  Returns the Log."""
     cmap = resolve_map(None, "ros_default")
     slow = _read_bag(path, cmap, bulk=False)
     _same(read_log(path), slow)
-    if name in ("two connections", "out of order"):
+    if refused:
         with pytest.raises(NotBulk):
             _read_bag(path, cmap, bulk=True)
     else:
         _same(_read_bag(path, cmap, bulk=True), slow)
+        assert np.isfinite(slow.frame["q1"].to_numpy()).sum() > 100
+    return slow
+
+
+@pytest.mark.parametrize("name", ["hydrolog", "varied", "bz2", "lz4", "small chunks", "rosbag layout",
+                                  "two connections", "out of order"])
+def test_read_equals_rosbags_iteration_and_falls_back(bags, name):
+    check_read(bags[name], refused=name in ("two connections", "out of order"))
 
 
 def _unindexed(src: Path, dst: Path) -> Path:

@@ -10,18 +10,16 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 import pytest
 
-from hydrolog.io import read_log, write_log
+from hydrolog.io import write_log
 from hydrolog.io.bag1chunks import NotBulk
 from hydrolog.io.bag2mcap import feed_mcap_storage, mcap_storage
 from hydrolog.io.bag2rows import directory_reader
-from hydrolog.io.bags import _read_bag, _reader
-from hydrolog.io.channelmap import resolve_map
+from hydrolog.io.bags import _reader
 
 from .conftest import make_log
-from .test_bag1chunks import _same
+from .test_bag1chunks import check_read
 from .test_bag2rows import _rewrite
 from .test_roscolumns import FIXTURES, _varied_bags
 
@@ -74,16 +72,7 @@ def test_walk_gives_rosbags_messages_on_every_mcap_storage_bag(bags):
 
 @pytest.mark.parametrize("name", ["hydrolog", "varied", "tie", "back", "sqlite3 storage"])
 def test_read_equals_rosbags_iteration_and_falls_back(bags, name):
-    path = bags[name]
-    cmap = resolve_map(None, "ros_default")
-    slow = _read_bag(path, cmap, bulk=False)
-    _same(read_log(path), slow)
-    if name in ("tie", "back"):
-        with pytest.raises(NotBulk):
-            _read_bag(path, cmap, bulk=True)
-    else:
-        _same(_read_bag(path, cmap, bulk=True), slow)
-        assert np.isfinite(slow.frame["q1"].to_numpy()).sum() > 100
+    check_read(bags[name], refused=name in ("tie", "back"))
 
 
 def test_sqlite3_storage_is_not_taken_for_mcap(bags):

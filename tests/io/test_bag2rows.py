@@ -11,17 +11,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 import pytest
 
-from hydrolog.io import read_log, write_log
+from hydrolog.io import write_log
 from hydrolog.io.bag1chunks import NotBulk
 from hydrolog.io.bag2rows import directory_reader, sqlite_batches
-from hydrolog.io.bags import _read_bag, _reader
-from hydrolog.io.channelmap import resolve_map
+from hydrolog.io.bags import _reader
 
 from .conftest import make_log
-from .test_bag1chunks import _same
+from .test_bag1chunks import check_read
 from .test_roscolumns import FIXTURES, _varied_bags
 
 
@@ -101,16 +99,7 @@ def test_batches_give_rosbags_messages_on_every_sqlite3_bag(bags):
 
 @pytest.mark.parametrize("name", ["hydrolog", "db3", "varied", "tie", "back", "mcap storage"])
 def test_read_equals_rosbags_iteration_and_falls_back(bags, name):
-    path = bags[name]
-    cmap = resolve_map(None, "ros_default")
-    slow = _read_bag(path, cmap, bulk=False)
-    _same(read_log(path), slow)
-    if name in ("tie", "back"):
-        with pytest.raises(NotBulk):
-            _read_bag(path, cmap, bulk=True)
-    elif name == "mcap storage":        # not rows: hydrolog.io.bag2mcap's (tests/io/test_bag2mcap.py)
-        with _any(path, True) as r, pytest.raises(NotBulk):
+    check_read(bags[name], refused=name in ("tie", "back"))
+    if name == "mcap storage":        # not rows: hydrolog.io.bag2mcap's (tests/io/test_bag2mcap.py)
+        with _any(bags[name], True) as r, pytest.raises(NotBulk):
             list(sqlite_batches(r.readers[0], r.connections))
-    else:
-        _same(_read_bag(path, cmap, bulk=True), slow)
-        assert np.isfinite(slow.frame["q1"].to_numpy()).sum() > 100
