@@ -1068,6 +1068,8 @@ def estimate_log(log, rig, config: EstimatorConfig | None = None,
         out = run_vectorised(est, t, qe, pa, pb, good=good)
     else:
         out = run_per_sample(est, t, qe, pa, pb)
+    # the model fit's second pass over the regressor is the estimator's work too: timed with it
+    fit = model_fit(est, t, log_pieces(est, t, qe, pa, pb, good), out["theta"], out["learnt"], est.events)
     wall = max(time.perf_counter() - t0, 1e-9)
     m_true = log.frame["m_true"].to_numpy(float) if "m_true" in log.frame.columns else None
     stats = estimate_summary(t, out["m_hat"], out["m_lo"], out["m_hi"], m_true, est.events)
@@ -1089,7 +1091,6 @@ def estimate_log(log, rig, config: EstimatorConfig | None = None,
         "ci95_tolerance_kg": est.ci_tol_kg,
         "theta_final": {nm: float(v) for nm, v in zip(est.param_names, out["theta"][-1])},
     })
-    fit = model_fit(est, t, log_pieces(est, t, qe, pa, pb, good), out["theta"], out["learnt"], est.events)
     if vec:  # over the whole log (the per-sample path reports its own, per sample)
         ex = excitation_report(out["normal"], int(np.sum(out["learnt"])), est)
         stats["excitation"] = ex["payload_excitation"]
