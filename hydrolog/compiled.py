@@ -21,3 +21,17 @@ def jit(f):
     if _numba is None:
         return f
     return _numba.njit(cache=True)(f)
+
+
+def jitable(f):
+    """Let compiled code call ``f`` (numba's ``register_jitable``) while Python calls it as it is.
+
+    For the elementwise laws that compiled functions call from inside (a plain function
+    called from a :func:`jit` function must be one of these): ``f`` itself is returned, so its
+    numpy form is untouched, and numba compiles it into each compiled caller.
+    """
+    if _numba is None:
+        return f
+    from numba.extending import register_jitable
+
+    return register_jitable(f)

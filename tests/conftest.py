@@ -27,6 +27,29 @@ def fixtures_dir():
     return FIXTURES
 
 
+def _python_json(code: str, block_numba: bool = False):
+    """Run ``code`` in a fresh interpreter from the repository (with numba blocked: the plain
+    Python fallback of :mod:`hydrolog.compiled`) and return the JSON its last line prints."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    if block_numba:
+        code = "import sys\nsys.modules['numba'] = None\n" + code
+    env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=REPO,
+                         timeout=600)
+    assert res.returncode == 0, res.stderr
+    return json.loads(res.stdout.strip().splitlines()[-1])
+
+
+@pytest.fixture
+def python_json():
+    """``python_json(code, block_numba=False)``: the JSON printed by ``code`` run in a new process."""
+    return _python_json
+
+
 def _check_self_contained_html(path):
     """A report page that opens offline: its images inline (data: URIs), no external reference."""
     import re

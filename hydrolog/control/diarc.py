@@ -60,16 +60,22 @@ from pathlib import Path
 import numpy as np
 
 from hydrolog import recipes
+from hydrolog.control import law
 from hydrolog.control.filters import FadingMemoryFilter, ReferenceDifferentiator
+from hydrolog.control.law import project_d, robust_gain, step_one, valve_command, virtual_flow, virtual_force
 from hydrolog.control.tuning import derive_diarc
 from hydrolog.errors import ConfigError, ControlError
 from hydrolog.estimation import PayloadEstimator, load_estimator_config
 from hydrolog.model import hydraulics as hyd
+from hydrolog.model import onestate
 from hydrolog.model.kernel import THETA
 from hydrolog.rig import Rig, load_rig
 from hydrolog.step import Estimator, Sample
 
-_COULOMB = THETA.diagonal(THETA.coulomb)  # (joint, column) of the Coulomb columns of Y
+#: the law's elementwise pieces (hydrolog.control.law), named here as the controller's
+__all__ = ["DiarcConfig", "DiarcController", "DiarcGains", "load_diarc_config", "make_diarc",
+           "make_diarc_noload", "project_d", "project_theta", "robust_gain", "static_payload",
+           "step_one", "valve_command", "virtual_flow", "virtual_force"]
 #: the packaged gains file (``load_diarc_config()`` looks the name ``diarc`` up on the recipe path)
 DEFAULT_CONFIG = recipes.default("controllers", "diarc")
 N = 4
@@ -240,86 +246,6 @@ def load_diarc_config(path=None) -> DiarcConfig:
 # ================================================================= plain functions
 
 
-def step_one(q, qref, qd_hat, qd_d, qdd_d, k1):
-    """Step I errors (eq. 10-12).
-
-    Parameters
-    ----------
-    q, qref : ndarray, shape (4,), rad;  qd_hat, qd_d : rad/s;  qdd_d : rad/s^2;  k1 : 1/s
-
-    Returns
-    -------
-    Z1 (rad), qd_eq (rad/s), Z2 (rad/s), qdd_eq (rad/s^2), each shape (4,).
-    """
-    Z1 = q - qref  # eq. 10
-    qd_eq = qd_d - k1 * Z1  # eq. 11
-    Z2 = qd_hat - qd_eq  # eq. 11
-    qdd_eq = qdd_d - k1 * (qd_hat - qd_d)  # eq. 12: d/dt qd_eq
-    return Z1, qd_eq, Z2, qdd_eq
-
-
-def phi_1m(arm, q, qd, qd_eq, qdd_eq, coulomb_velocity):
-    """The regressor of eq. 13, shape (4, 17) (or (N, 4, 17) for a batch of states):
-    phi_1m^T theta = M qdd_eq + C qd_eq + G + friction.
-
-    Coulomb columns use tanh(qd_eq / coulomb_velocity) for s(qd) (see module notes).
-    """
-    Y = arm.regressor(q, qd, qdd_eq, qd_c=qd_eq)
-    Y[(Ellipsis,) + _COULOMB] = np.tanh(qd_eq / coulomb_velocity)  # eq. 13: Fc s(qd)
-    return Y
-
-
-def robust_gain(d_max, theta_m_norm, phi_row_norms, nu, eta):
-    """k_2s of eq. 29: (d_M + ||theta_M|| ||phi|| + nu)^2 / (4 eta), per joint, shape (4,)."""
-    return (np.asarray(d_max) + theta_m_norm * np.asarray(phi_row_norms) + np.asarray(nu)) ** 2 / (4.0 * eta)
-
-
-def virtual_force(Y, theta_hat, mu, Z2, d1_hat, k2, k2s1):
-    """F_Ld of eq. 15, 24, 29, shape (4,), N; also returns its four parts.
-
-    F_Lda1 = mu^-1 phi_1m^T theta_hat, F_Lda2 = -mu^-1 d1_hat, F_Lds1 = -k2 mu^-1 Z2,
-    F_Lds2 = -mu^-1 k2s1 Z2.
-    """
-    F_Lda1 = (Y @ theta_hat) / mu  # eq. 15
-    F_Lda2 = -d1_hat / mu  # eq. 24
-    F_Lds1 = -k2 * Z2 / mu  # eq. 15
-    F_Lds2 = -k2s1 * Z2 / mu  # eq. 29
-    return F_Lda1 + F_Lda2 + F_Lds1 + F_Lds2, (F_Lda1, F_Lda2, F_Lds1, F_Lds2)
-
-
-def virtual_flow(A_O, mu, qd, phi2m_theta, Z2, Z3, d2_hat, omega12, k3_si, k2s2):
-    """Q_Ld of eq. 21, 24, 29, shape (4,), m^2/s (the load flow of eq. 4-5).
-
-    Q_Lda1 = A_O mu qd - phi_2m^T theta_hat + Y_Q with Y_Q = -mu Z2 omega1/omega2;
-    Q_Lda2 = -d2_hat;  Q_Lds1 = -(k3/theta2max) Z3 (= -k3_si Z3);  Q_Lds2 = -k2s2 Z3.
-    """
-    Y_Q = -mu * Z2 * omega12  # eq. 21
-    Q_Lda1 = A_O * mu * qd - phi2m_theta + Y_Q  # eq. 21
-    Q_Lda2 = -d2_hat  # eq. 24
-    Q_Lds1 = -k3_si * Z3  # eq. 21
-    Q_Lds2 = -k2s2 * Z3  # eq. 29
-    return Q_Lda1 + Q_Lda2 + Q_Lds1 + Q_Lds2
-
-
-def project_d(d_hat, rate, d_max, dt):
-    """One sample of the discontinuous projection of eq. 25, per joint.
-
-    d_hat' = 0 where |d_hat| >= d_M and d_hat rate > 0 (pushing outwards); else rate.
-    Integrated over ``dt`` and kept inside [-d_M, d_M] (the discrete step may not cross it).
-
-    Parameters
-    ----------
-    d_hat, rate, d_max : ndarray, shape (4,) (rate = gamma_i Z_{i+1}, same unit as d_hat per s)
-    dt : float, s
-    """
-    d_hat = np.asarray(d_hat, float)
-    rate = np.asarray(rate, float)
-    d_max = np.asarray(d_max, float)
-    frozen = (np.abs(d_hat) >= d_max) & (d_hat * rate > 0)  # eq. 25, first case
-    new = np.where(frozen, d_hat, d_hat + dt * rate)  # eq. 25, second case
-    return np.clip(new, -d_max, d_max)
-
-
 def project_theta(theta, lo, hi):
     """theta_hat onto the box Omega_theta = [lo, hi] the design assumes (shape (17,) each).
 
@@ -353,19 +279,6 @@ def static_payload(arm, acts, q, pa, pb, theta, weights, m_max):
     if not den > 0:
         return 0.0
     return float(np.clip(np.sum(w2 * g * r) / den, 0.0, m_max))
-
-
-def valve_command(Q_Ld, pa, pb, ps, pt, kq, V_a, V_b, A_a, A_b, u_max, deadband=0.0, width=0.02):
-    """U_v from Q_Ld through the inverse of eq. 5, saturated at +-u_max, shape (4,), V.
-
-    ``deadband`` (V, default 0: eq. 5 alone) adds the inverse of a valve deadband, smoothed
-    over ``width`` V around zero: U + deadband tanh(U / width) (not in the paper; see
-    recipes/controllers/diarc.toml).
-    """
-    u = hyd.valve_voltage(Q_Ld, pa, pb, ps, pt, kq, V_a, V_b, A_a, A_b)
-    if deadband > 0:
-        u = u + deadband * np.tanh(u / width)
-    return u if u_max is None else np.clip(u, -u_max, u_max)
 
 
 # ================================================================= the controller
@@ -461,6 +374,9 @@ class DiarcController:
         self.refdiff = ReferenceDifferentiator(N, c.reference_window)
         self.d1_hat = np.zeros(N)
         self.d2_hat = np.zeros(N)
+        # the law's constants (hydrolog.control.law.pack), taken afresh at every reset
+        self._kc = onestate.pack(self.arm.kernel)
+        self._pj, self._sc = law.pack(self)
         self.u = np.zeros(N)
         self.t_last = None
         self._diag: dict = {}
@@ -494,19 +410,21 @@ class DiarcController:
         return th
 
     def _force(self, q, qd, qref, qd_d, qdd_d, theta):
-        """F_Ld at (state, reference) pairs, shape (4,) or a batch (N, 4), with the current
-        d1_hat; its pieces and mu(q) (the dynamics kernel evaluates the batch at once)."""
-        c = self.config
-        Z1, qd_eq, Z2, qdd_eq = step_one(q, qref, qd, qd_d, qdd_d, self.k1)
-        Y = phi_1m(self.arm, q, qd, qd_eq, qdd_eq, c.coulomb_velocity)
-        mu = self.acts.mu(q)
-        k2s1 = robust_gain(c.d1_max, self.theta_m_norm, np.linalg.norm(Y, axis=-1), c.nu1, c.eta1)
-        F_Ld, parts = virtual_force(Y, theta, mu, Z2, self.d1_hat, self.k2, k2s1)
-        return F_Ld, Z1, Z2, qd_eq, k2s1, parts, mu
+        """F_Ld at one (state, reference) pair, shape (4,), with the current d1_hat, and the
+        step's quantities there (:func:`hydrolog.control.law.force_law`, rows law.DIAG)."""
+        out = np.zeros((len(law.DIAG), N))
+        f = lambda x: np.ascontiguousarray(x, float)  # noqa: E731
+        law.force_law(self._kc, self._pj, self._sc, f(q), f(qd), f(qref), f(qd_d), f(qdd_d), f(theta),
+                      self.d1_hat, out)
+        return out[law.D_FLD], out
 
     def step(self, sample: Sample) -> np.ndarray:
-        """Valve voltages for this sample, shape (4,), V (held through non-finite samples)."""
-        c = self.config
+        """Valve voltages for this sample, shape (4,), V (held through non-finite samples).
+
+        The law itself (eq. 10-29, the eq. 19 difference, eq. 25) is
+        :func:`hydrolog.control.law.diarc_law`, compiled; here the estimator is fed, the
+        measured angle tracked, the reference differentiated and theta_hat chosen.
+        """
         t = float(sample.t)
         q, pa, pb, qref = (np.asarray(x, float) for x in (sample.q, sample.pa, sample.pb, sample.qref))
         self.estimator.update(sample)
@@ -520,52 +438,22 @@ class DiarcController:
         self.t_last = t
         self._start_seed(q, pa, pb)
         _, qd_hat, qdd_hat = self.tracker.update(q, dt)
-        qd_d, qdd_d, qddd_d = self.refdiff.update(t, qref)
+        rd = self.refdiff.update(t, qref)  # qd_d, qdd_d, qddd_d
         theta = self.theta_control()
-
-        # ---- step I (eq. 10-17) at the sample, and at +-h along the motion for eq. 19: one batch
-        # of three states, the reference moved along its own Taylor expansion
-        h = c.fd_step
-        s = np.array([[0.0], [h], [-h]])
-        qs = q + s * qd_hat
-        qds = qd_hat + s * qdd_hat
-        rs = qref + s * qd_d + s * s / 2 * qdd_d + s**3 / 6 * qddd_d
-        rds = qd_d + s * qdd_d + s * s / 2 * qddd_d
-        rdds = qdd_d + s * qddd_d
-        F_all, Z1, Z2, qd_eq, k2s1, parts, mu = self._force(qs, qds, rs, rds, rdds, theta)
-        F_Ld, Z1, Z2, qd_eq, k2s1, mu = F_all[0], Z1[0], Z2[0], qd_eq[0], k2s1[0], mu[0]
-        parts = tuple(x[0] for x in parts)
-        dF_Ldc = (F_all[1] - F_all[2]) / (2 * h)  # eq. 19
-
-        # ---- step II (eq. 18-22)
-        acts = self.acts
-        F_L = acts.force(pa, pb)  # eq. 2
-        Z3 = F_L - F_Ld  # eq. 16
-        Va, Vb = acts.chamber_volumes(acts.piston_position(q))
-        A_O = hyd.a_o(Va, Vb, acts.area_a, acts.area_b)  # eq. 4
-        leak_col = -(acts.area_a / Va + acts.area_b / Vb) * (pa - pb)
-        phi2m_theta = leak_col * acts.leakage - self.theta2 * dF_Ldc  # eq. 8, 20
-        # eq. 29 with ||theta_M|| ||phi_2m|| taken term by term (|phi_j| theta_M,j summed: also a
-        # bound of |phi_2m^T theta~|, and a meaningful one when theta_2 ~ 1e-9 sits beside C_l ~ 1e-13)
-        phi2_bound = np.abs(leak_col) * self.leak_max + np.abs(dF_Ldc) * self.theta2max
-        k2s2 = robust_gain(c.d2_max, 1.0, phi2_bound, c.nu2, c.eta2)  # eq. 29
-        Q_Ld = virtual_flow(A_O, mu, qd_hat, phi2m_theta, Z2, Z3, self.d2_hat, self.omega12,
-                            self.k3_si, k2s2)  # eq. 21
         ps = self.rig.hydraulics.supply_pressure
         if sample.ps is not None and math.isfinite(float(sample.ps)):
             ps = float(sample.ps)
-        pt = self.rig.hydraulics.tank_pressure
-        u = valve_command(Q_Ld, pa, pb, ps, pt, self.kq, Va, Vb, acts.area_a, acts.area_b, self.u_max,
-                          c.deadband_comp, c.deadband_width)
-
-        # ---- eq. 25: fast dynamic compensation, integrated over the sample time
-        self.d1_hat = project_d(self.d1_hat, self.gamma1 * Z2, c.d1_max, dt)
-        self.d2_hat = project_d(self.d2_hat, self.gamma2 * Z3, c.d2_max, dt)
+        u = np.empty(N)
+        d = np.empty((len(law.DIAG), N))
+        law.diarc_law(self._kc, self._pj, self._sc, q, pa, pb, qref, qd_hat, qdd_hat, rd, theta,
+                      float(ps), float(self.rig.hydraulics.tank_pressure), float(dt), self.d1_hat,
+                      self.d2_hat, u, d)
         self.u = u
-        self._diag = {"Z1": Z1, "Z2": Z2, "Z3": Z3, "F_Ld": F_Ld, "F_L": F_L, "Q_Ld": Q_Ld,
-                      "dF_Ldc": dF_Ldc, "d1_hat": self.d1_hat.copy(), "d2_hat": self.d2_hat.copy(),
-                      "qd_hat": qd_hat, "qd_d": qd_d, "k2s1": k2s1, "k2s2": k2s2,
-                      "F_Lda1": parts[0], "m_hat": float(theta[THETA.payload]) if self.payload else 0.0}
+        self._diag = {"Z1": d[law.D_Z1], "Z2": d[law.D_Z2], "Z3": d[law.D_Z3], "F_Ld": d[law.D_FLD],
+                      "F_L": d[law.D_FL], "Q_Ld": d[law.D_QLD], "dF_Ldc": d[law.D_DF],
+                      "d1_hat": self.d1_hat.copy(), "d2_hat": self.d2_hat.copy(), "qd_hat": qd_hat,
+                      "qd_d": rd[0], "k2s1": d[law.D_K2S1], "k2s2": d[law.D_K2S2], "F_Lda1": d[law.D_FLDA1],
+                      "m_hat": float(theta[THETA.payload]) if self.payload else 0.0}
         return u.copy()
 
     def diagnostics(self) -> dict:

@@ -10,9 +10,11 @@ from functools import cached_property
 
 import numpy as np
 
+from hydrolog.compiled import jitable
 from hydrolog.model.hydraulics import chamber_volumes
 
 
+@jitable
 def cylinder_geometry(q, rotary, phi0, ab, ab2, two_ab, lever, x_rot0, l_retracted):
     """Moment arm mu(q) = dl/dq (m/rad) and piston position x(q) = l(q) - l_retracted (m).
 

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from hydrolog.compiled import jitable
+
 #: Pa: below this land pressure drop the orifice law is made laminar (linear), so that
 #: the flow stays smooth through zero (a real orifice turns laminar at small drops).
 P_LAMINAR = 2.0e4
@@ -34,6 +36,7 @@ def signed_sqrt(dp, p_lam: float = P_LAMINAR):
     return orifice_flow(1.0, np.asarray(dp, dtype=float), p_lam)[0]
 
 
+@jitable
 def land_drops(u, pa, pb, ps, pt):
     """The drops across the two metering lands, eq. 5 (dP_1, dP_2), Pa.
 
@@ -97,6 +100,7 @@ def chamber_step(pa, pb, Q_a, Q_b, g_a, g_b, V_a, V_b, beta, leakage, dt):
     return pa + dt * Ka * (Q_a - leak), pb + dt * Kb * (leak - Q_b), Ka, Kb
 
 
+@jitable
 def chamber_volumes(x, dead_a, dead_b, area_a, area_b, stroke):
     """Chamber volumes (V_a, V_b), m^3, at piston position ``x`` (m): dead volume plus the swept part."""
     return dead_a + area_a * x, dead_b + area_b * (stroke - x)
@@ -111,11 +115,13 @@ def load_flow(Q_a, Q_b, V_a, V_b, A_a, A_b):
     return A_a / V_a * Q_a + A_b / V_b * Q_b
 
 
+@jitable
 def a_o(V_a, V_b, A_a, A_b):
     """A_O of eq. 4: A_a^2/V_a + A_b^2/V_b, m."""
     return A_a**2 / V_a + A_b**2 / V_b
 
 
+@jitable
 def load_flow_gain(u_sign, pa, pb, ps, pt, kq, V_a, V_b, A_a, A_b, k_v=1.0):
     """The bracket of eq. 5: Q_L = U_v k_v [(A_1/V_1) k_Q1 sqrt(dP_1) + (A_2/V_2) k_Q2 sqrt(dP_2)].
 
@@ -129,6 +135,7 @@ def load_flow_gain(u_sign, pa, pb, ps, pt, kq, V_a, V_b, A_a, A_b, k_v=1.0):
     return k_v * kq * (A_a / V_a * s1 + A_b / V_b * s2)
 
 
+@jitable
 def valve_voltage(Q_L, pa, pb, ps, pt, kq, V_a, V_b, A_a, A_b, u_max=None, k_v=1.0,
                   gain_min=1e-12):
     """Inverse of eq. 5: the valve voltage that delivers load flow ``Q_L``.
@@ -136,8 +143,9 @@ def valve_voltage(Q_L, pa, pb, ps, pt, kq, V_a, V_b, A_a, A_b, u_max=None, k_v=1
     The sign of U equals the sign of Q_L (the bracket is positive), so the land drops
     are chosen by sign(Q_L) first and then U = Q_L / gain.  Saturated at +-u_max.
     """
-    Q_L = np.asarray(Q_L, dtype=float)
-    g = load_flow_gain(np.where(Q_L >= 0, 1.0, -1.0), pa, pb, ps, pt, kq, V_a, V_b, A_a, A_b, k_v)
+    # the land drops are chosen by Q_L >= 0 itself (land_drops): Q_L (an array or a float; the
+    # DIARC law, hydrolog.control.law, calls this on floats) stands in for its sign
+    g = load_flow_gain(Q_L, pa, pb, ps, pt, kq, V_a, V_b, A_a, A_b, k_v)
     u = Q_L / np.maximum(g, gain_min)
     if u_max is not None:
         u = np.clip(u, -u_max, u_max)

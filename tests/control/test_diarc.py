@@ -14,7 +14,17 @@ from hydrolog.control.filters import (FadingMemoryFilter, ReferenceDifferentiato
                                       reference_derivatives)
 from hydrolog.errors import ConfigError, ControlError
 from hydrolog.model import hydraulics as hyd
+from hydrolog.model.kernel import THETA
 from hydrolog.sim import Plant, nominal_rig
+
+
+def phi_1m(arm, q, qd, qd_eq, qdd_eq, coulomb_velocity):
+    """The regressor of eq. 13 from the batched kernel, (4, 17): phi_1m^T theta = M qdd_eq +
+    C(q, qd) qd_eq + G + friction, s(qd) = tanh(qd_eq / coulomb_velocity) (control/diarc.py notes)."""
+    Y = arm.regressor(q, qd, qdd_eq, qd_c=qd_eq)
+    d = np.arange(4)
+    Y[d, THETA.coulomb.start + d] = np.tanh(qd_eq / coulomb_velocity)
+    return Y
 
 
 class TrueTheta:
@@ -161,10 +171,11 @@ def test_one_step_equals_the_plain_functions(rig):
     g = cfg.gains
     z4 = np.zeros(4)
     Z1, qd_eq, Z2, qdd_eq = D.step_one(q, qref, z4, z4, z4, np.array(g.k1))
-    Y = D.phi_1m(rig.arm, q, z4, qd_eq, qdd_eq, cfg.coulomb_velocity)
+    Y = phi_1m(rig.arm, q, z4, qd_eq, qdd_eq, cfg.coulomb_velocity)
     mu = rig.actuators.mu(q)
-    k2s1 = D.robust_gain(cfg.d1_max, c.theta_m_norm, np.linalg.norm(Y, axis=1), cfg.nu1, cfg.eta1)
-    F_Ld, _ = D.virtual_force(Y, rig.arm.theta(5.0), mu, Z2, z4, np.array(g.k2), k2s1)
+    k2s1 = D.robust_gain(np.array(cfg.d1_max), c.theta_m_norm, np.linalg.norm(Y, axis=1), np.array(cfg.nu1),
+                         cfg.eta1)
+    F_Ld, _ = D.virtual_force(Y @ rig.arm.theta(5.0), mu, Z2, z4, np.array(g.k2), k2s1)
     acts = rig.actuators
     Z3 = acts.force(pa, pb) - F_Ld
     Va, Vb = acts.chamber_volumes(acts.piston_position(q))
@@ -172,8 +183,8 @@ def test_one_step_equals_the_plain_functions(rig):
     leak = -(acts.area_a / Va + acts.area_b / Vb) * (pa - pb)
     dF = c.diagnostics()["dF_Ldc"]  # the eq. 19 difference is checked on its own below
     phi2 = leak * acts.leakage - c.theta2 * dF
-    k2s2 = D.robust_gain(cfg.d2_max, 1.0, np.abs(leak) * c.leak_max + np.abs(dF) * c.theta2max,
-                         cfg.nu2, cfg.eta2)
+    k2s2 = D.robust_gain(np.array(cfg.d2_max), 1.0, np.abs(leak) * c.leak_max + np.abs(dF) * c.theta2max,
+                         np.array(cfg.nu2), cfg.eta2)
     Q = D.virtual_flow(A_O, mu, z4, phi2, Z2, Z3, z4, c.omega12, c.k3_si, k2s2)
     h = rig.hydraulics
     u_ref = D.valve_command(Q, pa, pb, h.supply_pressure, h.tank_pressure, c.kq, Va, Vb,

@@ -1,12 +1,6 @@
 """The plant's one substep (hydrolog.sim.fast): its rigid body equals the dynamics kernel, and
 the compiled path (numba) gives the same numbers as the same source run as plain Python."""
 
-import json
-import os
-import subprocess
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -18,7 +12,6 @@ from hydrolog.sim import fast
 from hydrolog.sim.perturb import perturb_rig
 from hydrolog.sim.plant import Plant
 
-REPO = Path(__file__).resolve().parents[2]
 vec = lambda lo, hi: st.lists(st.floats(lo, hi), min_size=4, max_size=4).map(np.array)  # noqa: E731
 
 
@@ -61,12 +54,11 @@ def test_friction_and_geometry_are_the_models(rig, plant):
 _RUN = """
 import json, sys
 import numpy as np
-{block}
 from hydrolog.compiled import HAVE_NUMBA
 from hydrolog.rig import load_rig
 from hydrolog.sim.perturb import perturb_rig
 from hydrolog.sim.plant import Plant
-out = {{"numba": HAVE_NUMBA}}
+out = {"numba": HAVE_NUMBA}
 for ideal in (False, True):
     plant = Plant(perturb_rig(load_rig("lab4dof"), 5), load_mass=3.0, ideal=ideal,
                   q0=np.array([0.0, 0.4, -0.9, 0.1]))
@@ -78,20 +70,11 @@ print(json.dumps(out))
 """
 
 
-def _run(block_numba: bool):
-    code = _RUN.format(block="sys.modules['numba'] = None" if block_numba else "")
-    env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=REPO,
-                         timeout=600)
-    assert res.returncode == 0, res.stderr
-    return json.loads(res.stdout.strip().splitlines()[-1])
-
-
 @pytest.mark.skipif(not HAVE_NUMBA, reason="numba not installed: only the plain path exists")
-def test_compiled_substep_equals_plain_python():
+def test_compiled_substep_equals_plain_python(python_json):
     """Half a second of motion, stribeck and ideal: numba's compiled substep against the same
     source with numba blocked (the fallback of a plain install without it)."""
-    plain, compiled = _run(True), _run(False)
+    plain, compiled = python_json(_RUN, block_numba=True), python_json(_RUN)
     assert plain["numba"] is False and compiled["numba"] is True
     for ideal in ("False", "True"):
         np.testing.assert_allclose(compiled[ideal], plain[ideal], rtol=1e-9, atol=1e-12)
