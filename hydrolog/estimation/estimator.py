@@ -55,12 +55,14 @@ from hydrolog.errors import EstimationError
 from hydrolog.estimation.batch import excitation_report
 from hydrolog.estimation.config import ESTIMATE_SETS, EstimatorConfig, load_estimator_config
 from hydrolog.estimation.detect import LoadChangeDetector, detect_scalar_c
-from hydrolog.estimation.filters import FirstOrderFilter, foh_coeffs, lowpass_array
+from hydrolog.estimation.filters import foh_coeffs, lowpass_array
+from hydrolog.estimation.online import pack_geometry, sample_channels
 from hydrolog.estimation.regressor import BodyTerms
 from hydrolog.estimation.rls import NO_BOUND, RLS, rls_step as rls_step_c
 from hydrolog.estimation.verdict import judge, model_fit
 from hydrolog.io.plausibility import check_log
 from hydrolog.metrics.segments import estimate_summary
+from hydrolog.model import onestate
 from hydrolog.model.kernel import THETA
 from hydrolog.step import Sample
 from hydrolog.trace import ESTIMATE_BLOCKS, TraceRecorder, block_columns, trace_log
@@ -369,6 +371,12 @@ class PayloadEstimator:
         self._fixed = self.theta_rig[self.X]
         self.tol_X = np.zeros(len(self.X)) if rig.calibration else parameter_tolerances(rig)[self.X]
         self._lam_cache = (None, 1.0)
+        self._kc = onestate.pack(self.arm.kernel)
+        self._geo = pack_geometry(self.acts)
+        self._x, self._xf = np.empty(N_CH), np.empty(N_CH)
+        self._y0, self._Phi0 = np.empty(4), np.empty((4, THETA.size))
+        self._c_none = np.zeros(3)
+        self._c_dt = None
         self.reset()
 
     # ---------------------------------------------------------------- state
@@ -376,8 +384,10 @@ class PayloadEstimator:
         """Forget everything: filters, RLS, detector, interval statistics, counters, events."""
         self.rls.reset()
         self.detector.reset()
-        self._fq = FirstOrderFilter(self.cfg.sigma_v)
-        self._fx = FirstOrderFilter(self.cfg.sigma)
+        # the per-sample filters' state (hydrolog.estimation.online): filtered and previous input
+        self._fqs = np.zeros((2, 8))
+        self._fxs = np.zeros((2, N_CH))
+        self._s_held = np.zeros(4)
         self._t_prev = None
         self._t_seen = None
         self._t_init = None
@@ -420,35 +430,33 @@ class PayloadEstimator:
             if math.isfinite(t):
                 self._t_seen = t
             return self._step(t if math.isfinite(t) else float("nan"), False, None)
-        tau = self.acts.torque(q, pa, pb)  # eq. 2
         dt = None if self._t_prev is None else t - self._t_prev
-        qt = np.concatenate([q, tau])
         cfg = self.cfg
-        if self._restart(t, dt):
-            qtv = self._fq.init(qt)
-            qd = np.zeros(4)
-            x = raw_channels(qtv[:4], qd[None], qtv[4:], self.bt, cfg.coulomb_eps, cfg.coulomb_hold)[0]
-            xf = self._fx.init(x)
+        restart = self._restart(t, dt)
+        if restart:
+            cq = cx = self._c_none
         else:
             dt = float(snap_steps(dt, self.ts))
-            qtv = self._fq.step(qt, dt)
-            qd = (q - qtv[:4]) / cfg.sigma_v  # velocity: s/(sigma_v s+1)[q] = d/dt q_v
-            x = raw_channels(qtv[:4], qd[None], qtv[4:], self.bt, cfg.coulomb_eps, cfg.coulomb_hold,
-                             self._s_held)[0]
-            xf = self._fx.step(x, dt)
-        self._s_held = x[44:48].copy()
+            if dt != self._c_dt:  # the filters' step coefficients, kept while the step does not change
+                self._c_dt = dt
+                self._cq = np.array(foh_coeffs(cfg.sigma_v, dt))
+                self._cx = np.array(foh_coeffs(cfg.sigma, dt))
+            cq, cx = self._cq, self._cx
         self._t_prev = t
         self._t_seen = t
+        learn = t - self._t_init >= cfg.warmup - 1e-12 and dt is not None and not self._just_started
+        y, Phi = (np.empty(4), np.empty((4, THETA.size))) if learn else (self._y0, self._Phi0)
+        # eq. 2, 31, 32 for this sample (compiled: hydrolog.estimation.online)
+        sample_channels(self._kc, self._geo, q, pa, pb, restart, cq, cx, cfg.sigma_v, cfg.sigma,
+                        cfg.coulomb_eps, cfg.coulomb_hold, self._fqs, self._fxs, self._s_held, self._x,
+                        self._xf, learn, y, Phi)
         event = None
-        learnt = False
         if self._buf_event is not None:  # a block flushed at the restart found a change
             event, self._buf_event = self._buf_event, None
-        if t - self._t_init >= self.cfg.warmup - 1e-12 and dt is not None and not self._just_started:
-            y, Phi = filtered_regressor(x[None], xf[None], self.cfg.sigma)
-            event = self._learn(t, dt, y[0], Phi[0]) or event
-            learnt = True
+        if learn:
+            event = self._learn(t, dt, y, Phi) or event
         self._just_started = False
-        return self._step(t, learnt, event)
+        return self._step(t, learn, event)
 
     def _restart(self, t, dt) -> bool:
         """Decide whether this good sample starts a new run (start, after NaN, after a gap)."""
