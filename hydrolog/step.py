@@ -94,3 +94,27 @@ class Estimator(Protocol):
     def finish(self) -> dict | None:
         """Learn from the samples still queued at the end of a log or run; returns a
         load-change event found there, or None."""
+
+
+def warm_up(obj, rig, method: str, samples: int = 40) -> None:
+    """Call ``method`` ("step" or "update") of a reset deep copy of ``obj`` on ``samples``
+    synthetic samples of ``rig`` (a slow sine about mid-range, half the supply in both
+    chambers), and throw the copy away.
+
+    For the controller and the estimator whose steps are compiled (:mod:`hydrolog.compiled`):
+    numba's cache is loaded, or on the first run after an install the code compiled, now rather
+    than in a period that a watchdog times (``samples`` covers the estimator's warm-up and its
+    first RLS block; docs/kernel.md, "Warm-up").
+    """
+    import copy
+
+    twin = copy.deepcopy(obj)
+    twin.reset()
+    n = rig.n
+    mid = np.array([(j.q_min + j.q_max) / 2 for j in rig.joints])
+    ps = rig.hydraulics.supply_pressure
+    half = np.full(n, ps / 2)
+    for k in range(samples):
+        t = k * rig.sample_time
+        q = mid + 0.01 * np.sin(2.0 * t + np.arange(n))
+        getattr(twin, method)(Sample(t=t, q=q, pa=half, pb=half, qref=mid, ps=ps))

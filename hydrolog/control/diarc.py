@@ -70,7 +70,7 @@ from hydrolog.model import hydraulics as hyd
 from hydrolog.model import onestate
 from hydrolog.model.kernel import THETA
 from hydrolog.rig import Rig, load_rig
-from hydrolog.step import Estimator, Sample
+from hydrolog.step import Estimator, Sample, warm_up
 
 #: the law's elementwise pieces (hydrolog.control.law), named here as the controller's
 __all__ = ["DiarcConfig", "DiarcController", "DiarcGains", "load_diarc_config", "make_diarc",
@@ -383,6 +383,11 @@ class DiarcController:
         self.estimator.reset()
         self._seed_sum = 0.0
         self._seed_n = 0
+
+    def warm_up(self) -> None:
+        """Load (or compile) the compiled law and estimator before a timed loop starts, on a
+        copy of this controller (:func:`hydrolog.step.warm_up`)."""
+        warm_up(self, self.rig, "step")
 
     def _start_seed(self, q, pa, pb) -> None:
         """Smooth start: until the estimator has learnt from its first block (its filters'

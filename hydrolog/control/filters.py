@@ -26,8 +26,39 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hydrolog.compiled import jit
+
 
 # ----------------------------------------------------------------- reference derivatives
+
+
+def _reference_derivatives(times, values, order):
+    """:func:`reference_derivatives` on float arrays (compiled as ``reference_derivatives_c``)."""
+    k = times.shape[0]
+    n = values.shape[1]
+    out = np.zeros((order, n))
+    if k < 2:
+        return out
+    # scale time by the newest spacing so the Vandermonde matrix is well conditioned
+    h = times[k - 1] - times[k - 2]
+    V = np.empty((k, k))  # q(tau) = sum_j c_j tau^j, tau <= 0 with the newest at 0
+    for i in range(k):
+        tau = (times[i] - times[k - 1]) / h
+        V[i, 0] = 1.0
+        for j in range(1, k):
+            V[i, j] = V[i, j - 1] * tau  # np.vander's running product
+    c = np.linalg.solve(V, values)  # (k, n)
+    fact = 1.0
+    hd = 1.0
+    for d in range(1, min(order, k - 1) + 1):
+        fact *= d
+        hd *= h
+        for j in range(n):
+            out[d - 1, j] = fact * c[d, j] / hd  # d-th derivative at tau = 0: d! c_d / h^d
+    return out
+
+
+reference_derivatives_c = jit(_reference_derivatives)
 
 
 def reference_derivatives(times, values, order: int = 3):
@@ -43,23 +74,10 @@ def reference_derivatives(times, values, order: int = 3):
     -------
     ndarray, shape (order, n): d/dt, d2/dt2, ... of q_d at ``times[-1]`` (rad/s, rad/s^2, ...).
     With k samples the polynomial has degree k - 1; derivatives above it are 0.
+    (Compiled by numba when it imports: :mod:`hydrolog.compiled`.)
     """
-    times = np.asarray(times, float)
-    values = np.asarray(values, float)
-    k = len(times)
-    out = np.zeros((order, values.shape[1]))
-    if k < 2:
-        return out
-    # scale time by the newest spacing so the Vandermonde matrix is well conditioned
-    h = times[-1] - times[-2]
-    tau = (times - times[-1]) / h  # <= 0, newest at 0
-    V = np.vander(tau, k, increasing=True)  # q(tau) = sum_j c_j tau^j
-    c = np.linalg.solve(V, values)  # (k, n)
-    fact = 1.0
-    for d in range(1, min(order, k - 1) + 1):
-        fact *= d
-        out[d - 1] = fact * c[d] / h**d  # d-th derivative at tau = 0: d! c_d / h^d
-    return out
+    return reference_derivatives_c(np.ascontiguousarray(times, float), np.ascontiguousarray(values, float),
+                                   int(order))
 
 
 class ReferenceDifferentiator:
@@ -76,16 +94,21 @@ class ReferenceDifferentiator:
         self.reset()
 
     def reset(self) -> None:
-        self._t: list[float] = []
-        self._v: list[np.ndarray] = []
+        self._t = np.empty(self.window)
+        self._v = np.empty((self.window, self.n))
+        self._m = 0  # samples held, oldest first
 
     def update(self, t: float, qref) -> np.ndarray:
         """Add a sample; return (qd_d, qdd_d, qddd_d), shape (3, n), rad/s^k."""
-        self._t.append(float(t))
-        self._v.append(np.array(qref, float))
-        if len(self._t) > self.window:
-            del self._t[0], self._v[0]
-        return reference_derivatives(np.array(self._t), np.array(self._v), order=3)
+        m = self._m
+        if m == self.window:  # drop the oldest
+            self._t[:-1] = self._t[1:]
+            self._v[:-1] = self._v[1:]
+            m -= 1
+        self._t[m] = float(t)
+        self._v[m] = qref
+        self._m = m + 1
+        return reference_derivatives_c(self._t[:m + 1], self._v[:m + 1], 3)
 
 
 # ----------------------------------------------------------------- measured-angle tracker
@@ -115,8 +138,11 @@ def fading_memory_update(state, z, dt: float, gains):
     alpha, beta, gamma = gains
     xp = x + v * dt + 0.5 * a * dt * dt
     vp = v + a * dt
-    r = np.asarray(z, float) - xp
+    r = z - xp
     return xp + alpha * r, vp + beta * r / dt, a + 2.0 * gamma * r / (dt * dt)
+
+
+_fading_memory_update = jit(fading_memory_update)
 
 
 @dataclass
@@ -124,7 +150,8 @@ class FadingMemoryFilter:
     """Velocity and acceleration of the measured angles (see :func:`fading_memory_update`).
 
     bandwidth : rad/s; the poles sit at theta = exp(-bandwidth dt) for the sample time dt.
-    The first sample initialises x = z, v = a = 0.
+    The first sample initialises x = z, v = a = 0.  (The step is compiled by numba when it
+    imports: :mod:`hydrolog.compiled`.)
     """
 
     n: int
@@ -136,9 +163,12 @@ class FadingMemoryFilter:
 
     def reset(self) -> None:
         self.state = None
+        self._gains = (None, None)
 
     def gains(self, dt: float):
-        return fading_memory_gains(np.exp(-self.bandwidth * dt))
+        if dt != self._gains[0]:  # kept while the step does not change
+            self._gains = (dt, fading_memory_gains(np.exp(-self.bandwidth * dt)))
+        return self._gains[1]
 
     def update(self, z, dt: float):
         """Add a measurement ``z`` (rad, shape (n,)) taken ``dt`` s after the previous one."""
@@ -146,5 +176,5 @@ class FadingMemoryFilter:
         if self.state is None:
             self.state = (z.copy(), np.zeros(self.n), np.zeros(self.n))
         else:
-            self.state = fading_memory_update(self.state, z, dt, self.gains(dt))
+            self.state = _fading_memory_update(self.state, z, float(dt), self.gains(dt))
         return self.state

@@ -64,7 +64,7 @@ from hydrolog.io.plausibility import check_log
 from hydrolog.metrics.segments import estimate_summary
 from hydrolog.model import onestate
 from hydrolog.model.kernel import THETA
-from hydrolog.step import Sample
+from hydrolog.step import Sample, warm_up
 from hydrolog.trace import ESTIMATE_BLOCKS, TraceRecorder, block_columns, trace_log
 
 #: indices of eq. 6's parameter groups among the 17 columns of Arm.regressor (model.kernel.THETA)
@@ -410,6 +410,11 @@ class PayloadEstimator:
         self._buf_event = None
         self._SX = np.zeros((len(self.E), len(self.X)))  # cross information S_X (module notes)
         self.ci_tol_kg = 0.0  # the rig-file tolerances' part of the 95 % half-width
+
+    def warm_up(self) -> None:
+        """Load (or compile) the compiled per-sample path before a timed loop starts, on a copy
+        of this estimator (:func:`hydrolog.step.warm_up`)."""
+        warm_up(self, self.rig, "update")
 
     # ---------------------------------------------------------------- one sample
     def update(self, sample) -> EstimatorStep:

@@ -77,6 +77,15 @@ class CanCodec:
             if rs and all(channel_kind(r.channel) == "qref" for r in rs))
         self._id_routes = {db.get_message_by_name(m).frame_id: (db.get_message_by_name(m), rs)
                            for m, rs in self._by_message.items()}
+        # per sensor frame (by id): the message, its signals at 0 and its routes with their DBC
+        # range (lo, hi), for encode_sensors
+        self._sensor_plan = []
+        for fid in sorted(self.sensor_ids):
+            msg, rs = self._id_routes[fid]
+            sigs = [msg.get_signal_by_name(r.signal) for r in rs]
+            self._sensor_plan.append((fid, msg, {s.name: 0.0 for s in msg.signals}, [
+                (r, -np.inf if g.minimum is None else g.minimum, np.inf if g.maximum is None else g.maximum)
+                for r, g in zip(rs, sigs)]))
         self.channels: tuple[str, ...] = tuple(sorted(
             {r.channel for r in self.routes if channel_kind(r.channel) in SENSOR_KINDS}))
         self.has_qref = all(f"qref{i}" in by_channel for i in range(1, n + 1))
@@ -139,16 +148,11 @@ class CanCodec:
         Values are clipped into each signal's DBC range, as a sensor's output saturates.
         """
         out = []
-        for fid in sorted(self.sensor_ids):
-            msg, routes = self._id_routes[fid]
-            d = {s.name: 0.0 for s in msg.signals}
-            for r in routes:
+        for fid, msg, zeros, plan in self._sensor_plan:
+            d = dict(zeros)
+            for r, lo, hi in plan:
                 if r.channel in values:
-                    sig = msg.get_signal_by_name(r.signal)
-                    v = r.from_si(float(values[r.channel]))
-                    lo = sig.minimum if sig.minimum is not None else -np.inf
-                    hi = sig.maximum if sig.maximum is not None else np.inf
-                    d[r.signal] = min(max(v, lo), hi)
+                    d[r.signal] = min(max(r.from_si(float(values[r.channel])), lo), hi)
             out.append((fid, msg.encode(d, scaling=True, padding=True, strict=False)))
         return out
 

@@ -25,6 +25,7 @@ sends joint 1's angle far beyond its limit at t; ``error_frame`` sends a CAN err
 
 from __future__ import annotations
 
+import copy
 import threading
 import time
 from dataclasses import dataclass, field
@@ -38,6 +39,8 @@ from hydrolog.live.adapter import CanCodec, channel_kind
 from hydrolog.trace import block_columns
 
 FAULT_KINDS = ("silence", "bad_length", "angle_range", "error_frame")
+#: periods whose reference the emulator evaluates at once
+_REF_CHUNK = 1024
 
 
 @dataclass(frozen=True)
@@ -216,6 +219,11 @@ class RigEmulator:
                 return u
 
     # ------------------------------------------------------------------ run
+    def warm_up(self) -> None:
+        """Step a copy of the plant once: its compiled substep is loaded from numba's cache (or
+        compiled, on the first run after an install) before any clock runs."""
+        copy.deepcopy(self.plant).step(np.zeros(self.n), self.period)
+
     def run(self, duration: float, stop=None) -> EmulatorResult:
         """Emulate ``duration`` s (or until ``stop`` is set / no command in lock-step)."""
         # the simulator's noise stream for this seed (hydrolog.sim.simulate draws from [seed, 1])
@@ -229,6 +237,7 @@ class RigEmulator:
         late = 0
         reason = "done"
         partner_silent = False  # lock-step ended because the live side stopped commanding
+        self.warm_up()
         wall0 = self.clock()
         self.ready.set()
         for k in range(K):
@@ -244,7 +253,9 @@ class RigEmulator:
                     late += 1
             self.plant.set_load(float(self.load.mass_at(t)))
             meas = self.plant.measure(rng)
-            qref = self.trajectory.evaluate(np.array([t]))[0][0]
+            if k % _REF_CHUNK == 0:  # the reference of the next periods at once (same numbers)
+                refs = self.trajectory.evaluate(np.arange(k, min(k + _REF_CHUNK, K)) * T)[0]
+            qref = refs[k % _REF_CHUNK]
             frames, silent = self._frames(sensor_values(meas, qref, self.n), t)
             for f in frames:
                 self.bus.send(f)

@@ -164,6 +164,11 @@ class LiveLoop:
         self.assembler = SampleAssembler(codec, self.period, clock="count" if lockstep else "timestamp",
                                          require_reference=not observe_only)
         self.estimator, self._est_inside = estimator_for(self.controller, rig, observe_only)
+        # compiled code loaded (or compiled) now, before any clock runs (an emulator is started
+        # after this): DiarcController.warm_up, PayloadEstimator.warm_up (hydrolog.step.warm_up)
+        for obj in (self.controller, None if self._est_inside else self.estimator):
+            if callable(getattr(obj, "warm_up", None)):
+                obj.warm_up()
         n = rig.n
         #: the recorded columns (hydrolog.trace): what the controller saw, commanded and sent
         self._blocks = (("t", "q", "pa", "pb") + (("ps",) if codec.has_ps else ())

@@ -69,6 +69,13 @@ def range_violation(sample: Sample, limits: Limits, names=None) -> str | None:
     Angles outside the joint limits widened by the margin, pressures beyond the sensor's
     plausible range (clipped at full scale, or negative), or any non-finite value.
     """
+    q, pa, pb = sample.q, sample.pa, sample.pb
+    ps = limits.p_lo if sample.ps is None else sample.ps
+    # the common case at once: every value inside its range (a NaN fails every comparison)
+    if (np.all((q >= limits.q_lo) & (q <= limits.q_hi)) and np.all(np.isfinite(sample.qref))
+            and np.all((pa >= limits.p_lo) & (pa <= limits.p_hi) & (pb >= limits.p_lo) & (pb <= limits.p_hi))
+            and limits.p_lo <= ps <= limits.p_hi):
+        return None
     n = len(sample.q)
     names = names or [f"j{i + 1}" for i in range(n)]
     for kind, arr in (("q", sample.q), ("pa", sample.pa), ("pb", sample.pb), ("qref", sample.qref)):

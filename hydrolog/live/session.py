@@ -141,6 +141,7 @@ def run_emulated(rig, scenario, controller, config: LiveConfig, codec: CanCodec,
                                     load_schedule=load_schedule, rig_seed=rig_seed, seed=seed,
                                     ideal=ideal, lockstep=lockstep,
                                     command_timeout=config.emulator.command_timeout, faults=faults)
+    emu.warm_up()  # in this thread, before the emulator's clock and the loop's watchdog run
     box: dict[str, Any] = {}
 
     def emulate():

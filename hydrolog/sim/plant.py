@@ -399,6 +399,7 @@ class Plant:
         self.bodies = self._bodies(self._load_mass)
         self._packed = fastpath.pack(self.params, self.bodies)
         self._alpha_dt = None
+        self._flat = None
         if q0 is None:
             q0 = np.array([(j.q_min + j.q_max) / 2 for j in self.rig.joints])
         self.reset(q0)
@@ -433,8 +434,11 @@ class Plant:
         p, d = self.params, self.diag
         if self._alpha_dt != h:
             self._alpha, self._alpha_dt = _alpha(p, h), h
-        x = _state_vector(self.state)
-        dv = _diag_vector(d)
+        # the state and diagnostics as the substep's flat arrays, kept from the last step while
+        # nobody replaced them (reset, or a caller setting ``state``)
+        if self._flat is None or self._flat[0] is not self.state or self._flat[1] is not d:
+            self._flat = (self.state, d, _state_vector(self.state), _diag_vector(d))
+        x, dv = self._flat[2], self._flat[3]
         pj, ps_, bvec = self._packed
         fastpath.run_substeps(pj, ps_, bvec, x, u, self._alpha, h, n, dv, np.zeros(6))
         _diag_store(dv, d)
@@ -443,6 +447,7 @@ class Plant:
         np.minimum(d.min_stop_margin, np.minimum(x, p.stroke - x), out=d.min_stop_margin)
         d.time += dt
         self.state = s
+        self._flat = (s, d, self._flat[2], self._flat[3])
         return s
 
     def measure(self, rng=None, sensors=None):

@@ -58,10 +58,10 @@ def measure(state, sensors, rng=None) -> Measurement:
         return Measurement(t=state.t, q=state.q.copy(), pa=state.pa.copy(), pb=state.pb.copy(),
                            ps=float(state.ps))
     n = len(state.q)
-    nq = rng.normal(0.0, sensors.angle_noise, n)
-    npa = rng.normal(0.0, sensors.pressure_noise, n)
-    npb = rng.normal(0.0, sensors.pressure_noise, n)
-    nps = rng.normal(0.0, sensors.pressure_noise)
-    return Measurement(t=state.t, q=read_angle(state.q, sensors, nq),
-                       pa=read_pressure(state.pa, sensors, npa), pb=read_pressure(state.pb, sensors, npb),
-                       ps=float(read_pressure(state.ps, sensors, nps)))
+    # one draw for all of them, in that order: the same numbers as normal(0, sigma, n) for q,
+    # pa and pb and normal(0, sigma) for ps in turn (numpy draws loc + scale z element by element)
+    z = rng.standard_normal(3 * n + 1)
+    p = read_pressure(np.append(np.concatenate([state.pa, state.pb]), state.ps),
+                      sensors, sensors.pressure_noise * z[n:])
+    return Measurement(t=state.t, q=read_angle(state.q, sensors, sensors.angle_noise * z[:n]),
+                       pa=p[:n], pb=p[n:2 * n], ps=float(p[2 * n]))
