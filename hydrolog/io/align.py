@@ -59,6 +59,32 @@ class Stream:
     where: str = ""
 
 
+@dataclass
+class SpilledStream:
+    """Samples of one channel kept out of memory (a reader's spill file), read back in pieces.
+
+    channel : canonical column name
+    n : number of samples
+    read : ``read(lo, hi)`` -> (t (hi-lo,) float64 s, v (hi-lo,) float64 SI) of samples
+        [lo, hi), fresh arrays each call
+    lo, hi, where : as :class:`Stream`
+
+    :func:`assemble` puts it on the reference clock :data:`CLOCK_BLOCK` samples at a time when
+    its stamps are strictly increasing (:func:`place_spilled`), else loads it whole.
+    """
+
+    channel: str
+    n: int
+    read: Callable[[int, int], tuple[np.ndarray, np.ndarray]]
+    lo: float = -np.inf
+    hi: float = np.inf
+    where: str = ""
+
+    def load(self) -> Stream:
+        t, v = self.read(0, self.n)
+        return Stream(self.channel, t, v, self.lo, self.hi, self.where)
+
+
 def clean_stream(s: Stream, issues: list[str]) -> Stream:
     """Sort, de-duplicate, range-check one stream (policy in the module docstring)."""
     t = np.asarray(s.t)
@@ -177,24 +203,120 @@ def _onto_block(ts, vs, tr, max_gap, out) -> int:
     return int(len(tr) - np.count_nonzero(filled))
 
 
+def place_spilled(s: SpilledStream, tr: np.ndarray, max_gap, out: np.ndarray,
+                  issues: list[str]) -> int | None:
+    """:func:`clean_stream` then :func:`onto_clock` of ``s`` into ``out`` (M,), reading ``s``
+    :data:`CLOCK_BLOCK` samples at a time; returns n_unbridged, or None (nothing reported, ``out``
+    to be overwritten) when its stamps are not strictly increasing: the caller loads it whole.
+
+    The same values and issues as the whole-array path: with strictly increasing stamps
+    clean_stream only counts NaN values and sets out-of-range ones to NaN, which is done per
+    piece; onto_clock places each reference row from its two bracketing samples, which the window
+    always holds (it keeps the last sample before the next row to place), and a row before or
+    after the stream holds the stream's first or last sample, which the window holds then.
+    """
+    if s.n == 0:
+        out[:] = np.nan
+        return len(tr)
+    n_nan = n_out = n_bad = 0
+    worst = 0.0
+    wt = wv = np.empty(0)                    # the window: samples not yet behind every placed row
+    at = a = 0                               # samples read, reference rows placed
+    while at < s.n or a < len(tr):
+        if at < s.n:
+            t, v = s.read(at, min(at + CLOCK_BLOCK, s.n))
+            if not np.all(t[1:] > t[:-1]) or (at and not t[0] > last):
+                return None
+            last = t[-1]
+            n_nan += int(np.count_nonzero(np.isnan(v)))
+            with np.errstate(invalid="ignore"):
+                bad = (v < s.lo) | (v > s.hi)
+            if bad.any():
+                vb = v[bad]
+                k = int(np.argmax(np.abs(vb)))
+                if n_out == 0 or abs(vb[k]) > abs(worst):
+                    worst = float(vb[k])
+                n_out += len(vb)
+                v[bad] = np.nan
+            at += len(t)
+            if a == len(tr):
+                continue                     # every row placed: the rest is only checked
+            wt, wv = np.concatenate([wt, t]), np.concatenate([wv, v])
+        b = len(tr) if at >= s.n else int(np.searchsorted(tr, wt[-1], side="right"))
+        for c in range(a, b, CLOCK_BLOCK):
+            d = min(c + CLOCK_BLOCK, b)
+            n_bad += _onto_block(wt, wv, tr[c:d], max_gap, out[c:d])
+        a = b
+        if a < len(tr):
+            k = max(int(np.searchsorted(wt, tr[a], side="left")) - 1, 0)
+            wt, wv = wt[k:].copy(), wv[k:].copy()
+    if n_nan:
+        issues.append(f"{s.channel}: {n_nan} NaN value(s) kept as NaN")
+    if n_out:
+        issues.append(f"{s.channel}: {n_out} value(s) outside [{s.lo:g}, {s.hi:g}] "
+                      f"(extreme {worst:g}) set to NaN")
+    return n_bad
+
+
+def _spacings(t: np.ndarray, scale: float):
+    """The spacings ``np.diff(t).astype(float) / scale`` of t (N,), as (start, piece) pairs of
+    at most :data:`CLOCK_BLOCK` values."""
+    for a in range(0, len(t) - 1, CLOCK_BLOCK):
+        yield a, np.diff(t[a:a + CLOCK_BLOCK + 1]).astype(float) / scale
+
+
+def _kth_positive(t: np.ndarray, scale: float, k: int) -> float:
+    """The k-th smallest (0-based) spacing of t, all of them positive and finite: a radix
+    selection on their bit patterns (ordered as the values are), 16 bits a pass."""
+    prefix = 0
+    for shift in (48, 32, 16, 0):
+        counts = np.zeros(1 << 16, np.int64)
+        for _, d in _spacings(t, scale):
+            key = d.view(np.int64)
+            if shift < 48:
+                key = key[(key >> (shift + 16)) == prefix]
+            counts += np.bincount((key >> shift) & 0xFFFF, minlength=1 << 16)
+        cum = np.cumsum(counts)
+        b = int(np.searchsorted(cum, k, side="right"))      # the bin holding the k-th
+        k -= int(cum[b - 1]) if b else 0
+        prefix = (prefix << 16) | b
+    return float(np.int64(prefix).view(np.float64))
+
+
+def median_spacing(t: np.ndarray, scale: float = 1.0) -> float:
+    """``float(np.median(np.diff(t).astype(float) / scale))`` for stamps t (N,), N >= 2 (a log's
+    period), the same value; when every spacing is positive and finite it is found without
+    holding the N - 1 spacings (numpy's median copies them twice): a log's table is then the
+    largest array in memory.  ``scale``: 1e9 for int64 ns stamps, 1.0 for seconds."""
+    m = len(t) - 1
+    if m <= CLOCK_BLOCK or not all(bool(np.all((d > 0) & np.isfinite(d))) for _, d in _spacings(t, scale)):
+        return float(np.median(np.diff(t).astype(float) / scale))
+    mid = [_kth_positive(t, scale, k) for k in ((m // 2 - 1, m // 2) if m % 2 == 0 else (m // 2,))]
+    return float(np.mean(np.array(mid)))                   # as np.median takes the middle one(s)
+
+
 def _report_gaps(ref: np.ndarray, ns: bool, reference: str, issues: list[str]) -> None:
     """Gaps in the reference clock: spacings above 1.5 x the median period (module notes)."""
     if len(ref) <= 2:
         return
-    d = np.diff(ref).astype(float) / (1e9 if ns else 1.0)
-    period = float(np.median(d))
-    big = d > 1.5 * period
-    if big.any():
-        k = int(np.argmax(d))
-        t_at = float(ref[k] - ref[0]) / (1e9 if ns else 1.0)
-        issues.append(f"clock {reference}: {int(big.sum())} gap(s) wider than 1.5 x the "
-                      f"{period:.4g} s period, longest {d[k]:.4g} s at t = {t_at:.4g} s; "
+    scale = 1e9 if ns else 1.0
+    period = median_spacing(ref, scale)
+    n_big, k, longest = 0, 0, -np.inf
+    for a, d in _spacings(ref, scale):
+        n_big += int(np.count_nonzero(d > 1.5 * period))
+        j = int(np.argmax(d))
+        if d[j] > longest or (np.isnan(d[j]) and not np.isnan(longest)):
+            k, longest = a + j, d[j]
+    if n_big:
+        t_at = float(ref[k] - ref[0]) / scale
+        issues.append(f"clock {reference}: {n_big} gap(s) wider than 1.5 x the "
+                      f"{period:.4g} s period, longest {longest:.4g} s at t = {t_at:.4g} s; "
                       "rows are not filled in")
 
 
 def assemble(streams: dict[str, Stream], reference: str, max_gap: float, *, ns: bool,
              issues: list[str], source: str = "log", rebase: bool = True,
-             lazy: Sequence[tuple[Sequence[str], Callable[[], dict[str, Stream]]]] = ()
+             lazy: Sequence[tuple[Sequence[str], Callable[[], dict[str, Stream | SpilledStream]]]] = ()
              ) -> tuple[pd.DataFrame, float]:
     """Canonical table from per-channel streams.
 
@@ -206,7 +328,8 @@ def assemble(streams: dict[str, Stream], reference: str, max_gap: float, *, ns: 
         formats whose time row is already relative, so that t comes through bit-exact)
     issues : list the findings are appended to
     lazy : groups of (channel names, loader) whose streams are loaded one group at a time and
-        released once placed, so that only one group's raw samples and the table are in memory
+        released once placed, so that only one group's raw samples and the table are in memory;
+        a loader may give :class:`SpilledStream` objects, placed a block at a time
 
     Returns (frame with ``t`` (s) and one column per stream in canonical order, the first
     reference stamp in s).
@@ -222,7 +345,8 @@ def assemble(streams: dict[str, Stream], reference: str, max_gap: float, *, ns: 
         else:
             raise LogReadError(f"{source}: reference channel {reference} not found")
     names_all = list(eager) + [c for names, _ in groups for c in names]
-    r = clean_stream(eager.pop(reference), issues)
+    r = eager.pop(reference)
+    r = clean_stream(r.load() if isinstance(r, SpilledStream) else r, issues)
     ref = r.t
     if len(ref) == 0:
         raise LogReadError(f"{source}: channel {reference} ({r.where}) holds no samples")
@@ -234,12 +358,20 @@ def assemble(streams: dict[str, Stream], reference: str, max_gap: float, *, ns: 
     out = np.empty((len(ref), len(order)), order="F")
     col = {c: k for k, c in enumerate(order)}
     out[:, col[reference]] = r.v
+    in_t = not ns and ref.dtype == np.float64     # float stamps wait in t's column, then rebased
+    if in_t:
+        out[:, 0] = ref
+        ref = out[:, 0]
     del r
 
-    def place(batch: dict[str, Stream]) -> None:
+    def place(batch: dict[str, Stream | SpilledStream]) -> None:
         for c in list(batch):
-            s = clean_stream(batch.pop(c), issues)   # release each raw stream once placed
-            _, n_bad = onto_clock(s.t, s.v, ref, gap, out=out[:, col[c]])
+            s = batch.pop(c)                         # release each raw stream once placed
+            n_bad = place_spilled(s, ref, gap, out[:, col[c]], issues) \
+                if isinstance(s, SpilledStream) else None
+            if n_bad is None:
+                s = clean_stream(s.load() if isinstance(s, SpilledStream) else s, issues)
+                _, n_bad = onto_clock(s.t, s.v, ref, gap, out=out[:, col[c]])
             if n_bad:
                 issues.append(f"{c}: {n_bad} row(s) further than {max_gap:g} s from any sample "
                               f"of {s.where or c}: NaN")
@@ -255,9 +387,9 @@ def assemble(streams: dict[str, Stream], reference: str, max_gap: float, *, ns: 
     if ns:                                        # t last, from the reference stamps
         out[:, 0] = (ref - ref[0]).astype(float) / 1e9
         t0 = float(ref[0]) / 1e9
-    else:
-        np.subtract(ref, float(ref[0]) if rebase else 0.0, out=out[:, 0], dtype=float)
+    else:                                         # in place when ref is t's column
         t0 = float(ref[0])
+        np.subtract(ref, t0 if rebase else 0.0, out=out[:, 0], dtype=float)
     del ref
     frame = pd.DataFrame(out, columns=order, copy=False)
     return frame, t0

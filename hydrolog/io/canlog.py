@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from hydrolog.errors import ConfigError, HydrologError, LogReadError, LogWriteError
-from hydrolog.io.align import Stream, assemble
+from hydrolog.io.align import SpilledStream, assemble, median_spacing
 from hydrolog.io.canmap import map_dbc, routes_from_map
 from hydrolog.io.channelmap import ChannelMap, map_label, resolve_map
 from hydrolog.io.log import MissingChannelsError, Log, LogMeta
@@ -99,22 +99,29 @@ class _Chunked:
         if got != out.nbytes:
             raise OSError(f"spill file gave {got} of {out.nbytes} bytes")
 
-    def column(self, j: int) -> np.ndarray:
-        """Column ``j`` of every row, shape (n,)."""
-        out = np.empty(len(self))
-        w, k = self.width, 0
+    def column(self, j: int, lo: int = 0, hi: int | None = None) -> np.ndarray:
+        """Column ``j`` of rows [lo, hi) (default: every row), shape (hi - lo,)."""
+        n = len(self)
+        hi = n if hi is None else min(hi, n)
+        out = np.empty(max(hi - lo, 0))
         if self.spill is not None:
             self.spill.flush()
-        for c in range(self.spilled // CHUNK_ROWS):
-            self._read((c * w + j) * CHUNK_ROWS, out[k:k + CHUNK_ROWS])
-            k += CHUNK_ROWS
-        for chunk in self.chunks:
-            out[k:k + CHUNK_ROWS] = chunk[j]
-            k += CHUNK_ROWS
+        w, start = self.width, 0
+        # the pieces in row order: (rows, where column j of them is)
+        pieces = [(CHUNK_ROWS, ("file", (c * w + j) * CHUNK_ROWS)) for c in range(self.spilled // CHUNK_ROWS)]
+        pieces += [(CHUNK_ROWS, ("mem", chunk[j])) for chunk in self.chunks]
         if self.tail:
-            self._read(self.spilled * w + j * self.tail, out[k:k + self.tail])
-            k += self.tail
-        out[k:] = self.cur[j, :self.n]
+            pieces.append((self.tail, ("file", self.spilled * w + j * self.tail)))
+        pieces.append((self.n, ("mem", self.cur[j, :self.n])))
+        for rows, (kind, src) in pieces:
+            a, b = max(lo, start), min(hi, start + rows)
+            if a < b:
+                dst = out[a - lo:b - lo]
+                if kind == "file":
+                    self._read(src + a - start, dst)
+                else:
+                    dst[:] = src[a - start:b - start]
+            start += rows
         return out
 
     def array(self) -> np.ndarray:
@@ -330,14 +337,15 @@ def _read_can(path: Path, cmap: ChannelMap, plan, missing_specs, spills) -> Log:
         m, specs = present[fid]
         spec = specs[k - 1]
 
-        def load() -> dict[str, Stream]:
+        def read(lo_row: int, hi_row: int):
             a = acc[fid]
+            return a.column(0, lo_row, hi_row), spec.to_si(a.column(k, lo_row, hi_row), inplace=True)
+
+        def load() -> dict[str, SpilledStream]:
             lo, hi = spec.range
-            s = Stream(spec.channel, a.column(0), spec.to_si(a.column(k), inplace=True), lo, hi,
-                       where=spec.where() if spec.message else f"CAN {m.name}.{spec.signal}")
-            if k == len(specs):
-                del acc[fid]
-            return {spec.channel: s}
+            return {spec.channel: SpilledStream(spec.channel, len(acc[fid]), read, lo, hi,
+                                                where=spec.where() if spec.message else
+                                                f"CAN {m.name}.{spec.signal}")}
         return load
 
     have = {s.channel for _, specs in present.values() for s in specs}
@@ -372,7 +380,7 @@ def _read_can(path: Path, cmap: ChannelMap, plan, missing_specs, spills) -> Log:
             issues.append(f"{mp}: unreadable metadata sidecar ({err}); ignored")
     t = frame["t"].to_numpy()
     period = meta.sample_period if meta.sample_period else (
-        float(np.median(np.diff(t), overwrite_input=True)) if len(t) > 1 else None)
+        median_spacing(t) if len(t) > 1 else None)
     extra = {**meta.extra, "source_topics": {f"0x{fid:X}": m.name for fid, (m, _) in plan.items()}}
     meta = LogMeta.from_dict({**meta.to_dict(), "sample_period": period, "extra": extra,
                               "issues": list(meta.issues) + [i for i in issues if i not in meta.issues]})

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hydrolog.io.align import Stream, assemble, clean_stream, onto_clock
@@ -99,3 +99,65 @@ def test_reference_without_samples():
 
     with pytest.raises(LogReadError, match="holds no samples"):
         assemble({"q1": Stream("q1", np.array([]), np.array([]))}, "q1", 0.1, ns=False, issues=[])
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(0, 300), st.sampled_from([1, 2, 5, 64]),
+       st.sampled_from(["increasing", "repeated", "backwards"]))
+def test_spilled_streams_place_as_the_whole_arrays_do(seed, n, block, kind):
+    """A stream read back in pieces gives the same table (bit for bit) and the same issues as
+    the same stream in memory, for any piece size: dense, sparse, shorter or longer than the
+    reference, with NaN and out-of-range values, and falling back when stamps do not increase."""
+    from hydrolog.io import align
+    from hydrolog.io.align import SpilledStream
+
+    rng = np.random.default_rng(seed)
+    tr = np.cumsum(rng.uniform(0.01, 0.04, 80)) + 100.0
+    ts = np.sort(rng.uniform(tr[0] - 0.5, tr[-1] + rng.uniform(-1.5, 0.5), n))
+    if kind == "repeated" and n > 3:
+        ts[n // 2] = ts[n // 2 - 1]
+    if kind == "backwards" and n > 8:
+        ts[n // 2:n // 2 + 4] -= 1.0
+    vs = rng.normal(0.0, 1.0, n)
+    vs[rng.random(n) < 0.05] = np.nan
+    vs[rng.random(n) < 0.05] = rng.choice([-9.0, 7.0, 9.0])
+
+    def read(lo, hi):
+        return ts[lo:hi].copy(), vs[lo:hi].copy()
+
+    def table(spilled):
+        issues = []
+        s = SpilledStream("pa1", n, read, -5.0, 5.0, "p") if spilled else Stream("pa1", ts, vs, -5.0, 5.0, "p")
+        frame, _ = assemble({"q1": Stream("q1", tr, np.zeros_like(tr))}, "q1", 0.1, ns=False,
+                            issues=issues, lazy=[(["pa1"], lambda: {"pa1": s})])
+        return frame.to_numpy().tobytes(), issues
+
+    want = table(False)
+    align.CLOCK_BLOCK, saved = block, align.CLOCK_BLOCK
+    try:
+        got = table(True)
+    finally:
+        align.CLOCK_BLOCK = saved
+    assert got == want
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(2, 120), st.sampled_from([1, 2, 7]),
+       st.sampled_from(["jitter", "ties", "wide", "ns", "zero"]))
+def test_median_spacing_is_numpys_median_of_the_spacings(seed, n, block, kind):
+    from hydrolog.io import align
+    from hydrolog.io.align import median_spacing
+
+    rng = np.random.default_rng(seed)
+    steps = {"jitter": lambda: rng.uniform(0.02, 0.03, n), "ties": lambda: rng.integers(1, 4, n) * 0.025,
+             "wide": lambda: np.exp(rng.uniform(-40, 40, n)), "ns": lambda: rng.integers(1, 10**8, n),
+             "zero": lambda: rng.integers(0, 3, n) * 0.025}[kind]()
+    t = np.cumsum(steps) + (1_700_000_000 * 10**9 if kind == "ns" else 0)
+    scale = 1e9 if kind == "ns" else 1.0
+    want = float(np.median(np.diff(t).astype(float) / scale))
+    align.CLOCK_BLOCK, saved = block, align.CLOCK_BLOCK
+    try:
+        got = median_spacing(t, scale)
+    finally:
+        align.CLOCK_BLOCK = saved
+    assert got == want
