@@ -9,7 +9,8 @@ The files: ``hydrolog simulate paper_p2p --load-mass 5 --duration 60`` (a 60 s s
 ``hydrolog convert`` makes the MCAP, the ROS 1 bag and the ROS 2 sqlite3 bag of it (and, with
 ``--formats ...,ros2-mcap``, a ROS 2 bag in MCAP storage).  Each file
 is timed as one whole ``hydrolog estimate FILE --json`` process (interpreter start, imports,
-read, estimate, output) under ``/usr/bin/time -v`` for the wall time and the peak RSS (with the
+read, estimate, output) under ``/usr/bin/time -v`` for the wall time, the CPU time (user +
+sys: what a shared machine's load changes least) and the peak RSS (with the
 estimator's own time from its JSON), and as a process that only reads it (``read_log``); beside it,
 in the same run, rosbags' deserialize-all loop (``AnyReader`` open, ``deserialize`` every
 message) on the same file, also as a whole process: the ratio of the two is what a shared
@@ -109,15 +110,16 @@ def size_mb(p: Path) -> float:
     return (sum(x.stat().st_size for x in p.iterdir()) if p.is_dir() else p.stat().st_size) / 2**20
 
 
-def timed(cmd: list[str]) -> tuple[float, float, str]:
-    """(wall s, peak RSS MB, stdout) of one whole process under /usr/bin/time -v."""
+def timed(cmd: list[str]) -> tuple[float, float, str, float]:
+    """(wall s, peak RSS MB, stdout, CPU s = user + sys) of one whole process under /usr/bin/time -v."""
     res = subprocess.run(["/usr/bin/time", "-v", *cmd], env=_env(), capture_output=True, text=True)
     if res.returncode != 0:
         raise SystemExit(f"{' '.join(cmd)} failed:\n{res.stderr[-3000:]}")
     m = re.search(r"Elapsed \(wall clock\) time \(h:mm:ss or m:ss\): (?:(\d+):)?(\d+):([\d.]+)", res.stderr)
     wall = int(m.group(1) or 0) * 3600 + int(m.group(2)) * 60 + float(m.group(3))
     rss = int(re.search(r"Maximum resident set size \(kbytes\): (\d+)", res.stderr).group(1)) / 1024
-    return wall, rss, res.stdout
+    cpu = sum(float(re.search(rf"{k} time \(seconds\): ([\d.]+)", res.stderr).group(1)) for k in ("User", "System"))
+    return wall, rss, res.stdout, cpu
 
 
 def main(argv=None) -> None:
@@ -139,30 +141,33 @@ def main(argv=None) -> None:
     for fmt in args.formats.split(","):
         p = paths[fmt]
         load0 = os.getloadavg()[0]
-        wall, rss, stdout = timed([py, "-m", "hydrolog.cli.main", "estimate", str(p), "--json"])
+        wall, rss, stdout, cpu = timed([py, "-m", "hydrolog.cli.main", "estimate", str(p), "--json"])
         stats = json.loads(stdout)
-        rwall, rrss, _ = timed([py, "-c", READ_ONLY, str(p)])
-        rb = (None, None)
+        rwall, rrss, _, rcpu = timed([py, "-c", READ_ONLY, str(p)])
+        rb = (None, None, None)
         if fmt != "csv" and not args.no_rosbags:
-            rbw, rbr, _ = timed([py, "-c", ROSBAGS_LOOP, str(p)])
-            rb = (rbw, rbr)
+            rbw, rbr, _, rbc = timed([py, "-c", ROSBAGS_LOOP, str(p)])
+            rb = (rbw, rbr, rbc)
         load1 = os.getloadavg()[0]
         est_own = stats["log_seconds"] / stats["log_seconds_per_s"] if "log_seconds" in stats else \
             (stats["command"]["log_seconds_per_s"] * stats["command"]["wall_s"]) / stats["log_seconds_per_s"]
         run = {"file": str(p), "size_mb": size_mb(p), "estimate_wall_s": wall, "estimate_peak_rss_mb": rss,
-               "read_wall_s": rwall, "read_peak_rss_mb": rrss, "estimator_own_s": est_own,
-               "rosbags_wall_s": rb[0], "rosbags_peak_rss_mb": rb[1], "load": [load0, load1],
+               "estimate_cpu_s": cpu, "read_wall_s": rwall, "read_peak_rss_mb": rrss, "read_cpu_s": rcpu,
+               "estimator_own_s": est_own, "rosbags_wall_s": rb[0], "rosbags_peak_rss_mb": rb[1],
+               "rosbags_cpu_s": rb[2], "load": [load0, load1],
                "mass_kg": stats["mass_kg"], "ci95_kg": stats["ci95_kg"],
                "segments_mass_kg": [s["mass_kg"] for s in stats["segments"]], "stats": stats}
         out["runs"][fmt] = run
-        ratio = f"{wall / rb[0]:.2f}" if rb[0] else "-"
-        rratio = f"{rwall / rb[0]:.2f}" if rb[0] else "-"
-        rows.append(f"| 1 h {fmt} ({run['size_mb']:.0f} MB) | {wall:.1f} s | {rss:.0f} MB | {est_own:.1f} s | "
-                    f"{rwall:.1f} s | {rrss:.0f} MB | "
-                    + (f"{rb[0]:.1f} s | {rb[1]:.0f} MB | {ratio} | {rratio}" if rb[0] else "- | - | - | -")
+        ratio = f"{wall / rb[0]:.2f} ({cpu / rb[2]:.2f})" if rb[0] else "-"
+        rratio = f"{rwall / rb[0]:.2f} ({rcpu / rb[2]:.2f})" if rb[0] else "-"
+        rows.append(f"| 1 h {fmt} ({run['size_mb']:.0f} MB) | {wall:.1f} s ({cpu:.1f}) | {rss:.0f} MB | "
+                    f"{est_own:.1f} s | {rwall:.1f} s ({rcpu:.1f}) | {rrss:.0f} MB | "
+                    + (f"{rb[0]:.1f} s ({rb[2]:.1f}) | {rb[1]:.0f} MB | {ratio} | {rratio}" if rb[0] else
+                       "- | - | - | -")
                     + f" | {load0:.1f}-{load1:.1f} |")
         print(rows[-1], f"  mass {stats['mass_kg']!r} kg", flush=True)
     print(f"\nmachine: {out['machine']}, Python {out['python']}")
+    print("wall seconds, (CPU seconds: user + sys) in brackets")
     print("| file | `hydrolog estimate` | peak RSS | of which the estimator | read alone | peak RSS | "
           "rosbags loop | its peak RSS | estimate / loop | read / loop | load |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
