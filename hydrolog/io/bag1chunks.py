@@ -48,10 +48,20 @@ def chunk_reader(path):
         object per message (``messages`` is then not available: use :func:`chunk_messages`)."""
 
         def read_index_data(self, pos, indexes):   # noqa: ARG002 - rosbags' signature
-            Header.read(self.bio, RecordType.IDXDATA)
+            # rosbags reads the 47-byte header of version 1 only (an error otherwise): the
+            # walk steps aside for anything else; the connections indexed per chunk are kept
+            # (rosbags takes a chunk's messages from these records, not from its chunk info)
+            if read_uint32(self.bio) != 47:
+                raise NotBulk("index data header of another length")
+            self.bio.seek(-4, os.SEEK_CUR)
+            header = Header.read(self.bio, RecordType.IDXDATA)
+            if header.get_uint32("ver") != 1:
+                raise NotBulk("index data version")
+            self.indexed.setdefault(pos, set()).add(header.get_uint32("conn"))
             self.bio.seek(read_uint32(self.bio), os.SEEK_CUR)
 
         def open(self):
+            self.indexed: dict[int, set[int]] = {}
             super().open()
             counts: dict[int, int] = defaultdict(int)
             for info in self.chunk_infos:
@@ -183,7 +193,7 @@ def chunk_messages(reader, wanted: set[int]) -> Iterator[tuple[int, np.ndarray, 
     bio = reader.bio
     tpl: list = []
     for info in reader.chunk_infos:
-        if not wanted & info.connection_counts.keys():
+        if not wanted & reader.indexed.get(info.pos, set()):
             continue
         chunk = reader.chunks[info.pos]
         bio.seek(chunk.datapos)

@@ -87,10 +87,16 @@ def _topics(reader, path: Path | None = None) -> list[TopicInfo]:
 
 def bag_topics(path) -> list[TopicInfo]:
     """Topics, types and message counts of a bag (the time range is the bag's)."""
+    from hydrolog.io.bag1chunks import NotBulk
+
     path = Path(path)
     try:
-        with _reader(path, light=_size(path) > SCAN_LIMIT) as r:   # no scan: no index needed
-            return _topics(r, path)
+        try:
+            with _reader(path, light=_size(path) > SCAN_LIMIT) as r:   # no scan: no index needed
+                return _topics(r, path)
+        except NotBulk:
+            with _reader(path) as r:
+                return _topics(r, path)
     except HydrologError:
         raise
     except Exception as err:  # noqa: BLE001 - any library failure on a bad file is a read error

@@ -195,3 +195,15 @@ def test_unindexed_or_cut_bags_fail_as_rosbags_fails(bags, tmp_path):
         assert str(ours.value) == str(lib.value)
         with pytest.raises(LogReadError, match="rosbag reindex"):
             read_log(p)
+
+
+def test_an_index_rosbags_refuses_is_refused_through_rosbags(bags, tmp_path):
+    data = bytearray(bags["hydrolog"].read_bytes())
+    at = data.index(b"ver=", data.index(b"op=\x04"))        # the first index data record's version
+    data[at + 4] = 2
+    p = tmp_path / "ver2.bag"
+    p.write_bytes(bytes(data))
+    with pytest.raises(NotBulk):
+        chunk_reader(p).open()
+    with pytest.raises(LogReadError, match="IDXDATA version 2"):
+        read_log(p)
