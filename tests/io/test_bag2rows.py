@@ -42,6 +42,19 @@ def _rewrite(src: Path, dst: Path, *, storage="sqlite3", tie=None, back=None) ->
     return dst
 
 
+def _older_schema(src: Path, dst: Path) -> Path:
+    """``src`` copied without its ``schema`` table: rosbags reads it as schema 2 (no message
+    definitions in the file), which the count-free storage leaves to rosbags' own ``_open``."""
+    import shutil
+    import sqlite3
+
+    shutil.copytree(src, dst)
+    db = next(dst.glob("*.db3"))
+    with sqlite3.connect(db) as con:
+        con.execute("DROP TABLE schema")
+    return dst
+
+
 @pytest.fixture(scope="module")
 def bags(tmp_path_factory):
     d = tmp_path_factory.mktemp("bag2")
@@ -50,6 +63,7 @@ def bags(tmp_path_factory):
     out["tie"] = _rewrite(d / "h", d / "tie", tie="/joint_states")
     out["back"] = _rewrite(d / "h", d / "back", back="/hydraulics/j2/pressure_a")
     out["mcap storage"] = _rewrite(d / "h", d / "mcap", storage="mcap")
+    out["schema 2"] = _older_schema(d / "h", d / "old")
     if (FIXTURES / "ros2-rosbag2" / "talker_sqlite3").is_dir():
         out["talker"] = FIXTURES / "ros2-rosbag2" / "talker_sqlite3"
     return out
@@ -80,7 +94,7 @@ def test_storage_without_counts_lists_what_rosbags_lists(bags):
 
 def test_batches_give_rosbags_messages_on_every_sqlite3_bag(bags):
     seen = 0
-    for name in ("hydrolog", "db3", "varied", "talker"):
+    for name in ("hydrolog", "db3", "varied", "talker", "schema 2"):
         if name not in bags:
             continue
         path = bags[name]
@@ -97,7 +111,7 @@ def test_batches_give_rosbags_messages_on_every_sqlite3_bag(bags):
     assert seen > 3000
 
 
-@pytest.mark.parametrize("name", ["hydrolog", "db3", "varied", "tie", "back", "mcap storage"])
+@pytest.mark.parametrize("name", ["hydrolog", "db3", "varied", "tie", "back", "mcap storage", "schema 2"])
 def test_read_equals_rosbags_iteration_and_falls_back(bags, name):
     check_read(bags[name], refused=name in ("tie", "back"))
     if name == "mcap storage":        # not rows: hydrolog.io.bag2mcap's (tests/io/test_bag2mcap.py)
