@@ -1,8 +1,10 @@
 """ROS 1 bags, ROS 2 bag folders (sqlite3 and mcap storage) and bare .db3, through rosbags.
 
 Reading uses ``rosbags.highlevel.AnyReader`` with a default typestore (ROS 2 Humble for ROS 2,
-Noetic for ROS 1) for bags that carry no type definitions.  Writing uses the rosbags Writers
-with messages per the default map; the LogMeta goes in one std_msgs/String message on
+Noetic for ROS 1) for bags that carry no type definitions; the messages come through a bulk
+path (a ROS 1 bag's chunks, a sqlite3 bag's rows, an MCAP storage file's chunk walk:
+docs/reading.md) or, when the bag is not as that path expects, rosbags' own iteration.  Writing
+uses the rosbags Writers with messages per the default map; the LogMeta goes in one std_msgs/String message on
 ``/hydrolog/meta`` (the map's ``meta_topic``), which every ROS tool can show.
 """
 
