@@ -4,8 +4,9 @@ Reading uses ``rosbags.highlevel.AnyReader`` with a default typestore (ROS 2 Hum
 Noetic for ROS 1) for bags that carry no type definitions; the messages come through a bulk
 path (a ROS 1 bag's chunks, a sqlite3 bag's rows, an MCAP storage file's chunk walk:
 docs/reading.md) or, when the bag is not as that path expects, rosbags' own iteration.  Writing
-uses the rosbags Writers with messages per the default map; the LogMeta goes in one std_msgs/String message on
-``/hydrolog/meta`` (the map's ``meta_topic``), which every ROS tool can show.
+uses the rosbags Writers with messages per the default map; the LogMeta goes in one
+std_msgs/String message on ``/hydrolog/meta`` (the map's ``meta_topic``), which every ROS tool
+can show.
 """
 
 from __future__ import annotations
