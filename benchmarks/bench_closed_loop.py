@@ -1,6 +1,6 @@
 """Whole-process speed of the closed loops users wait for: each command run as its own process.
 
-    python benchmarks/bench_closed_loop.py [--repeat N] [--only NAME]
+    python benchmarks/bench_closed_loop.py [--repeat N] [--only NAME] [--cold]
 
 - ``diarc_sim``: ``hydrolog simulate paper_sim --controller diarc --duration 300`` (C2, the
   estimator in the loop; goal <= 6 s, 50x real time);
@@ -10,6 +10,9 @@
 Each is timed as a whole process (imports, numba's cache load or compile, the run, the output
 file), wall clock and CPU (user + sys of the child), with the machine's load average before and
 after: on a shared machine the CPU figure is the one that does not move with the load.
+``--cold`` first runs each case with an empty numba cache (``NUMBA_CACHE_DIR`` a fresh folder:
+everything compiled, as on the first run after an install), then the warm runs, which load
+the package's cache (docs/kernel.md, "Speed").
 """
 
 from __future__ import annotations
@@ -30,10 +33,10 @@ CASES = {
 }
 
 
-def run(args):
+def run(args, env=None):
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    res = subprocess.run([sys.executable, "-m", "hydrolog", *args], capture_output=True, text=True)
+    res = subprocess.run([sys.executable, "-m", "hydrolog", *args], capture_output=True, text=True, env=env)
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if res.returncode != 0:
@@ -46,6 +49,7 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=2, help="runs per case (the first may compile)")
     ap.add_argument("--only", choices=sorted(CASES), default=None)
+    ap.add_argument("--cold", action="store_true", help="first a run with an empty numba cache (compile time)")
     args = ap.parse_args(argv)
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
@@ -54,6 +58,14 @@ def main(argv=None) -> None:
                 continue
             cmd = [c.format(tmp=tmp) for c in cmd]
             runs = []
+            cold = None
+            if args.cold:
+                with tempfile.TemporaryDirectory() as cache:
+                    load0 = os.getloadavg()[0]
+                    wall, cpu = run(cmd, env=dict(os.environ, NUMBA_CACHE_DIR=cache))
+                cold = {"wall_s": wall, "cpu_s": cpu, "load_before": load0, "load_after": os.getloadavg()[0]}
+                print(f"{name:14s} cold : {wall:6.2f} s wall, {cpu:6.2f} s CPU (empty numba cache: "
+                      f"everything compiled); load {load0:.1f} -> {os.getloadavg()[0]:.1f}", flush=True)
             for k in range(args.repeat):
                 load0 = os.getloadavg()[0]
                 wall, cpu = run(cmd)
@@ -62,7 +74,7 @@ def main(argv=None) -> None:
                       f"{cpu:6.2f} s CPU ({seconds / cpu:5.1f}x per CPU s); goal <= {goal:.0f} s; "
                       f"load {load0:.1f} -> {os.getloadavg()[0]:.1f}", flush=True)
             out[name] = {"command": "hydrolog " + " ".join(cmd), "simulated_s": seconds, "goal_s": goal,
-                         "runs": runs, "best_wall_s": min(r["wall_s"] for r in runs),
+                         "runs": runs, "cold": cold, "best_wall_s": min(r["wall_s"] for r in runs),
                          "best_cpu_s": min(r["cpu_s"] for r in runs)}
     out["machine"] = {"cpus": os.cpu_count(), "load_average": os.getloadavg()}
     print(json.dumps(out, indent=2))

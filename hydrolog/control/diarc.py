@@ -433,8 +433,8 @@ class DiarcController:
         t = float(sample.t)
         q, pa, pb, qref = (np.asarray(x, float) for x in (sample.q, sample.pa, sample.pb, sample.qref))
         self.estimator.update(sample)
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(pa)) and np.all(np.isfinite(pb))
-                and np.all(np.isfinite(qref)) and math.isfinite(t)):
+        if not (np.isfinite(q).all() and np.isfinite(pa).all() and np.isfinite(pb).all()
+                and np.isfinite(qref).all() and math.isfinite(t)):
             self._diag = {"held": 1.0}
             return self.u.copy()
         dt = self.rig.sample_time if self.t_last is None else t - self.t_last

@@ -481,8 +481,7 @@ class PayloadEstimator:
         q = np.asarray(sample.q, float)
         pa = np.asarray(sample.pa, float)
         pb = np.asarray(sample.pb, float)
-        if not (math.isfinite(t) and np.all(np.isfinite(q)) and np.all(np.isfinite(pa))
-                and np.all(np.isfinite(pb))):
+        if not (math.isfinite(t) and np.isfinite(q).all() and np.isfinite(pa).all() and np.isfinite(pb).all()):
             self.skipped += 1
             self._gap = True
             if math.isfinite(t):

@@ -251,10 +251,12 @@ class RigEmulator:
                     time.sleep(ahead)
                 elif ahead < -0.5 * T:
                     late += 1
-            self.plant.set_load(float(self.load.mass_at(t)))
+            if k % _REF_CHUNK == 0:  # reference and payload of the next periods at once (same numbers)
+                tk = np.arange(k, min(k + _REF_CHUNK, K)) * T
+                refs = self.trajectory.evaluate(tk)[0]
+                masses = np.asarray(self.load.mass_at(tk), float)
+            self.plant.set_load(float(masses[k % _REF_CHUNK]))
             meas = self.plant.measure(rng)
-            if k % _REF_CHUNK == 0:  # the reference of the next periods at once (same numbers)
-                refs = self.trajectory.evaluate(np.arange(k, min(k + _REF_CHUNK, K)) * T)[0]
             qref = refs[k % _REF_CHUNK]
             frames, silent = self._frames(sensor_values(meas, qref, self.n), t)
             for f in frames:

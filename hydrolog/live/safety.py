@@ -72,8 +72,8 @@ def range_violation(sample: Sample, limits: Limits, names=None) -> str | None:
     q, pa, pb = sample.q, sample.pa, sample.pb
     ps = limits.p_lo if sample.ps is None else sample.ps
     # the common case at once: every value inside its range (a NaN fails every comparison)
-    if (np.all((q >= limits.q_lo) & (q <= limits.q_hi)) and np.all(np.isfinite(sample.qref))
-            and np.all((pa >= limits.p_lo) & (pa <= limits.p_hi) & (pb >= limits.p_lo) & (pb <= limits.p_hi))
+    if (((q >= limits.q_lo) & (q <= limits.q_hi)).all() and np.isfinite(sample.qref).all()
+            and ((pa >= limits.p_lo) & (pa <= limits.p_hi) & (pb >= limits.p_lo) & (pb <= limits.p_hi)).all()
             and limits.p_lo <= ps <= limits.p_hi):
         return None
     n = len(sample.q)
