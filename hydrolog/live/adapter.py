@@ -29,6 +29,18 @@ from hydrolog.step import Sample
 SENSOR_KINDS = ("q", "pa", "pb", "ps", "qref")
 
 
+class FrameData(bytearray):
+    """A frame's payload for ``can.Message(data=...)``: the same bytes, with a deep copy that
+    is a plain copy.  python-can's virtual bus deep-copies every message it delivers, and the
+    generic deep copy of a bytearray costs more than encoding the frame; a python-can Message
+    keeps a bytearray it is given as it is, so the faster copy travels with it."""
+
+    __slots__ = ()
+
+    def __deepcopy__(self, memo):
+        return FrameData(self)
+
+
 class FrameError(LiveError):
     """A frame that cannot be decoded (wrong length, bad content)."""
 

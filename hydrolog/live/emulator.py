@@ -35,7 +35,7 @@ import numpy as np
 import pandas as pd
 
 from hydrolog.errors import ConfigError
-from hydrolog.live.adapter import CanCodec, channel_kind
+from hydrolog.live.adapter import CanCodec, FrameData, channel_kind
 from hydrolog.trace import block_columns
 
 FAULT_KINDS = ("silence", "bad_length", "angle_range", "error_frame")
@@ -66,14 +66,22 @@ class Fault:
         return cls(kind, tt)
 
 
+def _channel_names(n: int) -> tuple[tuple[str, str, str, str], ...]:
+    return tuple((f"q{i + 1}", f"pa{i + 1}", f"pb{i + 1}", f"qref{i + 1}") for i in range(n))
+
+
+_NAMES = {4: _channel_names(4)}
+
+
 def sensor_values(meas, qref, n: int) -> dict[str, float]:
     """A plant measurement and the reference -> canonical channel values (SI)."""
+    names = _NAMES.get(n) or _channel_names(n)
     v = {}
-    for i in range(n):
-        v[f"q{i + 1}"] = float(meas.q[i])
-        v[f"pa{i + 1}"] = float(meas.pa[i])
-        v[f"pb{i + 1}"] = float(meas.pb[i])
-        v[f"qref{i + 1}"] = float(qref[i])
+    for i, (kq, ka, kb, kr) in enumerate(names):
+        v[kq] = float(meas.q[i])
+        v[ka] = float(meas.pa[i])
+        v[kb] = float(meas.pb[i])
+        v[kr] = float(qref[i])
     v["ps"] = float(meas.ps)
     return v
 
@@ -139,6 +147,7 @@ class RigEmulator:
         self.resend_interval = 0.25  # s of wall time, lock-step start-up only
         self.n = codec.n
         self.ready = threading.Event()  # set once the emulator listens (for in-process runs)
+        self._messages: dict[int, Any] = {}  # the sensor frames' can.Message by frame id (_frames)
 
     @classmethod
     def from_scenario(cls, bus, codec, rig, scenario, *, load_mass=None, load_schedule=None, rig_seed=None,
@@ -176,7 +185,14 @@ class RigEmulator:
                                               for r in self.codec.routes
                                               if r.message == self.codec.message_name(fid)):
                 data = data[:-1]
-            frames.append(can.Message(arbitration_id=fid, data=data, is_extended_id=fid > 0x7FF))
+            # one Message per frame id, its payload rewritten each period: the bus sends copies
+            msg = self._messages.get(fid)
+            if msg is None or len(msg.data) != len(data):
+                msg = can.Message(arbitration_id=fid, data=FrameData(data), is_extended_id=fid > 0x7FF)
+                self._messages[fid] = msg
+            else:
+                msg.data[:] = data
+            frames.append(msg)
         if "error_frame" in active:
             frames.insert(0, can.Message(is_error_frame=True, arbitration_id=0, data=b""))
         return frames, False
