@@ -2,10 +2,13 @@
 
 One sample period of the controller, in the paper's notation (eq. numbers beside the code):
 
+(the law itself runs in :mod:`hydrolog.control.law`, one source compiled by numba or run as
+plain Python; this module holds the configuration, the estimator and the state around it)
+
 Step I (eq. 10-17)
     Z1 = q - q_d;  qd_eq = qd_d - k1 Z1;  Z2 = qd - qd_eq;  qdd_eq = qdd_d - k1 (qd - qd_d)
     phi_1m^T theta = M qdd_eq + C(q, qd) qd_eq + G + Fc s(qd) + Fv qd + off     (eq. 13;
-        ``rig.arm.regressor(q, qd, qdd_eq, qd_c=qd_eq)`` with s(qd) as tanh(qd_eq / eps))
+        the kernel's columns at (q, qd, qdd_eq, qd_c=qd_eq) with s(qd) as tanh(qd_eq / eps))
     F_Ld = F_Lda1 + F_Lda2 + F_Lds1 + F_Lds2 with                               (eq. 15, 24, 29)
         F_Lda1 = mu^-1 phi_1m^T theta_hat, F_Lda2 = -mu^-1 d1_hat,
         F_Lds1 = -k2 mu^-1 Z2,             F_Lds2 = -mu^-1 k2s1 Z2
