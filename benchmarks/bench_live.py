@@ -50,6 +50,9 @@ def time_loop(rig, codec, config, controller_name, frames, observe_only=False):
     est, inside = estimator_for(ctrl, rig, observe_only)
     if est is not None and not inside:
         est.reset()
+    for obj in (ctrl, None if inside else est):  # numba's cache loaded before the timing, as live mode does
+        if callable(getattr(obj, "warm_up", None)):
+            obj.warm_up()
     safety = Safety(rig, config.safety)
     asm = SampleAssembler(codec, rig.sample_time, require_reference=not observe_only)
     cost = np.empty(len(frames))
