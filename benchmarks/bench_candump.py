@@ -7,8 +7,8 @@ a fresh child process and prints the file size, frames, rows, wall time, MB/s, f
 child's peak RSS (VmHWM: its own high-water mark, not the parent's) and the size of the decoded
 table it returns.  The reader parses the file in blocks of lines and decodes the DBC signals in
 bulk (docs/reading.md, "candump .log"), spills each DBC message's samples to a temporary file,
-and fills the table one signal at a time: the peak should be the interpreter with its imports,
-the table, and one signal's stamps and values beside the reference clock.
+and fills the table one signal at a time, a block of its samples at a time: the peak should be
+the interpreter with its imports, the table, and a few MB of blocks.
 
     nice python benchmarks/bench_candump.py              # 1 GB (takes minutes)
     python benchmarks/bench_candump.py --size-mb 50      # a quick look

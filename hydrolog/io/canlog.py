@@ -36,7 +36,7 @@ class _Chunked:
     chunk is appended to the spill file ``spill`` (a binary file object) when given, else kept
     in a list.  :meth:`finish` moves the last, partial chunk to the spill file too, so that the
     file holds every sample and memory none.  :meth:`column` returns one column, shape (n,),
-    read straight into its own array: a message's samples come back one signal at a time.
+    read straight into its own array (rows [lo, hi) of it: a signal comes back a block at a time).
     """
 
     def __init__(self, width: int, spill=None):
@@ -306,8 +306,8 @@ def _read_candump_bulk(path: Path, plan, acc, decoders):
 
 def _read_can(path: Path, cmap: ChannelMap, plan, missing_specs, spills) -> Log:
     """The streaming pass and the assembly of :func:`read_can_log`; decoded samples go to one
-    spill file per DBC message and are loaded back one signal at a time (its stamps and its
-    values) while the table is filled, so memory holds the table plus one signal's samples."""
+    spill file per DBC message and are placed one signal at a time, a block of its samples at a
+    time (:class:`hydrolog.io.align.SpilledStream`), so memory holds the table plus one block."""
     acc = {fid: _Chunked(1 + len(specs), spills[fid]) for fid, (_, specs) in plan.items()}
     decoders = {fid: (m.decode, [s.signal for s in specs]) for fid, (m, specs) in plan.items()}
     n_frames, counts, bad_decode = None, {}, 0

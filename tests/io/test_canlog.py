@@ -32,8 +32,10 @@ def test_chunked_accumulator_equals_a_plain_array(n, width, spill, finish, step)
             acc.finish()
             assert acc.n == 0 or not spill           # spilled: nothing left in memory
         assert len(acc) == n
+        lo, hi = n // 3, n // 3 + step                 # a block of rows, as the assembly reads it
         for j in range(width):
             np.testing.assert_array_equal(acc.column(j), rows[:, j])
+            np.testing.assert_array_equal(acc.column(j, lo, hi), rows[lo:hi, j])
         np.testing.assert_array_equal(acc.array(), rows)
 
 
