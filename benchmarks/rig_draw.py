@@ -114,13 +114,14 @@ def draw_rig(seed: int, prefix: str = "gen") -> Rig:
                 phi0 = {2: _u(rng, 0.75, 1.05), 3: _u(rng, 2.15, 2.45), 4: _u(rng, 1.45, 1.7)}[i]
                 speed = _u(rng, 0.6, 1.2)
             l_ret, stroke, mu_lo, mu_hi = _mount(q_lo, q_hi, phi0, a, b)
-            # the bore that holds the joint's static torque at 60 % of the supply (links + payload_max)
+            # the bore that holds the joint's static torque (links + payload_max) at 30-60 % of the supply
+            # (the rest is the valve's drop and the margin for acceleration)
             # pitch joints: the gravity torque of what lies outboard, stretched out; the slew: the
             # torque that accelerates payload_max and the links at full reach by 3 rad/s^2
             reach = sum(lengths[k] for k in range(max(i, 2), 5)) + load_distance
             mass_out = sum(density[k] * lengths[k] for k in range(max(i, 2), 5)) + payload_max
             torque = 9.81 * mass_out * reach * 0.7 if i > 1 else 3.0 * mass_out * reach**2
-            need = torque / (0.6 * ps * mu_lo)
+            need = torque / (_u(rng, 0.3, 0.6) * ps * mu_lo)
             bore = next((d for d in BORES if math.pi / 4 * d**2 >= need), BORES[-1])
             rod = bore * _u(rng, 0.5, 0.7)
             act = {"kind": "cylinder", "bore": bore, "rod": rod, "stroke": stroke, "l_retracted": l_ret,

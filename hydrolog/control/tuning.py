@@ -7,15 +7,16 @@ chamber volumes, the piston areas and the moment arm mu(q)).  It is the standard
 bandwidth separation (position loop < velocity loop, force loop below the sampling and the valve,
 each well below the hydraulic resonance), written per joint:
 
-    omega_1 = min(c_s / Ts, omega_h,min / n_h, omega_v / n_v)          position loop, 1/s
+    omega_1 = min(c_s / Ts, omega_h,min / 4, omega_v / 5)              position loop, 1/s
     k1      = omega_1                                                  eq. 11: Z2 = Z1' + k1 Z1
     omega_2 = 2 omega_1, zeta_2 = 0.4                                  velocity loop with d1_hat's integral
     k2      = 2 zeta_2 omega_2 M_max                                   eq. 15, 17: M Z2' = -k2 Z2 - d1~ + ...
     omega_3 = min(1 / Ts, omega_v)                                     force loop, 1/s (locked piston)
     k3      = beta_min_ratio omega_3                                   eq. 21 (k3 as a rate, see diarc.py)
     gamma1  = omega_2^2 M_max                                          eq. 25: M s^2 + k2 s + gamma1, heaviest pose
-    gamma2  = k3 theta2max omega_3 / 10                                eq. 25: PI zero of d2 a decade below omega_3
-    d1_max  = Fc + theta_max_scale max_q |G_links(q)|                  eq. 23, 25: friction + link-gravity error
+    gamma2  = k3 theta2max min(omega_3 / 10, omega_1 / 2)              eq. 25: PI zero of d2 below omega_3 and omega_1
+    d1_max  = Fc + tol_m max_q |G_links(q)|                            eq. 23, 25: friction + link-gravity error
+                                                                       (tol_m: the file's tolerances.link_mass)
     d2_max  = r_2 Q_L,full                                             eq. 23, 25: a small share of the valve's load flow
 
 and for C1 (no model, only the valve): kff from the valve's flow gain, kp = omega_c kff,
@@ -37,8 +38,13 @@ from hydrolog.model.hydraulics import a_o
 #: position loop: k1 Ts at most this (a flow-driven position loop sampled with a zero-order hold
 #: rings above k1 Ts ~ 1; 0.4 keeps a phase margin for the velocity estimate's lag)
 C_SAMPLE = 0.4
-#: position loop at least this far below the lowest hydraulic natural frequency (bandwidth separation)
-N_HYDRAULIC = 5.0
+#: position loop at least this far below the lowest hydraulic natural frequency, so that the velocity
+#: loop (N_VELOCITY omega_1) sits an octave below it (bandwidth separation).  DIARC's flow term
+#: A_O mu qd and the force loop cancel most of the oil spring, so the resonance bounds the motion loops
+#: only through what the cancellation leaves (valve-flow and bulk-modulus error, the velocity
+#: estimate's lag); a velocity loop at 0.8 omega_h (N_HYDRAULIC 2.5) rang on drawn rigs
+#: (benchmarks/heldout_rigs.py), 0.5 omega_h did not
+N_HYDRAULIC = 4.0
 #: and this far below the valve's spool bandwidth 1/tau_v
 N_VALVE = 5.0
 #: velocity loop (Z2 with d1_hat's integral): natural frequency N_VELOCITY omega_1, damping ZETA_2
@@ -46,6 +52,9 @@ N_VELOCITY = 2.0
 ZETA_2 = 0.4
 #: gamma2: integral zero of the force loop this many times below omega_3
 N_GAMMA2 = 10.0
+#: and this many times below the position loop omega_1 (d2_hat is a slow flow bias: its integral must
+#: not compete with the motion loops it serves; at 10 ms sampling omega_3 / 10 reaches omega_1)
+N_GAMMA2_POSITION = 2.0
 #: d2_max: share of each valve's full load flow (u_max, mid-stroke, half the supply drop per land)
 D2_SHARE = 0.015
 #: grid points per joint over its range for the workspace scan (4-D grid: GRID**4 poses)
@@ -151,7 +160,7 @@ def _sig(x, n: int = 3) -> float:
     return 0.0 if x == 0 else float(f"{x:.{n}g}")
 
 
-def derive_diarc(rig, beta_min_ratio: float = 0.7, theta_max_scale: float = 0.3) -> TunedDiarc:
+def derive_diarc(rig, beta_min_ratio: float = 0.7) -> TunedDiarc:
     """DIARC (C2 / C3) gains for ``rig`` by the rule of docs/tuning.md.
 
     Parameters
@@ -159,7 +168,6 @@ def derive_diarc(rig, beta_min_ratio: float = 0.7, theta_max_scale: float = 0.3)
     rig : hydrolog.rig.Rig
     beta_min_ratio : the bulk modulus's lower bound / nominal (DiarcConfig.beta_min_ratio):
         theta2max = 1 / (beta_min_ratio beta), eq. 21
-    theta_max_scale : |theta~| <= theta_max_scale |theta| (DiarcConfig.theta_max_scale, eq. 29)
 
     Returns
     -------
@@ -186,9 +194,13 @@ def derive_diarc(rig, beta_min_ratio: float = 0.7, theta_max_scale: float = 0.3)
     k3 = np.array([_sig(x) for x in beta_min_ratio * w3])  # eq. 21: k3 theta2max / theta2 = omega_3
     gamma1 = np.array([_sig(x) for x in w2**2 * s.M_max])  # eq. 25: d1_hat' = gamma1 Z2
     k3_si = k3 * theta2max  # the flow per newton of Q_Lds1 (diarc.py: k3 / theta2max with k3 = rate theta2max^2)
-    gamma2 = np.array([_sig(x) for x in k3_si * w3 / N_GAMMA2])  # eq. 25: PI zero gamma2 / k3_si = omega_3 / 10
+    wz2 = np.minimum(w3 / N_GAMMA2, w1 / N_GAMMA2_POSITION)  # d2_hat's integral zero, 1/s
+    gamma2 = np.array([_sig(x) for x in k3_si * wz2])  # eq. 25: PI zero gamma2 / k3_si = wz2
     Fc = np.array([j.friction.coulomb for j in rig.joints])
-    d1 = np.array([_sig(x) for x in Fc + theta_max_scale * s.G_links_max])  # eq. 23: |d1| <= Fc + |G~|
+    # eq. 23: |d1| <= Fc + |G~|: seal friction beyond the model's (breakaway, Stribeck) and the link
+    # gravity the file may be off by (its own tolerances.link_mass: the link masses are not estimated)
+    tol_m = rig.tolerances.link_mass
+    d1 = np.array([_sig(x) for x in Fc + tol_m * s.G_links_max])
     d2 = np.array([_sig(x) for x in D2_SHARE * s.Q_L_full])  # eq. 23: |d2| a small share of what the valve gives
     names = ("sampling", "hydraulic resonance", "valve")
     why = {"k1": [], "k2": [], "k3": [], "gamma1": [], "gamma2": [], "d1_max": [], "d2_max": []}
@@ -204,10 +216,11 @@ def derive_diarc(rig, beta_min_ratio: float = 0.7, theta_max_scale: float = 0.3)
                          f"rate omega_3 = {w3[i]:.3g} 1/s")
         why["gamma1"].append(f"omega_2^2 M_max = {w2[i]:.3g}^2 x {s.M_max[i]:.3g} (the velocity loop's "
                              f"integral, natural frequency omega_2, damping {ZETA_2:g} in the heaviest pose)")
-        why["gamma2"].append(f"k3 theta2max omega_3/{N_GAMMA2:g} = {k3_si[i]:.3g} x {w3[i]:.3g}/{N_GAMMA2:g} "
-                             "(integral zero a decade below omega_3)")
-        why["d1_max"].append(f"Fc + {theta_max_scale:g} max|G_links| = {Fc[i]:.3g} + {theta_max_scale:g} x "
-                             f"{s.G_links_max[i]:.3g} N m")
+        why["gamma2"].append(f"k3 theta2max min(omega_3/{N_GAMMA2:g}, omega_1/{N_GAMMA2_POSITION:g}) = {k3_si[i]:.3g} x "
+                             f"{wz2[i]:.3g} (d2_hat's integral zero a decade below the force loop and below the "
+                             "position loop)")
+        why["d1_max"].append(f"Fc + tolerances.link_mass max|G_links| = {Fc[i]:.3g} + {tol_m:g} x "
+                             f"{s.G_links_max[i]:.3g} N m (seal friction the model lacks, link gravity error)")
         why["d2_max"].append(f"{D2_SHARE:g} x full load flow {s.Q_L_full[i]:.3g} m^2/s (u_max, mid-stroke)")
     return TunedDiarc(_t(k1), _t(k2), _t(k3), _t(gamma1), _t(gamma2), _t(d1), _t(d2), why, s)
 
@@ -273,8 +286,7 @@ def tuned_config_toml(rig, common: dict, pid: bool = True) -> str:
     ``common`` : the [common] values to keep (those of the default diarc.toml), without d1_max / d2_max.
     """
     beta_min_ratio = float(common.get("beta_min_ratio", 0.7))
-    theta_max_scale = float(common.get("theta_max_scale", 0.3))
-    g = derive_diarc(rig, beta_min_ratio, theta_max_scale)
+    g = derive_diarc(rig, beta_min_ratio)
     out = [f"# DIARC gains for rig '{rig.name}' ({rig.source or 'rig file'}), derived by `hydrolog tune`",
            "# from the rig file alone by the rule of docs/tuning.md (hydrolog.control.tuning).",
            "# Units as recipes/controllers/diarc.toml: k1, k3 1/s; k2 N m s/rad; gamma1 N m/rad;",

@@ -117,3 +117,16 @@ def test_c3_estimator_setting_is_checked(tmp_path):
     p.write_text(text)
     with pytest.raises(ConfigError, match="c3_estimator"):
         load_diarc_config(p)
+
+
+def test_d1_bound_follows_the_files_tolerance_and_d2s_integral_stays_below_the_position_loop():
+    rig = load_rig("bench4dof")  # 10 ms sampling: omega_3 / 10 would reach omega_1 on joint 1
+    g = derive_diarc(rig)
+    s = scan_joints(rig)
+    Fc = np.array([j.friction.coulomb for j in rig.joints])
+    assert_allclose(g.d1_max, Fc + rig.tolerances.link_mass * s.G_links_max, rtol=5e-3)
+    loose = derive_diarc(rig.replace(tolerances=dataclasses.replace(rig.tolerances, link_mass=0.3)))
+    assert_allclose(np.array(loose.d1_max) - g.d1_max, 0.2 * s.G_links_max, rtol=2e-2, atol=0.06)
+    theta2max = 1 / (0.7 * rig.hydraulics.bulk_modulus)
+    zero = np.array(g.gamma2) / (np.array(g.k3) * theta2max)  # gamma2 / k3_si, 1/s
+    assert np.all(zero <= np.array(g.k1) / 2 * 1.01) and zero[0] < zero[3]

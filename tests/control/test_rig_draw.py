@@ -1,0 +1,39 @@
+"""benchmarks/rig_draw.py: the drawn arms are valid rig files the scenarios fit, built unlike the
+shipped rigs, and the rule derives finite gains for each (docs/tuning.md, "Rigs nobody tuned for")."""
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hydrolog.control.tuning import derive_diarc, derive_pid
+from hydrolog.rig import load_rig
+from hydrolog.sim import load_scenario
+
+_PATH = Path(__file__).resolve().parents[2] / "benchmarks" / "rig_draw.py"
+_spec = importlib.util.spec_from_file_location("rig_draw", _PATH)
+rig_draw = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(rig_draw)
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_a_drawn_rig_is_a_valid_file_the_scenarios_fit(tmp_path, seed):
+    (path,) = rig_draw.write_rigs(tmp_path, [seed])
+    rig = load_rig(path)
+    assert rig == rig_draw.draw_rig(seed).replace(source=str(path))  # the file says what was drawn
+    lo, hi = np.array([j.q_min for j in rig.joints]), np.array([j.q_max for j in rig.joints])
+    for name in ("paper_sim", "slew_heavy"):
+        wp = load_scenario(name).trajectory.waypoints
+        assert np.all(wp >= lo) and np.all(wp <= hi), name
+    g, p = derive_diarc(rig), derive_pid(rig)
+    for v in (g.k1, g.k2, g.k3, g.gamma1, g.gamma2, g.d1_max, g.d2_max, p.kp, p.kff):
+        assert np.all(np.isfinite(v)) and np.all(np.array(v) > 0)
+
+
+def test_draws_differ_in_build_and_are_reproducible():
+    rigs = [rig_draw.draw_rig(s) for s in range(1, 13)]
+    assert rig_draw.draw_rig(5) == rigs[4]
+    assert {r.joints[0].actuator.kind for r in rigs} == {"rotary", "cylinder"}
+    assert len({r.sample_time for r in rigs}) >= 3 and len({j.actuator.bore for r in rigs for j in r.joints}) >= 3
+    assert rig_draw.parse_seeds("1-3,7") == [1, 2, 3, 7]
