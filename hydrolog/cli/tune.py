@@ -34,7 +34,9 @@ def tune(rig_file, output, as_json):
     if as_json:
         g, p = derive_diarc(rig), derive_pid(rig)
         echo_json({"rig": rig.name, "output": output,
-                   "diarc": {k: list(getattr(g, k)) for k in ("k1", "k2", "k3", "gamma1", "gamma2", "d1_max", "d2_max")},
+                   "diarc": {**{k: list(getattr(g, k)) for k in ("k1", "k2", "k3", "gamma1", "gamma2", "d1_max",
+                                                                  "d2_max")},
+                             "velocity_bandwidth": g.velocity_bandwidth},
                    "pid": {k: list(getattr(p, k)) for k in ("kp", "ki", "kd", "kff", "i_max")},
                    "why": {**g.why, **{f"pid.{k}": v for k, v in p.why.items()}}})
     elif output:

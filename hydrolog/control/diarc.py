@@ -127,13 +127,13 @@ class DiarcConfig:
     rig: str = ""
 
     def with_derived(self, rig) -> "DiarcConfig":
-        """The same config with the gains and bounds derived from ``rig``'s file (gain set
-        ``derived``: hydrolog.control.tuning.derive_diarc, docs/tuning.md)."""
+        """The same config with the gains, the bounds and the velocity tracker's bandwidth derived
+        from ``rig``'s file (gain set ``derived``: hydrolog.control.tuning.derive_diarc, docs/tuning.md)."""
         g = derive_diarc(rig, self.beta_min_ratio)
         gains = DiarcGains(k1=g.k1, k2=g.k2, k3=g.k3, gamma1=g.gamma1, gamma2=g.gamma2)
         sets = tuple((k, v) for k, v in self.sets if k != "derived") + (("derived", gains),)
         return dataclasses.replace(self, gain_set="derived", gains=gains, sets=sets, d1_max=g.d1_max,
-                                   d2_max=g.d2_max, rig=rig.name)
+                                   d2_max=g.d2_max, velocity_bandwidth=g.velocity_bandwidth, rig=rig.name)
 
     def for_rig(self, rig, gain_set: str | None = None) -> "DiarcConfig":
         """The config the controller runs on ``rig``.

@@ -18,6 +18,7 @@ each well below the hydraulic resonance), written per joint:
     d1_max  = Fc + tol_m max_q |G_links(q)|                            eq. 23, 25: friction + link-gravity error
                                                                        (tol_m: the file's tolerances.link_mass)
     d2_max  = r_2 Q_L,full                                             eq. 23, 25: a small share of the valve's load flow
+    velocity_bandwidth = 0.625 / Ts                                    the qd tracker: poles at exp(-0.625) per sample
 
 and for C1 (no model, only the valve): kff from the valve's flow gain, kp = omega_c kff,
 ki = kp / T_i, kd = kp Ts / 4 (:func:`derive_pid`).
@@ -57,6 +58,10 @@ N_GAMMA2 = 10.0
 N_GAMMA2_POSITION = 2.0
 #: d2_max: share of each valve's full load flow (u_max, mid-stroke, half the supply drop per land)
 D2_SHARE = 0.015
+#: the velocity tracker's bandwidth times Ts (its poles at exp(-0.625) per sample: the lab set's 25 rad/s
+#: at 25 ms).  A fixed 25 rad/s at 10 ms sampling sits on the velocity loop (omega_2 = 24.5 rad/s on
+#: bench4dof's joint 1) and its lag then costs the loop C2 runs as designed (docs/tuning.md, "Joint 1")
+TRACKER_PER_SAMPLE = 0.625
 #: grid points per joint over its range for the workspace scan (4-D grid: GRID**4 poses)
 GRID = 7
 
@@ -146,6 +151,8 @@ class TunedDiarc:
     gamma2: tuple[float, ...]
     d1_max: tuple[float, ...]
     d2_max: tuple[float, ...]
+    #: rad/s, the alpha-beta-gamma tracker of qd (one for all joints)
+    velocity_bandwidth: float
     why: dict
     scan: JointScan
 
@@ -202,6 +209,7 @@ def derive_diarc(rig, beta_min_ratio: float = 0.7) -> TunedDiarc:
     tol_m = rig.tolerances.link_mass
     d1 = np.array([_sig(x) for x in Fc + tol_m * s.G_links_max])
     d2 = np.array([_sig(x) for x in D2_SHARE * s.Q_L_full])  # eq. 23: |d2| a small share of what the valve gives
+    w_track = _sig(TRACKER_PER_SAMPLE / Ts)  # the velocity estimate: as fast as the sampling allows
     names = ("sampling", "hydraulic resonance", "valve")
     why = {"k1": [], "k2": [], "k3": [], "gamma1": [], "gamma2": [], "d1_max": [], "d2_max": []}
     for i in range(4):
@@ -222,7 +230,10 @@ def derive_diarc(rig, beta_min_ratio: float = 0.7) -> TunedDiarc:
         why["d1_max"].append(f"Fc + tolerances.link_mass max|G_links| = {Fc[i]:.3g} + {tol_m:g} x "
                              f"{s.G_links_max[i]:.3g} N m (seal friction the model lacks, link gravity error)")
         why["d2_max"].append(f"{D2_SHARE:g} x full load flow {s.Q_L_full[i]:.3g} m^2/s (u_max, mid-stroke)")
-    return TunedDiarc(_t(k1), _t(k2), _t(k3), _t(gamma1), _t(gamma2), _t(d1), _t(d2), why, s)
+    why["velocity_bandwidth"] = (f"{TRACKER_PER_SAMPLE:g} / Ts = {w_track:.3g} rad/s: the tracker's poles at "
+                                 f"exp(-{TRACKER_PER_SAMPLE:g}) per sample, above the velocity loop where the "
+                                 "sampling allows")
+    return TunedDiarc(_t(k1), _t(k2), _t(k3), _t(gamma1), _t(gamma2), _t(d1), _t(d2), w_track, why, s)
 
 
 @dataclass(frozen=True)
@@ -283,7 +294,8 @@ def tuned_config_toml(rig, common: dict, pid: bool = True) -> str:
     it as this rig's own set, a comment per number saying how it was derived; and, with ``pid``,
     the derived C1 gains as comments (their own file is pid.toml's form).
 
-    ``common`` : the [common] values to keep (those of the default diarc.toml), without d1_max / d2_max.
+    ``common`` : the [common] values to keep (those of the default diarc.toml); its d1_max, d2_max and
+    velocity_bandwidth are replaced by the derived ones.
     """
     beta_min_ratio = float(common.get("beta_min_ratio", 0.7))
     g = derive_diarc(rig, beta_min_ratio)
@@ -300,8 +312,10 @@ def tuned_config_toml(rig, common: dict, pid: bool = True) -> str:
     for name in ("d1_max", "d2_max"):
         out.append(f"{name} = {_vec(getattr(g, name))}")
         out += [f"#   j{i + 1}: {w}" for i, w in enumerate(g.why[name])]
+    out.append(f"velocity_bandwidth = {g.velocity_bandwidth!r}")
+    out.append(f"#   {g.why['velocity_bandwidth']}")
     for k, v in common.items():
-        if k in ("d1_max", "d2_max"):
+        if k in ("d1_max", "d2_max", "velocity_bandwidth"):
             continue
         if isinstance(v, bool):
             out.append(f"{k} = {'true' if v else 'false'}  # as the default diarc.toml")
