@@ -22,8 +22,8 @@ def _tuned(tmp_path, rig="bench4dof", k1=None):
     return out
 
 
-def _sim(args):
-    return CliRunner().invoke(cli, ["simulate", "paper_sim", "--duration", "1", "--json", *args])
+def _sim(args, duration="1"):
+    return CliRunner().invoke(cli, ["simulate", "paper_sim", "--duration", duration, "--json", *args])
 
 
 def test_the_file_is_what_the_controller_runs_on_its_own_rig(tmp_path):
@@ -32,11 +32,12 @@ def test_the_file_is_what_the_controller_runs_on_its_own_rig(tmp_path):
     for name in ("diarc", "diarc-noload"):
         ctrl = make_controller(name, rig, use_estimator=False, **gains_file_options(f, rig, name))
         assert ctrl.config.gains.k1 == (3.0,) * 4 and ctrl.config.gain_set == "derived"
-    with_file = _sim(["--rig", "bench4dof", "--gains", str(f), "-o", str(tmp_path / "a.csv")])
+    # 2 s: the scenario dwells for its first second, then moves
+    with_file = _sim(["--rig", "bench4dof", "--gains", str(f), "-o", str(tmp_path / "a.csv")], "2")
     assert with_file.exit_code == 0, with_file.output
-    without = _sim(["--rig", "bench4dof", "-o", str(tmp_path / "b.csv")])
+    without = _sim(["--rig", "bench4dof", "-o", str(tmp_path / "b.csv")], "2")
     a, b = json.loads(with_file.output), json.loads(without.output)
-    assert a["tracking"]["max_error_deg"] != b["tracking"]["max_error_deg"]  # k1 = 3 is not the derived set
+    assert a["tracking"]["rmse_deg"] != b["tracking"]["rmse_deg"]  # k1 = 3 is not the derived set
     res = CliRunner().invoke(cli, ["replay", str(tmp_path / "a.csv"), "--rig", "bench4dof", "--gains", str(f), "--json"])
     assert res.exit_code == 0, res.output
     assert max(json.loads(res.output)["command"]["max_diff_v"]) == 0.0  # the same gains give the same commands
