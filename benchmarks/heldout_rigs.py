@@ -1,6 +1,7 @@
 """C1 / C2 / C3 with derived gains on drawn rigs (benchmarks/rig_draw.py): issue-style acceptance per rig.
 
-    python benchmarks/heldout_rigs.py OUT_DIR --seeds 1-8 [--duration 60] [--joint1-duration 26.4] [-j 2]
+    python benchmarks/heldout_rigs.py OUT_DIR --seeds 1-8 [--duration 60] [--joint1-duration 26.4]
+        [--calibration-duration S] [-j 2]
 
 Draws one rig file per seed into OUT_DIR/rigs, writes a ``controllers_rigs`` study recipe over them
 (paper_sim with 5 and 10 kg, slew_heavy for joint 1, each rig file calibrated from an empty-arm C1
@@ -54,6 +55,8 @@ def main(argv=None):
     ap.add_argument("--duration", type=float, default=60.0)
     ap.add_argument("--joint1-duration", type=float, default=26.4)
     ap.add_argument("--masses", default="5,10")
+    ap.add_argument("--calibration-duration", type=float, default=None,
+                    help="s of the empty-arm C1 run each rig file is calibrated on (default: paper_p2p's 120 s)")
     ap.add_argument("--no-joint1", action="store_true")
     ap.add_argument("-j", "--jobs", type=int, default=2)
     a = ap.parse_args(argv)
@@ -64,6 +67,8 @@ def main(argv=None):
     lines = ['kind = "controllers_rigs"', "rigs = [" + ", ".join(json.dumps(str(p)) for p in paths) + "]",
              'scenario = "paper_sim"', f"load_masses = [{a.masses}]", "seeds = [0]", f"duration = {a.duration}",
              "calibrate = true"]
+    if a.calibration_duration:
+        lines.append(f"calibration_duration = {a.calibration_duration}")
     if not a.no_joint1:
         lines += ['joint1_scenario = "slew_heavy"', f"joint1_duration = {a.joint1_duration}"]
     rec.write_text("\n".join(lines) + "\n")

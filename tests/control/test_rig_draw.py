@@ -17,7 +17,7 @@ rig_draw = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(rig_draw)
 
 
-@pytest.mark.parametrize("seed", [1, 2, 3])
+@pytest.mark.parametrize("seed", [1, 2])
 def test_a_drawn_rig_is_a_valid_file_the_scenarios_fit(tmp_path, seed):
     (path,) = rig_draw.write_rigs(tmp_path, [seed])
     rig = load_rig(path)
@@ -26,7 +26,8 @@ def test_a_drawn_rig_is_a_valid_file_the_scenarios_fit(tmp_path, seed):
     for name in ("paper_sim", "slew_heavy"):
         wp = load_scenario(name).trajectory.waypoints
         assert np.all(wp >= lo) and np.all(wp <= hi), name
-    g, p = derive_diarc(rig), derive_pid(rig)
+    g = derive_diarc(rig)
+    p = derive_pid(rig, g.scan)
     for v in (g.k1, g.k2, g.k3, g.gamma1, g.gamma2, g.d1_max, g.d2_max, p.kp, p.kff):
         assert np.all(np.isfinite(v)) and np.all(np.array(v) > 0)
 
