@@ -1,9 +1,12 @@
 """ROS 1 bags, ROS 2 bag folders (sqlite3 and mcap storage) and bare .db3, through rosbags.
 
 Reading uses ``rosbags.highlevel.AnyReader`` with a default typestore (ROS 2 Humble for ROS 2,
-Noetic for ROS 1) for bags that carry no type definitions.  Writing uses the rosbags Writers
-with messages per the default map; the LogMeta goes in one std_msgs/String message on
-``/hydrolog/meta`` (the map's ``meta_topic``), which every ROS tool can show.
+Noetic for ROS 1) for bags that carry no type definitions; the messages come through a bulk
+path (a ROS 1 bag's chunks, a sqlite3 bag's rows, an MCAP storage file's chunk walk:
+docs/reading.md) or, when the bag is not as that path expects, rosbags' own iteration.  Writing
+uses the rosbags Writers with messages per the default map; the LogMeta goes in one
+std_msgs/String message on ``/hydrolog/meta`` (the map's ``meta_topic``), which every ROS tool
+can show.
 """
 
 from __future__ import annotations
@@ -87,10 +90,16 @@ def _topics(reader, path: Path | None = None) -> list[TopicInfo]:
 
 def bag_topics(path) -> list[TopicInfo]:
     """Topics, types and message counts of a bag (the time range is the bag's)."""
+    from hydrolog.io.bag1chunks import NotBulk
+
     path = Path(path)
     try:
-        with _reader(path, light=_size(path) > SCAN_LIMIT) as r:   # no scan: no index needed
-            return _topics(r, path)
+        try:
+            with _reader(path, light=_size(path) > SCAN_LIMIT) as r:   # no scan: no index needed
+                return _topics(r, path)
+        except NotBulk:
+            with _reader(path) as r:
+                return _topics(r, path)
     except HydrologError:
         raise
     except Exception as err:  # noqa: BLE001 - any library failure on a bad file is a read error
