@@ -62,7 +62,6 @@ from hydrolog.estimation.rls import NO_BOUND, RLS, rls_step as rls_step_c
 from hydrolog.estimation.verdict import judge, model_fit
 from hydrolog.io.plausibility import check_log
 from hydrolog.metrics.segments import estimate_summary
-from hydrolog.model import onestate
 from hydrolog.model.kernel import THETA
 from hydrolog.step import Sample, warm_up
 from hydrolog.trace import ESTIMATE_BLOCKS, TraceRecorder, block_columns, trace_log
@@ -424,7 +423,6 @@ class PayloadEstimator:
         self._fixed = self.theta_rig[self.X]
         self.tol_X = np.zeros(len(self.X)) if rig.calibration else parameter_tolerances(rig)[self.X]
         self._lam_cache = (None, 1.0)
-        self._kc = onestate.pack(self.arm.kernel)
         self._geo = pack_geometry(self.acts)
         self._x, self._xf = np.empty(N_CH), np.empty(N_CH)
         self._y0, self._Phi0 = np.empty(4), np.empty((4, THETA.size))
@@ -504,9 +502,10 @@ class PayloadEstimator:
         learn = t - self._t_init >= cfg.warmup - 1e-12 and dt is not None and not self._just_started
         y, Phi = (np.empty(4), np.empty((4, THETA.size))) if learn else (self._y0, self._Phi0)
         # eq. 2, 31, 32 for this sample (compiled: hydrolog.estimation.online)
-        sample_channels(self._kc, self._geo, q, pa, pb, restart, cq, cx, cfg.sigma_v, cfg.sigma,
-                        cfg.coulomb_eps, cfg.coulomb_hold, self._fqs, self._fxs, self._s_held, self._x,
-                        self._xf, learn, y, Phi)
+        kn = self.arm.kernel
+        sample_channels(kn.r0, kn.c, kn.ka, kn.kp, kn.rod, kn.g, self._geo, q, pa, pb, restart, cq, cx,
+                        cfg.sigma_v, cfg.sigma, cfg.coulomb_eps, cfg.coulomb_hold, self._fqs, self._fxs,
+                        self._s_held, self._x, self._xf, learn, y, Phi)
         event = None
         if self._buf_event is not None:  # a block flushed at the restart found a change
             event, self._buf_event = self._buf_event, None

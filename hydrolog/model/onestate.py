@@ -1,5 +1,6 @@
-"""The dynamics kernel for one state, on floats: what DIARC's step and the estimator's
-per-sample update evaluate inside their compiled loops (docs/kernel.md).
+"""The dynamics kernel's body columns for one state, on floats: what DIARC's compiled step
+evaluates three times a sample (docs/kernel.md).  (The momenta of eq. 32 have their compiled
+loop in the kernel itself, :data:`hydrolog.model.kernel.momentum_force_rows`.)
 
 The same closed form as :class:`hydrolog.model.kernel.Kernel` (its module docstring has the
 equations), written as scalar loops over the 5 bodies and 3 pitch elevations so that numba
@@ -114,35 +115,3 @@ def columns_one(kc, q, qd, qdd, qd_c, out):
             colp[i] = (ci * s + kc[b, _KPR + i] * phidd[i] - 0.5 * dJ1[b, i] * (w1 * v1)
                        + kc[b, _G] * ci * cp[i])
         _to_q(col0, colp, out, b)
-
-
-@jit
-def momenta_one(kc, q, qd, p, k, G):
-    """p_b = M_b qd, k_b = C_b^T qd and G_b of every body for one state (Kernel.momenta).
-
-    q, qd : (4,);  p, k, G : (5, 4), written (kg m^2/s, N m, N m per kg).
-    """
-    cp, sp, J1, dJ1, cos_ij, sin_ij = _pieces(kc, q)
-    phid = np.empty(3)
-    a = 0.0
-    for i in range(3):
-        a += qd[i + 1]
-        phid[i] = a
-    w1 = qd[0]
-    vp = np.empty(3)
-    vk = np.empty(3)
-    vg = np.empty(3)
-    for b in range(N_BODIES):
-        for i in range(3):
-            sc = 0.0
-            ss = 0.0
-            for j in range(3):
-                sc += kc[b, _C + j] * (cos_ij[i, j] * phid[j])
-                ss += kc[b, _C + j] * (sin_ij[i, j] * phid[j])
-            ci = kc[b, _C + i]
-            vp[i] = ci * sc + kc[b, _KPR + i] * phid[i]
-            vk[i] = 0.5 * dJ1[b, i] * (w1 * w1) - phid[i] * ci * ss
-            vg[i] = kc[b, _G] * ci * cp[i]
-        _to_q(J1[b] * w1, vp, p, b)
-        _to_q(0.0, vk, k, b)
-        _to_q(0.0, vg, G, b)
