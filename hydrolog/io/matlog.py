@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from hydrolog.errors import HydrologError, LogReadError
-from hydrolog.io.align import Stream, assemble
+from hydrolog.io.align import Stream, assemble, median_spacing
 from hydrolog.io.atomic import atomic_file
 from hydrolog.io.channelmap import UNITS, ChannelMap, map_label, resolve_map
 from hydrolog.io.log import MissingChannelsError, Log, LogMeta, canonical_order
@@ -154,7 +154,7 @@ def log_from_rows(rows: np.ndarray, names: list[str] | None, cmap: ChannelMap, p
     tt = frame["t"].to_numpy()
     period = meta.sample_period
     if period is None and len(tt) > 1:
-        period = float(np.median(np.diff(tt)))
+        period = median_spacing(tt)
     extra = {**meta.extra, "source_topics": {x.name: x.type for x in topics}}
     meta = LogMeta.from_dict({**meta.to_dict(), "sample_period": period, "extra": extra,
                               "issues": list(meta.issues) + [i for i in issues if i not in meta.issues],

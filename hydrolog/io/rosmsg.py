@@ -16,7 +16,7 @@ from typing import Any, Iterable
 import numpy as np
 
 from hydrolog.errors import LogReadError, LogWriteError
-from hydrolog.io.align import Stream, assemble
+from hydrolog.io.align import Stream, assemble, median_spacing
 from hydrolog.io.channelmap import DEFAULT_RANGES, ChannelMap, ChannelSpec, channel_kind, map_label
 from hydrolog.io.log import MissingChannelsError, Log, LogMeta
 from hydrolog.io.tracetopics import FLOAT64, column_of, events_topic, topic_of
@@ -217,7 +217,7 @@ def log_from_sinks(sinks: dict[str, TopicSink], topics: list[TopicInfo], cmap: C
     extra = {**meta.extra, "source_topics": {x.name: x.type for x in topics}}
     period = meta.sample_period
     if period is None and len(t) > 1:
-        period = float(np.median(np.diff(t)))
+        period = median_spacing(t)
     meta = LogMeta.from_dict({**meta.to_dict(), "extra": extra, "sample_period": period,
                               "issues": list(meta.issues) + [i for i in issues if i not in meta.issues],
                               "warnings": list(meta.warnings) + list(warnings or [])})
