@@ -17,6 +17,8 @@ def tune(rig_file, output, as_json):
     comments) for RIG (a rig file or a name in recipes/rigs) from its sample time, valves, and
     each joint's inertia and hydraulic natural frequency over its workspace and payload range
     (docs/tuning.md).  Each number carries a comment saying how it was derived."""
+    import dataclasses
+
     from hydrolog.cli.common import echo_json, rig_option_value
     from hydrolog.cli.options import check_output
     from hydrolog.control.diarc import DEFAULT_CONFIG
@@ -34,8 +36,8 @@ def tune(rig_file, output, as_json):
     if as_json:
         g, p = derive_diarc(rig), derive_pid(rig)
         echo_json({"rig": rig.name, "output": output,
-                   "diarc": {**{k: list(getattr(g, k)) for k in ("k1", "k2", "k3", "gamma1", "gamma2", "d1_max",
-                                                                  "d2_max")},
+                   "diarc": {**{k: list(v) for k, v in dataclasses.asdict(g.gains).items()},
+                             "d1_max": list(g.d1_max), "d2_max": list(g.d2_max),
                              "velocity_bandwidth": g.velocity_bandwidth},
                    "pid": {k: list(getattr(p, k)) for k in ("kp", "ki", "kd", "kff", "i_max")},
                    "why": {**g.why, **{f"pid.{k}": v for k, v in p.why.items()}}})

@@ -65,6 +65,7 @@ import numpy as np
 from hydrolog import recipes
 from hydrolog.control import law
 from hydrolog.control.filters import FadingMemoryFilter, ReferenceDifferentiator
+from hydrolog.control.gains import GAIN_NAMES, DiarcGains
 from hydrolog.control.law import project_d, robust_gain, step_one, valve_command, virtual_flow, virtual_force
 from hydrolog.control.tuning import derive_diarc
 from hydrolog.errors import ConfigError, ControlError
@@ -85,17 +86,6 @@ N = 4
 
 
 # ================================================================= configuration
-
-
-@dataclass(frozen=True)
-class DiarcGains:
-    """One gain set of Table 1's form, each shape (4,) (units in recipes/controllers/diarc.toml)."""
-
-    k1: tuple[float, ...]
-    k2: tuple[float, ...]
-    k3: tuple[float, ...]
-    gamma1: tuple[float, ...]
-    gamma2: tuple[float, ...]
 
 
 @dataclass(frozen=True)
@@ -139,9 +129,8 @@ class DiarcConfig:
         """The same config with the gains, the bounds and the velocity tracker's bandwidth derived
         from ``rig``'s file (gain set ``derived``: hydrolog.control.tuning.derive_diarc, docs/tuning.md)."""
         g = derive_diarc(rig, self.beta_min_ratio)
-        gains = DiarcGains(k1=g.k1, k2=g.k2, k3=g.k3, gamma1=g.gamma1, gamma2=g.gamma2)
-        sets = tuple((k, v) for k, v in self.sets if k != "derived") + (("derived", gains),)
-        return dataclasses.replace(self, gain_set="derived", gains=gains, sets=sets, d1_max=g.d1_max,
+        sets = tuple((k, v) for k, v in self.sets if k != "derived") + (("derived", g.gains),)
+        return dataclasses.replace(self, gain_set="derived", gains=g.gains, sets=sets, d1_max=g.d1_max,
                                    d2_max=g.d2_max, velocity_bandwidth=g.velocity_bandwidth, rig=rig.name)
 
     def for_rig(self, rig, gain_set: str | None = None) -> "DiarcConfig":
@@ -169,7 +158,7 @@ class DiarcConfig:
         return dataclasses.replace(self, gain_set=name, gains=sets[name])
 
 
-_VEC = ("k1", "k2", "k3", "gamma1", "gamma2")
+_VEC = GAIN_NAMES
 _COMMON_VEC = ("omega_ratio", "d1_max", "d2_max", "nu1", "nu2")
 _COMMON_FLOAT = ("eta1", "deadband_width", "eta2", "theta_max_scale", "beta_min_ratio",
                  "velocity_bandwidth", "coulomb_velocity", "fd_step")

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hydrolog.control.gains import GAIN_NAMES, DiarcGains
 from hydrolog.model.hydraulics import a_o
 
 #: position loop: k1 Ts at most this (a flow-driven position loop sampled with a zero-order hold
@@ -142,13 +143,10 @@ def scan_joints(rig, grid: int = GRID) -> JointScan:
 
 @dataclass(frozen=True)
 class TunedDiarc:
-    """The derived DIARC gains (each a tuple of 4) and, per name, how each number was found."""
+    """The derived DIARC gain set, its bounds (each a tuple of 4) and, per name, how each number
+    was found."""
 
-    k1: tuple[float, ...]
-    k2: tuple[float, ...]
-    k3: tuple[float, ...]
-    gamma1: tuple[float, ...]
-    gamma2: tuple[float, ...]
+    gains: DiarcGains
     d1_max: tuple[float, ...]
     d2_max: tuple[float, ...]
     #: rad/s, the alpha-beta-gamma tracker of qd (one for all joints)
@@ -178,9 +176,9 @@ def derive_diarc(rig, beta_min_ratio: float = 0.7) -> TunedDiarc:
 
     Returns
     -------
-    TunedDiarc : k1 (1/s), k2 (N m s/rad), k3 (1/s, rate form), gamma1 (N m/rad),
-        gamma2 (m^2/(s^2 N)), d1_max (N m), d2_max (m^2/s), each shape (4,), rounded to 3
-        significant digits; ``why`` holds one sentence per name and joint.
+    TunedDiarc : ``gains`` (hydrolog.control.gains.DiarcGains: k1 1/s, k2 N m s/rad, k3 1/s in
+        rate form, gamma1 N m/rad, gamma2 m^2/(s^2 N)), d1_max (N m), d2_max (m^2/s), each
+        shape (4,), rounded to 3 significant digits; ``why`` holds one sentence per name and joint.
     """
     s = scan_joints(rig)
     Ts = rig.sample_time
@@ -233,7 +231,8 @@ def derive_diarc(rig, beta_min_ratio: float = 0.7) -> TunedDiarc:
     why["velocity_bandwidth"] = (f"{TRACKER_PER_SAMPLE:g} / Ts = {w_track:.3g} rad/s: the tracker's poles at "
                                  f"exp(-{TRACKER_PER_SAMPLE:g}) per sample, above the velocity loop where the "
                                  "sampling allows")
-    return TunedDiarc(_t(k1), _t(k2), _t(k3), _t(gamma1), _t(gamma2), _t(d1), _t(d2), w_track, why, s)
+    gains = DiarcGains(k1=_t(k1), k2=_t(k2), k3=_t(k3), gamma1=_t(gamma1), gamma2=_t(gamma2))
+    return TunedDiarc(gains, _t(d1), _t(d2), w_track, why, s)
 
 
 @dataclass(frozen=True)
@@ -305,8 +304,8 @@ def tuned_config_toml(rig, common: dict, pid: bool = True) -> str:
            "# gamma2 m^2/(s^2 N); d1_max N m; d2_max m^2/s.", "",
            f'rig = "{rig.name}"        # the rig this set belongs to (used as is on it; derived again on any other)',
            'gains = "derived"', "", "[derived]"]
-    for name in ("k1", "k2", "k3", "gamma1", "gamma2"):
-        out.append(f"{name} = {_vec(getattr(g, name))}")
+    for name in GAIN_NAMES:
+        out.append(f"{name} = {_vec(getattr(g.gains, name))}")
         out += [f"#   j{i + 1}: {w}" for i, w in enumerate(g.why[name])]
     out += ["", "[common]"]
     for name in ("d1_max", "d2_max"):

@@ -23,7 +23,7 @@ def test_tune_writes_a_config_the_controller_takes_as_the_rigs_own(tmp_path):
     cfg = load_diarc_config(out)
     rig = load_rig("yard4dof")
     g = derive_diarc(rig)
-    assert cfg.rig == "yard4dof" and cfg.gain_set == "derived" and cfg.gains.k1 == g.k1 and cfg.d2_max == g.d2_max
+    assert cfg.rig == "yard4dof" and cfg.gain_set == "derived" and cfg.gains == g.gains and cfg.d2_max == g.d2_max
     default = load_diarc_config()
     assert (cfg.c3_estimator, cfg.eta1, cfg.omega_ratio) == (default.c3_estimator, default.eta1, default.omega_ratio)
     assert make_diarc(rig, config=out, use_estimator=False).config.gains == cfg.gains

@@ -1,6 +1,7 @@
 """benchmarks/rig_draw.py: the drawn arms are valid rig files the scenarios fit, built unlike the
 shipped rigs, and the rule derives finite gains for each (docs/tuning.md, "Rigs nobody tuned for")."""
 
+import dataclasses
 import importlib.util
 from pathlib import Path
 
@@ -28,7 +29,7 @@ def test_a_drawn_rig_is_a_valid_file_the_scenarios_fit(tmp_path, seed):
         assert np.all(wp >= lo) and np.all(wp <= hi), name
     g = derive_diarc(rig)
     p = derive_pid(rig, g.scan)
-    for v in (g.k1, g.k2, g.k3, g.gamma1, g.gamma2, g.d1_max, g.d2_max, p.kp, p.kff):
+    for v in (*dataclasses.astuple(g.gains), g.d1_max, g.d2_max, p.kp, p.kff):
         assert np.all(np.isfinite(v)) and np.all(np.array(v) > 0)
 
 

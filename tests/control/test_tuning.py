@@ -7,6 +7,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from hydrolog.control.diarc import load_diarc_config, make_diarc
+from hydrolog.control.gains import GAIN_NAMES, DiarcGains
 from hydrolog.control.pid import load_pid_gains, make_pid
 from hydrolog.control.tuning import C_SAMPLE, N_HYDRAULIC, N_VALVE, derive_diarc, derive_pid, scan_joints
 from hydrolog.recipes import RECIPES
@@ -20,16 +21,16 @@ def test_derived_gains_obey_the_separation_rule(name):
     rig = load_rig(name)
     g = derive_diarc(rig)
     s = scan_joints(rig)
-    for key in ("k1", "k2", "k3", "gamma1", "gamma2", "d1_max", "d2_max"):
-        v = np.array(getattr(g, key))
+    for key in GAIN_NAMES + ("d1_max", "d2_max"):
+        v = np.array(getattr(g.gains if key in GAIN_NAMES else g, key))
         assert v.shape == (4,) and np.all(np.isfinite(v)) and np.all(v > 0), key
         assert len(g.why[key]) == 4
-    k1 = np.array(g.k1)
+    k1 = np.array(g.gains.k1)
     tol = 1 + 5e-3  # 3 significant digits
     assert np.all(k1 * rig.sample_time <= C_SAMPLE * tol)
     assert np.all(k1 <= s.omega_h_min / N_HYDRAULIC * tol) and np.all(k1 <= s.omega_v / N_VALVE * tol)
     # force loop at most the sampling rate and the valve's bandwidth (k3 / beta_min_ratio)
-    assert np.all(np.array(g.k3) / 0.7 <= np.minimum(1 / rig.sample_time, s.omega_v) * tol)
+    assert np.all(np.array(g.gains.k3) / 0.7 <= np.minimum(1 / rig.sample_time, s.omega_v) * tol)
     assert np.all(s.M_min <= s.M_max) and np.all(s.omega_h_min <= s.omega_h_max)
     p = derive_pid(rig)
     assert np.all(np.array(p.kp) > 0) and np.all(np.array(p.kff) > 0)
@@ -39,11 +40,11 @@ def test_a_faster_sample_time_and_a_heavier_arm_move_the_gains_the_right_way():
     rig = load_rig("lab4dof")
     slow = derive_diarc(rig.replace(sample_time=0.05))
     base = derive_diarc(rig)
-    assert np.all(np.array(slow.k1) <= np.array(base.k1))
+    assert np.all(np.array(slow.gains.k1) <= np.array(base.gains.k1))
     heavy = rig.replace(payload_max=2 * rig.payload_max)
     h = derive_diarc(heavy)
-    assert np.all(np.array(h.k2) >= np.array(base.k2))  # k2 scales with the heaviest inertia
-    assert h.k1[0] <= base.k1[0]  # joint 1's oil column against a heavier payload: a lower omega_h
+    assert np.all(np.array(h.gains.k2) >= np.array(base.gains.k2))  # k2 scales with the heaviest inertia
+    assert h.gains.k1[0] <= base.gains.k1[0]  # joint 1's oil column against a heavier payload: a lower omega_h
 
 
 def test_the_lab_rig_keeps_its_hand_tuned_set_and_others_get_derived_gains():
@@ -55,9 +56,10 @@ def test_the_lab_rig_keeps_its_hand_tuned_set_and_others_get_derived_gains():
     other = lab.replace(name="some_other_arm")
     c = make_diarc(other, use_estimator=False).config
     g = derive_diarc(other)
-    assert c.gain_set == "derived" and c.gains.k2 == g.k2 and c.d1_max == g.d1_max and c.d2_max == g.d2_max
+    assert c.gain_set == "derived" and isinstance(c.gains, DiarcGains) and c.gains == g.gains
+    assert c.d1_max == g.d1_max and c.d2_max == g.d2_max
     # asked for by name, either set on either rig
-    assert make_diarc(lab, gains="derived", use_estimator=False).config.gains.k1 == derive_diarc(lab).k1
+    assert make_diarc(lab, gains="derived", use_estimator=False).config.gains == derive_diarc(lab).gains
     assert make_diarc(other, gains="retuned", use_estimator=False).config.gains == dict(cfg.sets)["retuned"]
     # a file that names no rig is used as it stands everywhere
     anywhere = dataclasses.replace(cfg, rig="")
@@ -128,5 +130,5 @@ def test_d1_bound_follows_the_files_tolerance_and_d2s_integral_stays_below_the_p
     loose = derive_diarc(rig.replace(tolerances=dataclasses.replace(rig.tolerances, link_mass=0.3)))
     assert_allclose(np.array(loose.d1_max) - g.d1_max, 0.2 * s.G_links_max, rtol=2e-2, atol=0.06)
     theta2max = 1 / (0.7 * rig.hydraulics.bulk_modulus)
-    zero = np.array(g.gamma2) / (np.array(g.k3) * theta2max)  # gamma2 / k3_si, 1/s
-    assert np.all(zero <= np.array(g.k1) / 2 * 1.01) and zero[0] < zero[3]
+    zero = np.array(g.gains.gamma2) / (np.array(g.gains.k3) * theta2max)  # gamma2 / k3_si, 1/s
+    assert np.all(zero <= np.array(g.gains.k1) / 2 * 1.01) and zero[0] < zero[3]
