@@ -10,8 +10,11 @@ each well below the hydraulic resonance), written per joint:
     omega_1 = min(c_s / Ts, omega_h,min / 4, omega_v / 5)              position loop, 1/s
     k1      = omega_1                                                  eq. 11: Z2 = Z1' + k1 Z1
     omega_2 = 2 omega_1, zeta_2 = 0.4                                  velocity loop with d1_hat's integral
-    k2      = 2 zeta_2 omega_2 M_max                                   eq. 15, 17: M Z2' = -k2 Z2 - d1~ + ...
     omega_3 = min(1 / Ts, omega_v)                                     force loop, 1/s (locked piston)
+    k2      = min(2 zeta_2 omega_2 M_max,                              eq. 15, 17: M Z2' = -k2 Z2 - d1~ + ...
+                  min M_ii omega_h over poses with omega_h < omega_lim) fast pole k2 / M_ii <= omega_h in every
+                                                                       pose the loop can reach, omega_lim =
+                                                                       min(omega_3, velocity_bandwidth)
     k3      = beta_min_ratio omega_3                                   eq. 21 (k3 as a rate, see diarc.py)
     gamma1  = omega_2^2 M_max                                          eq. 25: M s^2 + k2 s + gamma1, heaviest pose
     gamma2  = k3 theta2max min(omega_3 / 10, omega_1 / 2)              eq. 25: PI zero of d2 below omega_3 and omega_1
@@ -86,6 +89,7 @@ class JointScan:
 
     M_min, M_max : kg m^2, diagonal of M(q) with payload 0 .. payload_max
     omega_h_min, omega_h_max : rad/s, sqrt(beta A_O mu^2 / M_ii)
+    M_grid, omega_h_grid : shape (P, 4), the same at each of the P = 2 grid^4 (pose, payload) points
     mu_min, mu_max : m/rad;  G_links_max : N m (gravity of the links alone, no payload)
     omega_v : rad/s, 1/tau_v;  Q_L_full : m^2/s, the valve's load flow at u_max, mid-stroke
     """
@@ -99,6 +103,8 @@ class JointScan:
     G_links_max: np.ndarray
     omega_v: np.ndarray
     Q_L_full: np.ndarray
+    M_grid: np.ndarray
+    omega_h_grid: np.ndarray
 
 
 def scan_joints(rig, grid: int = GRID) -> JointScan:
@@ -112,13 +118,10 @@ def scan_joints(rig, grid: int = GRID) -> JointScan:
     acts, arm = rig.actuators, rig.arm
     beta = rig.hydraulics.bulk_modulus
     axes = [np.linspace(j.q_min, j.q_max, grid) for j in rig.joints]
-    M_min = np.full(4, np.inf)
-    M_max = np.zeros(4)
-    w_min = np.full(4, np.inf)
-    w_max = np.zeros(4)
     mu_min = np.full(4, np.inf)
     mu_max = np.zeros(4)
     g_max = np.zeros(4)
+    Ms, ws = [], []
     for q in itertools.product(*axes):
         q = np.array(q)
         Va, Vb = acts.chamber_volumes(acts.piston_position(q))
@@ -128,9 +131,9 @@ def scan_joints(rig, grid: int = GRID) -> JointScan:
         g_max = np.maximum(g_max, np.abs(arm.gravity(q, 0.0)))
         for m in (0.0, rig.payload_max):
             M = np.diag(arm.mass_matrix(q, m))
-            M_min, M_max = np.minimum(M_min, M), np.maximum(M_max, M)
-            w = np.sqrt(k_h / M)
-            w_min, w_max = np.minimum(w_min, w), np.maximum(w_max, w)
+            Ms.append(M)
+            ws.append(np.sqrt(k_h / M))
+    M_grid, w_grid = np.array(Ms), np.array(ws)
     omega_v = np.array([1.0 / j.valve.time_constant for j in rig.joints])
     # eq. 5 at u_max, mid-stroke, half the supply-to-tank drop on each land
     h = rig.hydraulics
@@ -138,7 +141,8 @@ def scan_joints(rig, grid: int = GRID) -> JointScan:
     kq = np.array([j.valve.kq for j in rig.joints])
     u_max = np.array([j.valve.u_max for j in rig.joints])
     q_full = (acts.area_a / Va + acts.area_b / Vb) * kq * u_max * np.sqrt((h.supply_pressure - h.tank_pressure) / 2)
-    return JointScan(M_min, M_max, w_min, w_max, mu_min, mu_max, g_max, omega_v, q_full)
+    return JointScan(M_grid.min(0), M_grid.max(0), w_grid.min(0), w_grid.max(0), mu_min, mu_max, g_max, omega_v,
+                     q_full, M_grid, w_grid)
 
 
 @dataclass(frozen=True)
@@ -194,8 +198,19 @@ def derive_diarc(rig, beta_min_ratio: float = 0.7) -> TunedDiarc:
     # omega_2 = N_VELOCITY omega_1 (one step of bandwidth separation) and damping ZETA_2; lighter poses
     # are faster and better damped
     w2 = N_VELOCITY * w1
-    k2 = np.array([_sig(x) for x in 2 * ZETA_2 * w2 * s.M_max])  # eq. 15: F_Lds1 = -k2 mu^-1 Z2
     w3 = np.minimum(1.0 / Ts, s.omega_v)  # force loop: a flow into a locked piston integrates (eq. 4)
+    w_track = _sig(TRACKER_PER_SAMPLE / Ts)  # the velocity estimate: as fast as the sampling allows
+    # eq. 15: F_Lds1 = -k2 mu^-1 Z2.  k2 is set in the heaviest pose; in a pose of inertia M_ii the
+    # velocity loop's fast pole is ~k2 / M_ii (overdamped there), which grows as 1 / M_ii while the
+    # resonance omega_h = sqrt(k_h / M_ii) grows only as 1 / sqrt(M_ii).  The loop can act no faster
+    # than the force loop that makes its torque (omega_3) and the velocity estimate it acts on
+    # (velocity_bandwidth): wherever the resonance lies below that limit, keep k2 / M_ii <= omega_h,
+    # i.e. k2 <= M_ii omega_h = sqrt(k_h M_ii) there
+    w_lim = np.minimum(w3, w_track)
+    reach = s.omega_h_grid < w_lim
+    k2_cap = np.where(reach, s.M_grid * s.omega_h_grid, np.inf).min(0)
+    k2_heavy = 2 * ZETA_2 * w2 * s.M_max
+    k2 = np.array([_sig(x) for x in np.minimum(k2_heavy, k2_cap)])
     k3 = np.array([_sig(x) for x in beta_min_ratio * w3])  # eq. 21: k3 theta2max / theta2 = omega_3
     gamma1 = np.array([_sig(x) for x in w2**2 * s.M_max])  # eq. 25: d1_hat' = gamma1 Z2
     k3_si = k3 * theta2max  # the flow per newton of Q_Lds1 (diarc.py: k3 / theta2max with k3 = rate theta2max^2)
@@ -207,7 +222,6 @@ def derive_diarc(rig, beta_min_ratio: float = 0.7) -> TunedDiarc:
     tol_m = rig.tolerances.link_mass
     d1 = np.array([_sig(x) for x in Fc + tol_m * s.G_links_max])
     d2 = np.array([_sig(x) for x in D2_SHARE * s.Q_L_full])  # eq. 23: |d2| a small share of what the valve gives
-    w_track = _sig(TRACKER_PER_SAMPLE / Ts)  # the velocity estimate: as fast as the sampling allows
     names = ("sampling", "hydraulic resonance", "valve")
     why = {"k1": [], "k2": [], "k3": [], "gamma1": [], "gamma2": [], "d1_max": [], "d2_max": []}
     for i in range(4):
@@ -215,9 +229,16 @@ def derive_diarc(rig, beta_min_ratio: float = 0.7) -> TunedDiarc:
             f"omega_1 = min({C_SAMPLE}/Ts = {ceil[0, i]:.3g}, omega_h,min/{N_HYDRAULIC:g} = {ceil[1, i]:.3g} "
             f"(omega_h,min {s.omega_h_min[i]:.3g} rad/s), omega_v/{N_VALVE:g} = {ceil[2, i]:.3g}) 1/s: "
             f"set by the {names[which[i]]}")
-        why["k2"].append(f"2 zeta_2 omega_2 M_max = 2 x {ZETA_2:g} x {w2[i]:.3g} 1/s x {s.M_max[i]:.3g} kg m^2 "
-                         f"(omega_2 = {N_VELOCITY:g} omega_1; M_ii {s.M_min[i]:.3g}..{s.M_max[i]:.3g} over the "
-                         "workspace and payload range)")
+        heavy = (f"2 zeta_2 omega_2 M_max = 2 x {ZETA_2:g} x {w2[i]:.3g} 1/s x {s.M_max[i]:.3g} kg m^2 = "
+                 f"{k2_heavy[i]:.3g} (omega_2 = {N_VELOCITY:g} omega_1; M_ii {s.M_min[i]:.3g}..{s.M_max[i]:.3g} "
+                 "over the workspace and payload range)")
+        if not np.isfinite(k2_cap[i]):
+            why["k2"].append(f"{heavy}; omega_h >= min(omega_3, velocity_bandwidth) = {w_lim[i]:.3g} rad/s in "
+                             "every pose, so no pose caps it")
+        else:
+            why["k2"].append(f"min({heavy}, min M_ii omega_h = {k2_cap[i]:.3g} over the poses whose omega_h is "
+                             f"below min(omega_3, velocity_bandwidth) = {w_lim[i]:.3g} rad/s: the velocity "
+                             "loop's fast pole k2 / M_ii at most that pose's resonance)")
         why["k3"].append(f"beta_min_ratio min(1/Ts, omega_v) = {beta_min_ratio:g} x {w3[i]:.3g}: force-loop "
                          f"rate omega_3 = {w3[i]:.3g} 1/s")
         why["gamma1"].append(f"omega_2^2 M_max = {w2[i]:.3g}^2 x {s.M_max[i]:.3g} (the velocity loop's "
