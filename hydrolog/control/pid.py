@@ -35,6 +35,7 @@ from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
+from hydrolog.compiled import jit, jitable
 from hydrolog.control.tuning import derive_pid
 from hydrolog.errors import ConfigError
 from hydrolog.recipes import default, read_toml
@@ -111,7 +112,7 @@ def load_pid_gains(path=None, table: str = "retuned") -> PIDGains:
     return gains_from_dict(data[table], f"{p} [{table}]")
 
 
-# ---------------------------------------------------------------- the textbook step
+# ---------------------------------------------------------------- the step
 
 
 @dataclass(frozen=True)
@@ -136,25 +137,149 @@ def initial_state(n: int = 4) -> PIDState:
                     u=z, n_seen=0)
 
 
-def reference_velocity(t, qref, t_hist, qref_hist, n_seen):
-    """qd_d at ``t`` from the samples seen so far: 3-point backward difference on any spacing
-    (derivative of the parabola through the last three), 2-point with two, 0 with one.
+@jitable
+def reference_velocity_of(t, qref, t1, q1, t0, q0, n_seen):
+    """qd_d at ``t`` from the samples seen so far, elementwise (arrays or floats): 3-point
+    backward difference on any spacing (derivative of the parabola through the last three),
+    2-point with two, 0 with one.
 
-    t : s;  qref : shape (n,), rad;  t_hist, qref_hist : the two previous (older first)
+    t, t1, t0 : s (now, the previous sample, the one before);  qref, q1, q0 : rad at those times
     """
     if n_seen == 0:
-        return np.zeros_like(qref)
-    t1, q1 = t_hist[1], qref_hist[1]
+        return 0.0 * qref
     if n_seen == 1:
         return (qref - q1) / (t - t1)
-    t0, q0 = t_hist[0], qref_hist[0]
     h1, h0 = t - t1, t1 - t0
     # derivative at t of the parabola through (t0, q0), (t1, q1), (t, qref)
     return (qref - q1) / h1 + (qref - q1) / (h1 + h0) - (q1 - q0) / h0 * h1 / (h1 + h0)
 
 
+def reference_velocity(t, qref, t_hist, qref_hist, n_seen):
+    """:func:`reference_velocity_of` on a :class:`PIDState`'s history.
+
+    t : s;  qref : shape (n,), rad;  t_hist, qref_hist : the two previous (older first)
+    """
+    return reference_velocity_of(t, np.asarray(qref, float), t_hist[1], qref_hist[1], t_hist[0],
+                                 qref_hist[0], n_seen)
+
+
+#: rows of the gains array ``gk`` (:func:`pack_gains`), each over the joints
+GK = ("kp", "ki", "kd", "kff", "i_max", "u_max")
+#: rows of the diagnostics array (:func:`pid_core`'s ``diag``)
+PID_DIAG = ("e", "integral", "de", "qd_ref", "saturated")
+#: the state vector ``sv`` (:func:`pack_state`): t (s), samples seen, t_hist (2, s), then over the
+#: joints e, integral, de, qref_hist (2 rows) and u
+SV_HEAD = 4
+_SV_E, _SV_I, _SV_DE, _SV_Q0, _SV_Q1, _SV_U = range(6)
+
+
+def pack_gains(g: PIDGains, u_max) -> np.ndarray:
+    """The gains as :func:`pid_core` takes them: shape (len(GK), n), rows :data:`GK`."""
+    return np.ascontiguousarray([np.asarray(g.kp, float), g.ki, g.kd, g.kff, g.i_max,
+                                 np.asarray(u_max, float)], dtype=float)
+
+
+def pack_state(st: PIDState) -> np.ndarray:
+    """A :class:`PIDState` as :func:`pid_core`'s state vector, shape (SV_HEAD + 6 n,)."""
+    head = [np.nan if st.t is None else st.t, st.n_seen, st.t_hist[0], st.t_hist[1]]
+    return np.concatenate([head, st.e, st.integral, st.de, st.qref_hist[0], st.qref_hist[1], st.u]).astype(float)
+
+
+def unpack_state(sv: np.ndarray) -> PIDState:
+    """The :class:`PIDState` of a state vector (copies)."""
+    n = (len(sv) - SV_HEAD) // 6
+    b = sv[SV_HEAD:].reshape(6, n).copy()
+    n_seen = int(sv[1])
+    return PIDState(t=None if n_seen == 0 else float(sv[0]), e=b[_SV_E], integral=b[_SV_I], de=b[_SV_DE],
+                    qref_hist=b[_SV_Q0:_SV_Q1 + 1].copy(), t_hist=sv[2:4].copy(), u=b[_SV_U], n_seen=n_seen)
+
+
+@jit
+def pid_core(gk, deriv_tau, sv, t, q, qref, u, diag):
+    """One PID step in place, on floats per joint (the module's law).
+
+    Parameters
+    ----------
+    gk : ndarray, shape (len(GK), n): kp, ki, kd, kff, i_max, u_max (:func:`pack_gains`)
+    deriv_tau : s;  sv : state vector (:func:`pack_state`), updated
+    t : s;  q, qref : ndarray, shape (n,), rad
+    u : ndarray, shape (n,), receives the command, V
+    diag : ndarray, shape (len(PID_DIAG), n), receives e, integral, de, qd_ref and saturated (0/1)
+
+    Returns
+    -------
+    True when the sample was held (a NaN angle, reference or time: ``u`` the last command,
+    state and ``diag`` untouched), else False.
+    """
+    n = q.shape[0]
+    ok = np.isfinite(t)
+    for i in range(n):
+        if not (np.isfinite(q[i]) and np.isfinite(qref[i])):
+            ok = False
+    H = SV_HEAD
+    if not ok:
+        for i in range(n):
+            u[i] = sv[H + _SV_U * n + i]
+        return True
+    n_seen = sv[1]
+    first = n_seen == 0.0
+    fresh = (not first) and t > sv[0]  # not the first sample, nor a repeated time stamp
+    dt = t - sv[0] if fresh else 0.0
+    a = dt / (deriv_tau + dt) if fresh else 0.0
+    ns = n_seen if n_seen < 2.0 else 2.0
+    t1, t0 = sv[3], sv[2]
+    for i in range(n):
+        kp, ki, kd, kff, i_max, u_max = gk[0, i], gk[1, i], gk[2, i], gk[3, i], gk[4, i], gk[5, i]
+        e_old = sv[H + _SV_E * n + i]
+        de_old = sv[H + _SV_DE * n + i]
+        i_old = sv[H + _SV_I * n + i]
+        q1, q0 = sv[H + _SV_Q1 * n + i], sv[H + _SV_Q0 * n + i]
+        e = qref[i] - q[i]
+        if fresh:
+            de_raw = (e - e_old) / dt
+            de = de_old + a * (de_raw - de_old)
+            qd_ref = reference_velocity_of(t, qref[i], t1, q1, t0, q0, ns)
+        else:
+            de = de_old
+            qd_ref = 0.0
+        u_free = kp * e + ki * i_old + kd * de + kff * qd_ref
+        # anti-windup: integrate unless saturated with the error pushing further out
+        pushing_out = abs(u_free) >= u_max and np.sign(e) == np.sign(u_free)
+        integral = i_old if pushing_out else i_old + e * dt
+        i_lim = i_max / ki if ki > 0 else 0.0
+        integral = min(max(integral, -i_lim), i_lim)
+        u_free = kp * e + ki * integral + kd * de + kff * qd_ref
+        ui = min(max(u_free, -u_max), u_max)
+        u[i] = ui
+        sv[H + _SV_E * n + i] = e
+        sv[H + _SV_I * n + i] = integral
+        sv[H + _SV_DE * n + i] = de
+        sv[H + _SV_U * n + i] = ui
+        if fresh or first:
+            sv[H + _SV_Q0 * n + i] = q1
+            sv[H + _SV_Q1 * n + i] = qref[i]
+        diag[0, i] = e
+        diag[1, i] = integral
+        diag[2, i] = de
+        diag[3, i] = qd_ref
+        diag[4, i] = 1.0 if abs(u_free) > u_max else 0.0
+    if fresh or first:
+        sv[2] = t1
+        sv[3] = t
+        sv[1] = n_seen + 1.0
+    sv[0] = t
+    return False
+
+
+def _diag_dict(diag) -> dict:
+    out = {k: diag[i].copy() for i, k in enumerate(PID_DIAG)}
+    out["saturated"] = out["saturated"] > 0.5
+    out["held"] = False
+    return out
+
+
 def pid_step(g: PIDGains, u_max, st: PIDState, t: float, q, qref):
-    """One PID step.
+    """One PID step as a pure function of the state (:func:`pid_core`).
 
     Parameters
     ----------
@@ -167,43 +292,12 @@ def pid_step(g: PIDGains, u_max, st: PIDState, t: float, q, qref):
     u : ndarray, shape (n,), V;  PIDState;  dict of internal signals
     """
     q = np.asarray(q, float)
-    qref = np.asarray(qref, float)
-    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qref)) and np.isfinite(t)):
+    sv = pack_state(st)
+    u = np.empty(len(q))
+    diag = np.zeros((len(PID_DIAG), len(q)))
+    if pid_core(pack_gains(g, u_max), float(g.deriv_tau), sv, float(t), q, np.asarray(qref, float), u, diag):
         return st.u, st, {"held": True}
-    kp, ki, kd = np.asarray(g.kp), np.asarray(g.ki), np.asarray(g.kd)
-    kff, i_max = np.asarray(g.kff), np.asarray(g.i_max)
-    e = qref - q
-    if st.t is None or not t > st.t:  # the first sample, or a repeated time stamp
-        dt, de, qd_ref = 0.0, st.de, np.zeros_like(e)
-    else:
-        dt = t - st.t
-        de_raw = (e - st.e) / dt
-        a = dt / (g.deriv_tau + dt)
-        de = st.de + a * (de_raw - st.de)
-        qd_ref = reference_velocity(t, qref, st.t_hist, st.qref_hist, min(st.n_seen, 2))
-    u_free = kp * e + ki * st.integral + kd * de + kff * qd_ref
-    # anti-windup: integrate unless saturated with the error pushing further out
-    pushing_out = (np.abs(u_free) >= u_max) & (np.sign(e) == np.sign(u_free))
-    integral = np.where(pushing_out, st.integral, st.integral + e * dt)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        i_lim = np.where(ki > 0, i_max / np.where(ki > 0, ki, 1.0), 0.0)
-    integral = np.clip(integral, -i_lim, i_lim)
-    u_free = kp * e + ki * integral + kd * de + kff * qd_ref
-    u = np.clip(u_free, -u_max, u_max)
-    if st.t is not None and t > st.t:
-        qref_hist = np.vstack([st.qref_hist[1], qref])
-        t_hist = np.array([st.t_hist[1], t])
-        n_seen = st.n_seen + 1
-    elif st.t is None:
-        qref_hist = np.vstack([st.qref_hist[1], qref])
-        t_hist = np.array([st.t_hist[1], t])
-        n_seen = 1
-    else:
-        qref_hist, t_hist, n_seen = st.qref_hist, st.t_hist, st.n_seen
-    new = PIDState(t=float(t), e=e, integral=integral, de=de, qref_hist=qref_hist, t_hist=t_hist,
-                   u=u, n_seen=n_seen)
-    return u, new, {"e": e, "integral": integral, "de": de, "qd_ref": qd_ref,
-                    "saturated": np.abs(u_free) > u_max, "held": False}
+    return u, unpack_state(sv), _diag_dict(diag)
 
 
 # ---------------------------------------------------------------- the stateful controller
@@ -223,19 +317,27 @@ class PIDController:
     def __init__(self, gains: PIDGains, u_max):
         self.gains = gains
         self.u_max = np.asarray(u_max, float)
+        self._gk = pack_gains(gains, self.u_max)
+        self._tau = float(gains.deriv_tau)
         self.reset()
 
     def reset(self) -> None:
-        self._state = initial_state(len(self.u_max))
-        self._diag: dict = {}
+        n = len(self.u_max)
+        self._sv = pack_state(initial_state(n))
+        self._u = np.zeros(n)
+        self._dg = np.zeros((len(PID_DIAG), n))
+        self._held = None  # no step yet
 
     def step(self, sample) -> np.ndarray:
-        u, self._state, self._diag = pid_step(self.gains, self.u_max, self._state, sample.t,
-                                              sample.q, sample.qref)
-        return u.copy()
+        u = np.empty(len(self.u_max))
+        self._held = pid_core(self._gk, self._tau, self._sv, float(sample.t), np.asarray(sample.q, float),
+                              np.asarray(sample.qref, float), u, self._dg)
+        return u
 
     def diagnostics(self) -> dict:
-        return dict(self._diag)
+        if self._held is None:
+            return {}
+        return {"held": True} if self._held else _diag_dict(self._dg)
 
 
 def make_pid(rig, gains: PIDGains | str | None = None, gains_file=None, **overrides) -> PIDController:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import re
 from pathlib import Path
 
@@ -28,8 +29,38 @@ def write_csv_log(log: Log, path) -> None:
     d = log.meta.to_dict()
     d["extra"] = {k: v for k, v in d["extra"].items() if k != "source_topics"}
     with atomic_file(path) as tmp, atomic_file(meta_path(path)) as tmp_meta:
-        frame.to_csv(tmp, index=False, float_format="%.17g")
+        write_csv_table(frame, tmp)
         tmp_meta.write_text(json.dumps(d, indent=2, default=str))
+
+
+#: the text of a float in hydrolog's CSV: 17 significant digits (every float64 reads back exactly)
+FLOAT_FORMAT = "%.17g"
+_ROWS = 8192  # rows formatted per write (bounded memory on long logs)
+
+
+def write_csv_table(frame: pd.DataFrame, path) -> None:
+    """``frame.to_csv(path, index=False, float_format=FLOAT_FORMAT)``, byte for byte, formatted
+    a row at a time with one ``%`` per row (about 3x faster than pandas' per-value call).
+
+    The header is pandas' own; a NaN is written as pandas writes it (an empty field; ``""`` when it is the row's only
+    field, as the csv module writes one empty field).  A frame
+    with a column that is not float64 goes to pandas itself.
+    """
+    if not all(dt == np.float64 for dt in frame.dtypes):
+        frame.to_csv(path, index=False, float_format=FLOAT_FORMAT)
+        return
+    eol = os.linesep
+    row_fmt = ",".join([FLOAT_FORMAT] * frame.shape[1])
+    A = frame.to_numpy(float)
+    with open(path, "w", newline="") as f:
+        f.write(frame.iloc[:0].to_csv(index=False, lineterminator=eol))
+        for k in range(0, len(A), _ROWS):
+            piece = A[k:k + _ROWS]
+            nan_rows = np.isnan(piece).any(1)
+            lines = [(row_fmt % tuple(r)) if not bad else
+                     (",".join("" if v != v else FLOAT_FORMAT % v for v in r) or '""')
+                     for r, bad in zip(piece.tolist(), nan_rows.tolist())]
+            f.write(eol.join(lines) + eol)
 
 
 def read_table(path: Path, what: str, **kw) -> tuple[pd.DataFrame, list[str]]:

@@ -24,6 +24,7 @@ from hydrolog.rig import Rig, load_rig
 from hydrolog.sim.budget import check_fits
 from hydrolog.sim.perturb import LAB_RIG_SEED, PhysicalRig, nominal_rig, perturb_rig
 from hydrolog.sim.plant import DEFAULT_DT, Plant
+from hydrolog.sim.sensors import noise_width
 from hydrolog.sim.scenario import Scenario, load_scenario, parse_schedule, validate_scenario
 from hydrolog.sim.trajectory import LoadSchedule
 from hydrolog.step import Sample
@@ -62,6 +63,9 @@ def saturation_stats(u, u_max, dt: float) -> dict:
         longest[i] = best * dt
     return {"saturation_fraction": sat.mean(0).tolist(), "longest_saturation_s": longest.tolist()}
 
+
+#: samples whose sensor noise is drawn at once (rows of one ``standard_normal`` call)
+_NOISE_CHUNK = 4096
 
 #: s since the Unix epoch: every simulated log starts at 2000-01-01 00:00:00 UTC, a fixed, visibly
 #: synthetic date, so its MCAP and bag stamps (start_time + t) are reproducible and not 1970
@@ -132,9 +136,12 @@ def simulate(scenario, rig=None, controller="pid", load_mass=None, load_schedule
     # the log's columns (hydrolog.trace): exactly the Sample the controller saw, its command
     # and the true payload
     rec = TraceRecorder(("t", "q", "pa", "pb", "ps", "u", "qref", "m_true"), n, capacity=N)
+    width = noise_width(n)
     for k in range(N):
+        if rng is not None and k % _NOISE_CHUNK == 0:  # the same numbers as one draw per sample
+            z = rng.standard_normal((min(_NOISE_CHUNK, N - k), width))
         plant.set_load(m_true[k])
-        meas = plant.measure(rng)
+        meas = plant.measure(z=None if rng is None else z[k % _NOISE_CHUNK])
         if drop[k]:
             q = pa = pb = np.full(n, np.nan)
             ps = np.nan

@@ -284,3 +284,21 @@ def run_substeps(pj, ps_, bd, x, u, alpha, dt, n, diag, info):
                 diag[5 + i] += dt
                 if ap > diag[9 + i]:
                     diag[9 + i] = ap
+
+
+@jit
+def run_sample(pj, ps_, bd, x, u_cmd, u_max, alpha, dt, n, diag, margin, info):
+    """One sample period of the plant: the command ``u_cmd`` (4,) saturated at ``u_max`` (4,)
+    and held over :func:`run_substeps` (same arguments), then ``margin`` (4,) lowered to the
+    pistons' distance from the nearer end (m, negative in contact) at the period's end."""
+    u = np.empty(4)
+    for i in range(4):
+        u[i] = min(max(u_cmd[i], -u_max[i]), u_max[i])
+    run_substeps(pj, ps_, bd, x, u, alpha, dt, n, diag, info)
+    for i in range(4):
+        _, xi = _geometry(x[i], pj[J_ROT, i], pj[J_PHI0, i], pj[J_AB, i], pj[J_AB2, i],
+                          pj[J_2AB, i], pj[J_LEVER, i], pj[J_X0, i], pj[J_LRET, i])
+        stroke = pj[J_STROKE, i]
+        m = xi if xi < stroke - xi else stroke - xi
+        if m < margin[i]:
+            margin[i] = m

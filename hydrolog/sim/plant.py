@@ -47,7 +47,7 @@ from hydrolog.rig import Rig
 from hydrolog.sim import fast as fastpath
 from hydrolog.sim.fast import IDEAL_SIGN_BAND
 from hydrolog.sim.perturb import PhysicalRig, nominal_rig
-from hydrolog.sim.sensors import measure
+from hydrolog.sim.sensors import measure_arrays, sensor_constants
 
 #: N/m and N s/m: end stop spring and damper (steel stop behind an oil cushion)
 END_STOP_STIFFNESS = 5.0e7
@@ -398,8 +398,9 @@ class Plant:
         self._load_mass = float(load_mass)
         self.bodies = self._bodies(self._load_mass)
         self._packed = fastpath.pack(self.params, self.bodies)
+        self._sensors = sensor_constants(self.rig.sensors)
         self._alpha_dt = None
-        self._flat = None
+        self._info = np.zeros(6)
         if q0 is None:
             q0 = np.array([(j.q_min + j.q_max) / 2 for j in self.rig.joints])
         self.reset(q0)
@@ -421,35 +422,56 @@ class Plant:
             self.bodies = self._bodies(self._load_mass)
             self._packed = self._packed[:2] + (fastpath.pack_bodies(self.bodies),)
 
+    # the substep's flat arrays are the truth (the state vector ``_x`` at time ``_t``, the
+    # running diagnostics ``_dv``); ``state`` and ``diag`` are built from them when read
+    @property
+    def state(self) -> PlantState:
+        """The plant's state now (a PlantState; assigning one moves the plant there)."""
+        if self._state is None:
+            self._state = _state_of(self._x, self._t)
+        return self._state
+
+    @state.setter
+    def state(self, s: PlantState) -> None:
+        self._x, self._t, self._state = _state_vector(s), float(s.t), s
+
+    @property
+    def diag(self) -> PlantDiagnostics:
+        """The running diagnostics (assigning a PlantDiagnostics continues from it)."""
+        if self._diag_stale:
+            _diag_store(self._dv, self._diag)
+            self._diag_stale = False
+        return self._diag
+
+    @diag.setter
+    def diag(self, d: PlantDiagnostics) -> None:
+        d.min_stop_margin = np.array(d.min_stop_margin, float)
+        self._diag, self._dv, self._diag_stale = d, _diag_vector(d), False
+
     def reset(self, q0, t: float = 0.0) -> None:
         """Put the arm at rest at ``q0`` with holding pressures; clear the diagnostics."""
         self.state = equilibrium_state(self.params, self.bodies, q0, t=t)
         self.diag = PlantDiagnostics()
 
-    def step(self, u, dt: float) -> PlantState:
-        """Hold valve command ``u`` (shape (4,), V) for ``dt`` seconds, in substeps of <= self.dt."""
-        u = np.clip(np.asarray(u, float), -self.params.u_max, self.params.u_max)
+    def step(self, u, dt: float) -> None:
+        """Hold valve command ``u`` (shape (4,), V; saturated at the valves' limits) for ``dt``
+        seconds, in substeps of <= self.dt; read the new state from :attr:`state`."""
         n = max(1, int(math.ceil(dt / self.dt - 1e-9)))
         h = dt / n
-        p, d = self.params, self.diag
         if self._alpha_dt != h:
-            self._alpha, self._alpha_dt = _alpha(p, h), h
-        # the state and diagnostics as the substep's flat arrays, kept from the last step while
-        # nobody replaced them (reset, or a caller setting ``state``)
-        if self._flat is None or self._flat[0] is not self.state or self._flat[1] is not d:
-            self._flat = (self.state, d, _state_vector(self.state), _diag_vector(d))
-        x, dv = self._flat[2], self._flat[3]
+            self._alpha, self._alpha_dt = _alpha(self.params, h), h
         pj, ps_, bvec = self._packed
-        fastpath.run_substeps(pj, ps_, bvec, x, u, self._alpha, h, n, dv, np.zeros(6))
-        _diag_store(dv, d)
-        s = _state_of(x, self.state.t + n * h)
-        x = p.actuators.piston_position(s.q)
-        np.minimum(d.min_stop_margin, np.minimum(x, p.stroke - x), out=d.min_stop_margin)
+        d = self._diag
+        fastpath.run_sample(pj, ps_, bvec, self._x, np.asarray(u, float), self.params.u_max, self._alpha, h, n,
+                            self._dv, d.min_stop_margin, self._info)
+        self._t = self._t + n * h
+        self._state = None
+        self._diag_stale = True
         d.time += dt
-        self.state = s
-        self._flat = (s, d, self._flat[2], self._flat[3])
-        return s
 
-    def measure(self, rng=None, sensors=None):
-        """What the rig's sensors read now (see :func:`hydrolog.sim.sensors.measure`)."""
-        return measure(self.state, self.rig.sensors if sensors is None else sensors, rng)
+    def measure(self, rng=None, sensors=None, z=None):
+        """What the rig's sensors read now (see :func:`hydrolog.sim.sensors.measure_arrays`;
+        ``z`` the sample's standard normal draws when the caller drew them)."""
+        x = self._x
+        return measure_arrays(self._t, x[0:4], x[8:12], x[12:16], x[20],
+                              self._sensors if sensors is None else sensors, rng, z)

@@ -65,16 +65,21 @@ for ideal in (False, True):
     for k in range(20):
         plant.step(4.0 * np.sin(2 * np.pi * 0.8 * k * 0.025 + np.arange(4)), 0.025)
     s = plant.state
-    out[str(ideal)] = [*s.q, *s.qd, *s.pa, *s.pb, s.ps, plant.diag.max_draw, plant.diag.min_ps]
+    out[str(ideal)] = [*s.q, *s.qd, *s.pa, *s.pb, s.ps, plant.diag.max_draw, plant.diag.min_ps,
+                       *plant.diag.min_stop_margin]
+from hydrolog.sim import simulate
+out["pid"] = simulate("paper_p2p", controller="pid", duration=1.0).frame.to_numpy(float).tolist()
 print(json.dumps(out))
 """
 
 
 @pytest.mark.skipif(not HAVE_NUMBA, reason="numba not installed: only the plain path exists")
 def test_compiled_substep_equals_plain_python(python_json):
-    """Half a second of motion, stribeck and ideal: numba's compiled substep against the same
-    source with numba blocked (the fallback of a plain install without it)."""
+    """Half a second of motion, stribeck and ideal, and a second of PID in closed loop with
+    sensor noise: numba's compiled substep, sensors and PID step against the same source with
+    numba blocked (the fallback of a plain install without it)."""
     plain, compiled = python_json(_RUN, block_numba=True), python_json(_RUN)
     assert plain["numba"] is False and compiled["numba"] is True
     for ideal in ("False", "True"):
         np.testing.assert_allclose(compiled[ideal], plain[ideal], rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(compiled["pid"], plain["pid"], rtol=1e-9, atol=1e-9)

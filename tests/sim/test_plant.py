@@ -214,6 +214,7 @@ def test_random_commands_keep_the_plant_finite_and_pressures_non_negative(rig, s
     rng = np.random.default_rng(seed)
     plant = Plant(perturb_rig(rig, seed % 50), load_mass=load, q0=np.array([0.0, 0.4, -0.9, 0.1]))
     for _ in range(20):  # 0.5 s of random valve commands held for 25 ms each
-        s = plant.step(rng.uniform(-10, 10, 4), 0.025)
+        plant.step(rng.uniform(-10, 10, 4), 0.025)
+        s = plant.state
         assert np.all(np.isfinite(s.q)) and np.all(np.isfinite(s.qd))
         assert np.all(s.pa >= 0) and np.all(s.pb >= 0) and 0 <= s.ps <= 9.5e6
