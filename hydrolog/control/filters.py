@@ -120,6 +120,33 @@ def fading_memory_gains(theta: float) -> tuple[float, float, float]:
     return 1.0 - th**3, 1.5 * (1.0 - th) ** 2 * (1.0 + th), 0.5 * (1.0 - th) ** 3
 
 
+def velocity_response(bandwidth: float, dt: float, omega):
+    """|v_hat / qd| of the tracker at steady state for q = sin(omega t) sampled every ``dt``.
+
+    The tracker is linear at a fixed step: s_k = A s_(k-1) + K z_k with A = (I - K c) P (P the
+    constant-acceleration prediction of :func:`fading_memory_update`, K = (alpha, beta / dt,
+    2 gamma / dt^2), c picks x), so v_hat / z = e_v (zeta I - A)^-1 K zeta at zeta = exp(j omega dt),
+    divided by the true velocity's j omega.  About 1 up to the bandwidth (peaking ~1.2 near it),
+    falling beyond.
+
+    Parameters
+    ----------
+    bandwidth : rad/s;  dt : s;  omega : array of rad/s (> 0), any shape
+
+    Returns
+    -------
+    ndarray, the shape of ``omega``: the gain (1 = the velocity passes unchanged)
+    """
+    alpha, beta, gamma = fading_memory_gains(np.exp(-bandwidth * dt))
+    P = np.array([[1.0, dt, 0.5 * dt * dt], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
+    K = np.array([alpha, beta / dt, 2.0 * gamma / (dt * dt)])
+    A = P - np.outer(K, P[0])
+    w = np.asarray(omega, float)
+    zeta = np.exp(1j * w * dt)[..., None, None]
+    s = np.linalg.solve(zeta * np.eye(3) - A, np.broadcast_to(K[:, None] * zeta, w.shape + (3, 1)))
+    return np.abs(s[..., 1, 0] / (1j * w))
+
+
 def fading_memory_update(state, z, dt: float, gains):
     """One predict-correct step of the alpha-beta-gamma tracker.
 

@@ -12,9 +12,9 @@ each well below the hydraulic resonance), written per joint:
     omega_2 = 2 omega_1, zeta_2 = 0.4                                  velocity loop with d1_hat's integral
     omega_3 = min(1 / Ts, omega_v)                                     force loop, 1/s (locked piston)
     k2      = min(2 zeta_2 omega_2 M_max,                              eq. 15, 17: M Z2' = -k2 Z2 - d1~ + ...
-                  min M_ii omega_h over poses with omega_h < omega_lim) fast pole k2 / M_ii <= omega_h in every
-                                                                       pose the loop can reach, omega_lim =
-                                                                       min(omega_3, velocity_bandwidth)
+                  min M_ii omega_h / (2 |T_v(omega_h)|))               the velocity loop's gain at every pose's
+                                                                       resonance <= 1/2 (T_v: the tracker's
+                                                                       velocity response, filters.py)
     k3      = beta_min_ratio omega_3                                   eq. 21 (k3 as a rate, see diarc.py)
     gamma1  = omega_2^2 M_max                                          eq. 25: M s^2 + k2 s + gamma1, heaviest pose
     gamma2  = k3 theta2max min(omega_3 / 10, omega_1 / 2)              eq. 25: PI zero of d2 below omega_3 and omega_1
@@ -37,6 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hydrolog.control.filters import velocity_response
 from hydrolog.control.gains import GAIN_NAMES, DiarcGains
 from hydrolog.model.hydraulics import a_o
 
@@ -55,6 +56,9 @@ N_VALVE = 5.0
 #: velocity loop (Z2 with d1_hat's integral): natural frequency N_VELOCITY omega_1, damping ZETA_2
 N_VELOCITY = 2.0
 ZETA_2 = 0.4
+#: k2 at most M_ii omega_h / (N_K2 |T_v(omega_h)|) in every pose: the velocity loop's gain at each
+#: pose's hydraulic resonance (through the tracker's response T_v there) at most 1 / N_K2 (6 dB)
+N_K2 = 2.0
 #: gamma2: integral zero of the force loop this many times below omega_3
 N_GAMMA2 = 10.0
 #: and this many times below the position loop omega_1 (d2_hat is a slow flow bias: its integral must
@@ -201,14 +205,12 @@ def derive_diarc(rig, beta_min_ratio: float = 0.7) -> TunedDiarc:
     w3 = np.minimum(1.0 / Ts, s.omega_v)  # force loop: a flow into a locked piston integrates (eq. 4)
     w_track = _sig(TRACKER_PER_SAMPLE / Ts)  # the velocity estimate: as fast as the sampling allows
     # eq. 15: F_Lds1 = -k2 mu^-1 Z2.  k2 is set in the heaviest pose; in a pose of inertia M_ii the
-    # velocity loop's fast pole is ~k2 / M_ii (overdamped there), which grows as 1 / M_ii while the
-    # resonance omega_h = sqrt(k_h / M_ii) grows only as 1 / sqrt(M_ii).  The loop can act no faster
-    # than the force loop that makes its torque (omega_3) and the velocity estimate it acts on
-    # (velocity_bandwidth): wherever the resonance lies below that limit, keep k2 / M_ii <= omega_h,
-    # i.e. k2 <= M_ii omega_h = sqrt(k_h M_ii) there
-    w_lim = np.minimum(w3, w_track)
-    reach = s.omega_h_grid < w_lim
-    k2_cap = np.where(reach, s.M_grid * s.omega_h_grid, np.inf).min(0)
+    # velocity loop's gain at that pose's resonance omega_h is k2 / (M_ii omega_h) times what the
+    # velocity estimate passes there (|T_v|, the tracker's response): it grows as 1 / sqrt(M_ii) in
+    # lighter poses.  Keep it at most 1 / N_K2 in every pose and payload of the scan:
+    # k2 <= M_ii omega_h / (N_K2 |T_v(omega_h)|)
+    T_v = velocity_response(w_track, Ts, s.omega_h_grid)
+    k2_cap = (s.M_grid * s.omega_h_grid / (N_K2 * T_v)).min(0)
     k2_heavy = 2 * ZETA_2 * w2 * s.M_max
     k2 = np.array([_sig(x) for x in np.minimum(k2_heavy, k2_cap)])
     k3 = np.array([_sig(x) for x in beta_min_ratio * w3])  # eq. 21: k3 theta2max / theta2 = omega_3
@@ -232,13 +234,10 @@ def derive_diarc(rig, beta_min_ratio: float = 0.7) -> TunedDiarc:
         heavy = (f"2 zeta_2 omega_2 M_max = 2 x {ZETA_2:g} x {w2[i]:.3g} 1/s x {s.M_max[i]:.3g} kg m^2 = "
                  f"{k2_heavy[i]:.3g} (omega_2 = {N_VELOCITY:g} omega_1; M_ii {s.M_min[i]:.3g}..{s.M_max[i]:.3g} "
                  "over the workspace and payload range)")
-        if not np.isfinite(k2_cap[i]):
-            why["k2"].append(f"{heavy}; omega_h >= min(omega_3, velocity_bandwidth) = {w_lim[i]:.3g} rad/s in "
-                             "every pose, so no pose caps it")
-        else:
-            why["k2"].append(f"min({heavy}, min M_ii omega_h = {k2_cap[i]:.3g} over the poses whose omega_h is "
-                             f"below min(omega_3, velocity_bandwidth) = {w_lim[i]:.3g} rad/s: the velocity "
-                             "loop's fast pole k2 / M_ii at most that pose's resonance)")
+        why["k2"].append(f"min({heavy}, min M_ii omega_h / ({N_K2:g} |T_v(omega_h)|) = {k2_cap[i]:.3g} over the "
+                         "poses and payloads: the velocity loop's gain at each pose's hydraulic resonance, "
+                         "through the velocity tracker's response T_v, at most 1/2)"
+                         + ("" if k2_cap[i] < k2_heavy[i] else ": the heaviest pose sets it"))
         why["k3"].append(f"beta_min_ratio min(1/Ts, omega_v) = {beta_min_ratio:g} x {w3[i]:.3g}: force-loop "
                          f"rate omega_3 = {w3[i]:.3g} 1/s")
         why["gamma1"].append(f"omega_2^2 M_max = {w2[i]:.3g}^2 x {s.M_max[i]:.3g} (the velocity loop's "

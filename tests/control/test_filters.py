@@ -40,3 +40,23 @@ def test_a_changed_step_changes_the_gains_as_a_fresh_fixed_step_filter_would():
         ref = Reference(np.array([0.1, 0.0, 0.0]), dt, order=2, beta=np.exp(-bw * dt))
         ref.update(0.12)
         assert [x[0], v[0], a[0]] == pytest.approx(list(ref.x), rel=1e-12)
+
+
+@pytest.mark.parametrize("bandwidth, dt", [(25.0, 0.025), (62.5, 0.01), (125.0, 0.005)])
+def test_velocity_response_is_the_trackers_steady_state_gain_on_a_sinusoid(bandwidth, dt):
+    """filters.velocity_response (used by the tuning rule) against the tracker run on sin(omega t)."""
+    from hydrolog.control.filters import velocity_response
+
+    omegas = np.array([3.0, 0.8 * bandwidth, 2.5 * bandwidth])
+    got = velocity_response(bandwidth, dt, omegas)
+    for w, g in zip(omegas, got):
+        n_per = 2 * np.pi / (w * dt)
+        N = int(60 * n_per) + 2000
+        t = np.arange(N) * dt
+        f = FadingMemoryFilter(1, bandwidth, dt)
+        v = np.array([f.update(np.array([np.sin(w * tk)]), dt)[1][0] for tk in t])
+        tail = t > t[-1] - 20 * n_per * dt
+        basis = np.column_stack([np.sin(w * t[tail]), np.cos(w * t[tail])])  # the amplitude, not the sampled peak
+        ab = np.linalg.lstsq(basis, v[tail], rcond=None)[0]
+        np.testing.assert_allclose(np.hypot(*ab) / w, g, rtol=1e-6)
+    assert got[0] > 0.95 and got[2] < got[1]

@@ -41,17 +41,18 @@ def test_draws_differ_in_build_and_are_reproducible():
     assert rig_draw.parse_seeds("1-3,7") == [1, 2, 3, 7]
 
 
-def test_the_velocity_loop_stays_below_the_resonance_of_every_pose_it_can_reach():
-    """k2 is set in the heaviest pose; wherever omega_h lies below what the loop can act at
-    (min(omega_3, velocity_bandwidth)), its fast pole k2 / M_ii stays at or below that pose's omega_h
-    (docs/tuning.md).  Seed 108 (5 ms, a soft rotary slew, a fast valve) is a draw where this caps k2."""
+def test_the_velocity_loop_keeps_a_gain_margin_at_every_poses_resonance():
+    """k2 is set in the heaviest pose; in every pose and payload of the scan the velocity loop's gain
+    at that pose's hydraulic resonance, k2 / (M_ii omega_h) through the tracker's response there,
+    stays at most 1/2 (docs/tuning.md).  Seed 108 (5 ms, a soft rotary slew, a fast valve) is a
+    draw where this caps k2 on every joint."""
+    from hydrolog.control.filters import velocity_response
+
     rig = rig_draw.draw_rig(108)
     g = derive_diarc(rig)
     s = g.scan
-    w_lim = np.minimum(np.minimum(1 / rig.sample_time, s.omega_v), g.velocity_bandwidth)
-    reach = s.omega_h_grid < w_lim
-    pole = np.array(g.gains.k2) / s.M_grid
-    assert reach[:, 0].any()
-    assert np.all(pole[reach] <= s.omega_h_grid[reach] * (1 + 5e-3))  # 3 significant digits
+    gain = np.array(g.gains.k2) / (s.M_grid * s.omega_h_grid) * velocity_response(
+        g.velocity_bandwidth, rig.sample_time, s.omega_h_grid)
+    assert np.all(gain <= 0.5 * (1 + 5e-3))  # 3 significant digits
     heavy = 2 * 0.4 * 2 * np.array(g.gains.k1) * s.M_max  # 2 zeta_2 omega_2 M_max
     assert g.gains.k2[0] < 0.5 * heavy[0]  # the cap binds on joint 1
