@@ -71,7 +71,6 @@ from hydrolog.control.tuning import derive_diarc
 from hydrolog.errors import ConfigError, ControlError
 from hydrolog.estimation import PayloadEstimator, load_estimator_config
 from hydrolog.model import hydraulics as hyd
-from hydrolog.model import onestate
 from hydrolog.model.kernel import THETA
 from hydrolog.rig import Rig, load_rig
 from hydrolog.step import Estimator, Sample, warm_up
@@ -367,7 +366,7 @@ class DiarcController:
         self.d1_hat = np.zeros(N)
         self.d2_hat = np.zeros(N)
         # the law's constants (hydrolog.control.law.pack), taken afresh at every reset
-        self._kc = onestate.pack(self.arm.kernel)
+        self._kc = self.arm.kernel.kw
         self._pj, self._sc = law.pack(self)
         self.u = np.zeros(N)
         self.t_last = None

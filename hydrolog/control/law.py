@@ -6,14 +6,14 @@ The pieces are elementwise functions of the paper's quantities (:func:`step_one`
 :func:`robust_gain`, :func:`virtual_force`, :func:`virtual_flow`, :func:`project_d`,
 :func:`valve_command`): they take numpy arrays over the joints or floats, and
 :func:`force_law` / :func:`diarc_law` call them per joint on floats with the one-state kernel
-(:mod:`hydrolog.model.onestate`), the actuator geometry and the hydraulics of eq. 4-5.  The
+(:func:`hydrolog.model.scalar.terms`, the kernel's one scalar form), the actuator geometry and the hydraulics of eq. 4-5.  The
 order of the arithmetic is the numpy form's, so the two agree to rounding (the dot products
 phi_1m^T theta and ||phi_1m|| are summed in column order here; numpy's matmul and norm may
 group them otherwise: ~1e-16 relative).
 
 Arrays (see :func:`pack`): ``pj`` (len(PJ), 4) per-joint gains, bounds and actuator data, rows
 named by :data:`PJ`; ``sc`` (len(SC),) scalars named by :data:`SC`; ``kc`` the kernel's
-constants (:func:`hydrolog.model.onestate.pack`).  ``rd`` (3, 4) is the reference's rate,
+unit-mass bodies as that form takes them (``Kernel.kw``, :func:`hydrolog.model.scalar.fold`).  ``rd`` (3, 4) is the reference's rate,
 acceleration and jerk (qd_d, qdd_d, qddd_d); ``diag`` (len(DIAG), 4) receives the step's
 named quantities.
 """
@@ -25,7 +25,7 @@ import numpy as np
 from hydrolog.compiled import jit
 from hydrolog.model.actuators import cylinder_geometry
 from hydrolog.model.hydraulics import a_o, chamber_volumes, valve_voltage
-from hydrolog.model.onestate import columns_one
+from hydrolog.model.scalar import O_COL, OUT, WANT_COLUMNS, terms
 
 #: rows of ``pj``: the gains (k3 as k3/theta2max), eq. 25 and 29's bounds, the valve and the actuators
 PJ = ("k1", "k2", "k3_si", "gamma1", "gamma2", "d1_max", "d2_max", "nu1", "nu2", "omega12", "kq",
@@ -171,8 +171,9 @@ def force_law(kc, pj, sc, q, qd, qref, qd_d, qdd_d, theta, d1_hat, out):
     qdd_eq = np.empty(N)
     for j in range(N):
         Z1[j], qd_eq[j], Z2[j], qdd_eq[j] = _step_one(q[j], qref[j], qd[j], qd_d[j], qdd_d[j], pj[P_K1, j])
-    cols = np.empty((5, N))
-    columns_one(kc, q, qd, qdd_eq, qd_eq, cols)  # eq. 13: M qdd_eq + C(q, qd) qd_eq + G, per body
+    body = np.empty((5, OUT))
+    terms(kc, q, qd, qdd_eq, qd_eq, WANT_COLUMNS, body)  # eq. 13: M qdd_eq + C(q, qd) qd_eq + G, per body
+    cols = body[:, O_COL:O_COL + N]
     for j in range(N):
         # row j of phi_1m (eq. 13) in THETA's column order: m_t, m_1..4, then joint j's Fc, Fv, offset
         s_j = np.tanh(qd_eq[j] / cv)  # Fc s(qd), s = tanh(qd_eq / eps) (control/diarc.py notes)

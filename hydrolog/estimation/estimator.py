@@ -502,8 +502,7 @@ class PayloadEstimator:
         learn = t - self._t_init >= cfg.warmup - 1e-12 and dt is not None and not self._just_started
         y, Phi = (np.empty(4), np.empty((4, THETA.size))) if learn else (self._y0, self._Phi0)
         # eq. 2, 31, 32 for this sample (compiled: hydrolog.estimation.online)
-        kn = self.arm.kernel
-        sample_channels(kn.r0, kn.c, kn.ka, kn.kp, kn.rod, kn.g, self._geo, q, pa, pb, restart, cq, cx,
+        sample_channels(self.arm.kernel.kw, self._geo, q, pa, pb, restart, cq, cx,
                         cfg.sigma_v, cfg.sigma, cfg.coulomb_eps, cfg.coulomb_hold, self._fqs, self._fxs,
                         self._s_held, self._x, self._xf, learn, y, Phi)
         event = None

@@ -5,7 +5,7 @@ regressor filters (eq. 31), the raw channels and the filtered regressor (eq. 32)
 once per sample (DIARC, replay and live mode step it so), in place of the batched
 ``raw_channels`` / ``filtered_regressor`` that the whole-log path runs on arrays; the layout of
 the 56 channels and of Phi is theirs (estimator.py module notes), the kernel's momenta are its
-compiled rows (:data:`hydrolog.model.kernel.momentum_force_rows`, one sample) and the filter step is
+one scalar form (:func:`hydrolog.model.scalar.terms`, one sample) and the filter step is
 :func:`hydrolog.estimation.filters.lowpass_step`.  Compiled by numba when it imports, plain
 Python otherwise (:func:`hydrolog.compiled.jit`); tests/estimation/test_estimator.py checks the
 per-sample path against the whole-log path, and tests/control/test_law.py the compiled form
@@ -24,7 +24,7 @@ import numpy as np
 from hydrolog.compiled import jit
 from hydrolog.estimation.filters import lowpass_step
 from hydrolog.model.actuators import cylinder_geometry
-from hydrolog.model.kernel import momentum_force_rows
+from hydrolog.model.scalar import O_F, O_P, OUT, WANT_MOMENTA, terms
 
 #: rows of ``geo``
 GEO = ("rotary", "phi0", "ab", "ab2", "two_ab", "lever", "x_rot0", "l_retracted", "area_a", "area_b")
@@ -41,12 +41,13 @@ def pack_geometry(acts) -> np.ndarray:
 
 
 @jit
-def sample_channels(r0, c, ka, kp, rod, g, geo, q, pa, pb, restart, cq, cx, sigma_v, sigma, eps, hold,
+def sample_channels(kw, geo, q, pa, pb, restart, cq, cx, sigma_v, sigma, eps, hold,
                     fq, fx, s_held, x, xf, learn, y, Phi):
     """One sample through eq. 2, 31 and 32 (see the module notes for the arrays).
 
-    r0, c, ka, kp, rod, g : the kernel's constants (``Kernel.r0`` ... ``Kernel.g``, as
-    :data:`hydrolog.model.kernel.momentum_force_rows` takes them); q : (4,) rad; pa, pb : (4,) Pa; restart : the filters start at rest on this sample;
+    kw : the unit-mass bodies as the kernel's scalar form takes them (``Kernel.kw``,
+    :func:`hydrolog.model.scalar.fold`);
+    q : (4,) rad; pa, pb : (4,) Pa; restart : the filters start at rest on this sample;
     cq, cx : (3,) the exact first-order-hold coefficients (a, b0, b1) of the velocity filter
     (sigma_v) and of the regressor filter (sigma) for this step (``foh_coeffs``); eps, hold :
     rad/s, the Coulomb sign's smoothing and hold band (``coulomb_sign``).
@@ -69,8 +70,12 @@ def sample_channels(r0, c, ka, kp, rod, g, geo, q, pa, pb, restart, cq, cx, sigm
         for j in range(4):
             qd[j] = (q[j] - fq[0, j]) / sigma_v  # velocity: s/(sigma_v s+1)[q] = d/dt q_v
     # p_b = M_b qd and G_b - k_b of every body at the filtered angle: channels 4..43
-    momentum_force_rows(fq[0:1, 0:4].copy(), qd.reshape(1, 4), r0, c, ka, kp, rod, g,
-                        x[4:24].reshape(1, 20), x[24:44].reshape(1, 20))
+    mom = np.empty((5, OUT))
+    terms(kw, fq[0, 0:4], qd, qd, qd, WANT_MOMENTA, mom)
+    for b in range(5):
+        for i in range(4):
+            x[4 + 4 * b + i] = mom[b, O_P + i]
+            x[24 + 4 * b + i] = mom[b, O_F + i]
     for j in range(4):
         x[j] = fq[0, 4 + j]
         if restart:

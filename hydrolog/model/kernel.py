@@ -22,17 +22,18 @@ weighted by their masses, the payload (body 4) being the ``_t`` part.
 
 tests/model/test_kernel.py checks every output against the complex-step Christoffel form
 (tests/model/complex_step.py) and, through it, against Pinocchio (tests/model/test_urdf.py).
+The same closed form on floats, one state at a time, for the compiled closed loop (the plant,
+the estimator's per-sample rows, DIARC) is :mod:`hydrolog.model.scalar`, its one scalar form.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from hydrolog.compiled import HAVE_NUMBA, jit
-
+from hydrolog.compiled import HAVE_NUMBA
+from hydrolog.model import scalar
 from hydrolog.model.kinematics import LOAD, Geometry
 
 N_BODIES = 5
@@ -154,6 +155,8 @@ class Kernel:
                 self.rod[b, link[b] - 1] = 1.0
         self.dk = (self.ka - self.kp)[:, None] * self.rod  # (5, 3): (ka - kp) on the rod's elevation
         self.kpr = self.kp[:, None] * self.rod  # (5, 3): kp on the rod's elevation
+        #: the unit-mass bodies one by one as the one scalar form takes them (hydrolog.model.scalar.fold)
+        self.kw = scalar.fold(self, np.eye(N_BODIES))
 
     # ------------------------------------------------------------ shared pieces
     def _pieces(self, q):
@@ -261,8 +264,8 @@ class Kernel:
     def momentum_and_force(self, q, qd, p=None, f=None):
         """p_b = M_b qd and f_b = G_b - k_b of every body, the two parts of eq. 32's body column
         (the first differentiated, both filtered), in one compiled loop over the samples
-        (:data:`momentum_force_rows`, numpy's :meth:`momenta` without numba; tests/model/test_kernel.py
-        checks the loop against it).
+        (:func:`hydrolog.model.scalar.momentum_force_rows`, numpy's :meth:`momenta` without numba;
+        tests/model/test_scalar.py checks the loop against it).
 
         q, qd : (N, 4) rad, rad/s.  p, f : optional (N, 20) outputs (views allowed), entry
         4 b + i for body b, joint i; new arrays by default.  Returns p, f (kg m^2/s and N m per kg).
@@ -273,71 +276,12 @@ class Kernel:
         p = np.empty((N, 4 * N_BODIES)) if p is None else p
         f = np.empty((N, 4 * N_BODIES)) if f is None else f
         if HAVE_NUMBA:
-            momentum_force_rows(q, qd, self.r0, self.c, self.ka, self.kp, self.rod, self.g, p, f)
+            scalar.momentum_force_rows(self.kw, q, qd, p, f)
         else:  # the plain loops would cost ~100 us a sample: numpy's form instead
             pm, k, G = self.momenta(q, qd)
             p[:] = pm.reshape(N, -1)
             f[:] = (G - k).reshape(N, -1)
         return p, f
-
-
-def _momentum_force_rows(q, qd, r0, c, ka, kp, rod, g, p, f):
-    """:meth:`Kernel.momenta`'s closed form, sample by sample in plain loops (compiled as
-    :data:`momentum_force_rows`): p[n, 4 b + i] = (M_b qd)_i and f[n, 4 b + i] = (G_b - k_b)_i.
-
-    q, qd : (N, 4); r0 : (5,) m; c : (5, 3) m; ka, kp : (5,) m^2; rod : (5, 3) 0/1 (which
-    elevation is the body's rod); g : m/s^2; p, f : (N, 20), written.
-    """
-    N = q.shape[0]
-    nb = r0.shape[0]
-    cp = np.empty(3)
-    sp = np.empty(3)
-    phid = np.empty(3)
-    px = np.empty(3)
-    kx = np.empty(3)
-    gx = np.empty(3)
-    for n in range(N):
-        phi = 0.0
-        pd = 0.0
-        for i in range(3):  # link elevations phi = T q[1:] and their rates
-            phi += q[n, i + 1]
-            pd += qd[n, i + 1]
-            cp[i] = math.cos(phi)
-            sp[i] = math.sin(phi)
-            phid[i] = pd
-        w1 = qd[n, 0]
-        for b in range(nb):
-            r = r0[b]
-            sa = 0.0
-            for i in range(3):
-                r += cp[i] * c[b, i]
-                sa += sp[i] * rod[b, i]
-            dk = ka[b] - kp[b]
-            J1 = r * r + kp[b] + dk * sa * sa  # slew inertia
-            for i in range(3):
-                s_cos = 0.0
-                s_sin = 0.0
-                for j in range(3):
-                    s_cos += c[b, j] * ((cp[i] * cp[j] + sp[i] * sp[j]) * phid[j])
-                    s_sin += c[b, j] * ((sp[i] * cp[j] - cp[i] * sp[j]) * phid[j])
-                px[i] = c[b, i] * s_cos + kp[b] * rod[b, i] * phid[i]
-                dJ1 = -2.0 * r * c[b, i] * sp[i] + 2.0 * dk * rod[b, i] * (sp[i] * cp[i])
-                kx[i] = 0.5 * dJ1 * (w1 * w1) - phid[i] * c[b, i] * s_sin  # dT/dphi_i
-                gx[i] = g * c[b, i] * cp[i]
-            o = 4 * b  # joint space: T^T v, suffix sums over the elevations (Kernel._to_q)
-            p[n, o] = J1 * w1
-            p[n, o + 3] = px[2]
-            p[n, o + 2] = px[1] + px[2]
-            p[n, o + 1] = px[0] + p[n, o + 2]
-            k2 = kx[1] + kx[2]
-            g2 = gx[1] + gx[2]
-            f[n, o] = 0.0
-            f[n, o + 3] = gx[2] - kx[2]
-            f[n, o + 2] = g2 - k2
-            f[n, o + 1] = (gx[0] + g2) - (kx[0] + k2)
-
-
-momentum_force_rows = jit(_momentum_force_rows)
 
 
 def combine(weights, X):

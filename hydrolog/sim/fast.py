@@ -4,14 +4,13 @@ Scalar code over the four joints, compiled by numba when it is installed
 (:mod:`hydrolog.compiled`), plain Python otherwise: the same source either way.  It calls the
 model's own laws on floats: the actuator geometry (:func:`hydrolog.model.actuators.cylinder_geometry`),
 the orifice law and chamber step of eq. 4-5 (:mod:`hydrolog.model.hydraulics`) and the plant's
-friction (:func:`friction_secant`).  Its rigid body (:func:`rigid_body`) is the kernel's closed form
-(docs/kernel.md) summed over the bodies once per payload (:class:`hydrolog.sim.plant.Bodies`);
-tests/sim/test_fast.py checks it against :class:`hydrolog.model.kernel.Kernel` on random states,
-and the compiled path against plain Python.  The equations are in :mod:`hydrolog.sim.plant`.
+friction (:func:`friction_secant`), and the rigid body of the kernel's one scalar form
+(:func:`hydrolog.model.scalar.terms`, docs/kernel.md).  tests/sim/test_fast.py checks the
+compiled path against plain Python.  The equations are in :mod:`hydrolog.sim.plant`.
 
 Arrays (see :func:`pack`): ``pj`` (len(PJ), 4) per-joint parameters, rows named by :data:`PJ`;
-``ps_`` (len(PS),) scalars named by :data:`PS`; ``bodies`` (len(BD),) the summed mass properties
-(:data:`BD`); state ``x`` (21,) = q, qd, pa, pb, spool (4 each) and ps; ``diag`` (13,) named by
+``ps_`` (len(PS),) scalars named by :data:`PS`; ``kw`` the bodies with their masses as the
+kernel's scalar form takes them (:func:`hydrolog.model.scalar.fold`); state ``x`` (21,) = q, qd, pa, pb, spool (4 each) and ps; ``diag`` (13,) named by
 :data:`DIAG`; ``info`` (6,) the last substep's draw, relief and end-stop penetration.
 """
 
@@ -22,6 +21,7 @@ import numpy as np
 from hydrolog.compiled import jit
 from hydrolog.model.actuators import cylinder_geometry
 from hydrolog.model.hydraulics import P_LAMINAR, chamber_step, chamber_volumes, land_drops, orifice_flow
+from hydrolog.model.scalar import O_COL, O_J1, O_X, OUT, WANT_COLUMNS, terms
 
 #: rad/s: in ``ideal`` mode, s(qd) of the model friction is linear inside this band
 IDEAL_SIGN_BAND = 1.0e-4
@@ -34,9 +34,6 @@ PS = ("deadband", "pt", "beta", "v_st", "v_s", "k_stop", "c_stop", "pump_flow", 
 DIAG = ("max_draw", "over_demand_time", "min_ps", "max_ps", "pump_limited_time",
         "end_stop_time_1", "end_stop_time_2", "end_stop_time_3", "end_stop_time_4",
         "max_penetration_1", "max_penetration_2", "max_penetration_3", "max_penetration_4")
-#: the summed body terms: A (3x3 row-major), a (3), P (3), E (3), J0, g, then m (5), r0 (5), c (5x3), mc (5x3)
-BD_LEN = 9 + 3 + 3 + 3 + 1 + 1 + 5 + 5 + 15 + 15
-
 _J = {k: i for i, k in enumerate(PJ)}
 _S = {k: i for i, k in enumerate(PS)}
 (J_KQ, J_STROKE, J_ROT, J_PHI0, J_AB, J_AB2, J_2AB, J_LEVER, J_X0, J_LRET, J_AA, J_AB_, J_AA2, J_AB2_,
@@ -45,18 +42,11 @@ _S = {k: i for i, k in enumerate(PS)}
 
 
 def pack(p, bd):
-    """The arrays the substep takes, from PlantParams ``p`` and Bodies ``bd``: (pj, ps_, bodies)."""
+    """The arrays the substep takes, from PlantParams ``p`` and Bodies ``bd``: (pj, ps_, kw)
+    (``kw`` the bodies with their masses as the kernel's scalar form takes them: ``Bodies.kw``)."""
     pj = np.array([np.broadcast_to(np.asarray(getattr(p, k), float), (4,)) for k in PJ])
     ps_ = np.array([float(getattr(p, k)) for k in PS])
-    return np.ascontiguousarray(pj), ps_, pack_bodies(bd)
-
-
-def pack_bodies(bd):
-    """Bodies as the flat float array :func:`rigid_body` reads (layout of BD_LEN)."""
-    out = np.concatenate([np.ravel(bd.A), bd.a, bd.P, bd.E, [bd.J0, bd.g], bd.m, bd.r0,
-                          np.ravel(bd.c), np.ravel(bd.mc)]).astype(float)
-    assert out.shape == (BD_LEN,)
-    return out
+    return np.ascontiguousarray(pj), ps_, bd.kw
 
 
 def friction_secant(qd, mu, stribeck, Fc_cyl, Fs_cyl, Fv_cyl, v_s, v_st, Fc, Fv, offset):
@@ -86,74 +76,10 @@ _friction = jit(friction_secant)
 
 
 @jit
-def rigid_body(bd, q0, q1, q2, q3, w0, w1, w2, w3):
-    """M(q) and h(q, qd) = C qd + G of eq. 1 for the summed bodies ``bd`` (pack_bodies), on floats.
-
-    The kernel's closed form (hydrolog.model.kernel) in the link elevations phi = T q[1:]:
-    ``M_phi,ij = A_ij cos(phi_i - phi_j) + delta_ij P_i``, ``J1 = sum m_b r_b^2 + J0 + sum_i E_i sin^2 phi_i``,
-    ``h_phi,i = sum_j A_ij sin(phi_i - phi_j) phid_j^2 - 1/2 dJ1_i qd1^2 + g a_i cos phi_i``.
-
-    Returns J1, the pitch block T^T M_phi T (x00, x01, x02, x11, x12, x22) and h (h0..h3).
-    """
-    A00, A01, A02, A10, A11, A12, A20, A21, A22 = bd[0], bd[1], bd[2], bd[3], bd[4], bd[5], bd[6], bd[7], bd[8]
-    a0, a1, a2 = bd[9], bd[10], bd[11]
-    P0, P1, P2 = bd[12], bd[13], bd[14]
-    E0, E1, E2 = bd[15], bd[16], bd[17]
-    J0, g = bd[18], bd[19]
-    f1 = q1
-    f2 = f1 + q2
-    f3 = f2 + q3
-    v1 = w1
-    v2 = v1 + w2
-    v3 = v2 + w3
-    c1, c2, c3 = np.cos(f1), np.cos(f2), np.cos(f3)
-    s1, s2, s3 = np.sin(f1), np.sin(f2), np.sin(f3)
-    C12 = c1 * c2 + s1 * s2
-    C13 = c1 * c3 + s1 * s3
-    C23 = c2 * c3 + s2 * s3
-    S12 = s1 * c2 - c1 * s2  # sin(phi1 - phi2)
-    S13 = s1 * c3 - c1 * s3
-    S23 = s2 * c3 - c2 * s3
-    m00 = A00 + P0
-    m11 = A11 + P1
-    m22 = A22 + P2
-    m01 = A01 * C12
-    m02 = A02 * C13
-    m12 = A12 * C23
-    J1 = J0 + E0 * s1 * s1 + E1 * s2 * s2 + E2 * s3 * s3
-    t0 = 0.0
-    t1 = 0.0
-    t2 = 0.0
-    for b in range(5):
-        cb0, cb1, cb2 = bd[30 + 3 * b], bd[31 + 3 * b], bd[32 + 3 * b]
-        r = bd[25 + b] + cb0 * c1 + cb1 * c2 + cb2 * c3
-        J1 += bd[20 + b] * r * r
-        t0 += bd[45 + 3 * b] * r
-        t1 += bd[46 + 3 * b] * r
-        t2 += bd[47 + 3 * b] * r
-    d0 = -2.0 * s1 * t0 + 2.0 * s1 * c1 * E0
-    d1 = -2.0 * s2 * t1 + 2.0 * s2 * c2 * E1
-    d2 = -2.0 * s3 * t2 + 2.0 * s3 * c3 * E2
-    u0 = w0 * w0
-    w11, w22, w33 = v1 * v1, v2 * v2, v3 * v3
-    h0 = A01 * S12 * w22 + A02 * S13 * w33 - 0.5 * d0 * u0 + g * a0 * c1
-    h1 = -A10 * S12 * w11 + A12 * S23 * w33 - 0.5 * d1 * u0 + g * a1 * c2
-    h2 = -A20 * S13 * w11 - A21 * S23 * w22 - 0.5 * d2 * u0 + g * a2 * c3
-    # T^T X T: (k, l) entry = sum over i >= k, j >= l
-    x22 = m22
-    x12 = m12 + m22
-    x11 = m11 + 2.0 * m12 + m22
-    x02 = m02 + m12 + m22
-    x01 = (m01 + m02) + (m11 + m12) + (m12 + m22)
-    x00 = m00 + m11 + m22 + 2.0 * (m01 + m02 + m12)
-    return (J1, x00, x01, x02, x11, x12, x22,
-            (d0 * v1 + d1 * v2 + d2 * v3) * w0, h0 + h1 + h2, h1 + h2, h2)
-
-
-@jit
-def run_substeps(pj, ps_, bd, x, u, alpha, dt, n, diag, info):
+def run_substeps(pj, ps_, kw, x, u, alpha, dt, n, diag, info):
     """Run ``n`` linearly implicit Euler substeps of ``dt`` under the held command ``u`` (4,).
 
+    kw : the bodies with their masses, folded (:func:`hydrolog.model.scalar.fold`, one weight set);
     x : (21,) state, updated in place; alpha : (4,) the spool lag's 1 - exp(-dt/tau_v);
     diag : (13,) running diagnostics, updated (as :class:`hydrolog.sim.plant.PlantDiagnostics`);
     info : (6,) the last substep's draw (m^3/s), relief flow (m^3/s), |penetration| (4, m).
@@ -176,6 +102,8 @@ def run_substeps(pj, ps_, bd, x, u, alpha, dt, n, diag, info):
     dg = np.zeros(4)
     tau_h = np.zeros(4)
     pen = np.zeros(4)
+    rb = np.zeros((1, OUT))  # the rigid body (hydrolog.model.scalar.terms)
+    zero = np.zeros(4)
     for _ in range(n):
         touching = False
         draw = 0.0
@@ -226,8 +154,10 @@ def run_substeps(pj, ps_, bd, x, u, alpha, dt, n, diag, info):
                 draw -= Qb
                 g_draw += gb
         # the velocity step: (M + dt (S + D) + dt^2 K) qd' = M qd + dt (tau_h + tau_stop - tau0 - h)
-        J1, x00, x01, x02, x11, x12, x22, h0, h1, h2, h3 = rigid_body(
-            bd, x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7])
+        terms(kw, x[0:4], x[4:8], zero, x[4:8], WANT_COLUMNS, rb)  # M and h = C qd + G (qdd = 0)
+        J1 = rb[0, O_J1]
+        x00, x01, x02, x11, x12, x22 = rb[0, O_X], rb[0, O_X + 1], rb[0, O_X + 2], rb[0, O_X + 3], rb[0, O_X + 4], rb[0, O_X + 5]
+        h0, h1, h2, h3 = rb[0, O_COL], rb[0, O_COL + 1], rb[0, O_COL + 2], rb[0, O_COL + 3]
         qd1, qd2, qd3 = x[5], x[6], x[7]
         r0 = J1 * x[4] + dt * (tau_h[0] - tau0[0] - h0)
         r1_ = x00 * qd1 + x01 * qd2 + x02 * qd3 + dt * (tau_h[1] - tau0[1] - h1)
@@ -287,14 +217,14 @@ def run_substeps(pj, ps_, bd, x, u, alpha, dt, n, diag, info):
 
 
 @jit
-def run_sample(pj, ps_, bd, x, u_cmd, u_max, alpha, dt, n, diag, margin, info):
+def run_sample(pj, ps_, kw, x, u_cmd, u_max, alpha, dt, n, diag, margin, info):
     """One sample period of the plant: the command ``u_cmd`` (4,) saturated at ``u_max`` (4,)
     and held over :func:`run_substeps` (same arguments), then ``margin`` (4,) lowered to the
     pistons' distance from the nearer end (m, negative in contact) at the period's end."""
     u = np.empty(4)
     for i in range(4):
         u[i] = min(max(u_cmd[i], -u_max[i]), u_max[i])
-    run_substeps(pj, ps_, bd, x, u, alpha, dt, n, diag, info)
+    run_substeps(pj, ps_, kw, x, u, alpha, dt, n, diag, info)
     for i in range(4):
         _, xi = _geometry(x[i], pj[J_ROT, i], pj[J_PHI0, i], pj[J_AB, i], pj[J_AB2, i],
                           pj[J_2AB, i], pj[J_LEVER, i], pj[J_X0, i], pj[J_LRET, i])

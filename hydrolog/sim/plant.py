@@ -4,9 +4,9 @@ What the plant integrates (state ``q, qd, pa, pb, spool, ps``; SI units):
 
 - the arm (eq. 1) with the payload as a point mass that may carry its own rotational
   inertia (a sphere of radius R: 2/5 m R^2), link inertias scaled by the physical rig's
-  ``inertia_scale``.  M(q) and C(q, qd) qd + G(q) come from a closed form of the
-  kernel's closed form (hydrolog.model.kernel, docs/kernel.md) summed over the bodies
-  (:func:`rigid_body`), checked against the kernel in tests/sim/test_fast.py;
+  ``inertia_scale``.  M(q) and C(q, qd) qd + G(q) come from the kernel's one scalar form
+  (:func:`hydrolog.model.scalar.terms`, docs/kernel.md) with the bodies' masses
+  (:func:`rigid_body`), checked against the kernel in tests/model/test_scalar.py;
 - per actuator the two chamber pressures (eq. 4 per chamber:
   :func:`hydrolog.model.hydraulics.chamber_step` with the orifice flows of eq. 5,
   :func:`hydrolog.model.hydraulics.orifice_flow`), the spool as a first-order lag of the
@@ -41,7 +41,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hydrolog.model.kernel import MassProperties
+from hydrolog.model import scalar
+from hydrolog.model.kernel import Kernel, MassProperties
 from hydrolog.model.kinematics import Geometry
 from hydrolog.rig import Rig
 from hydrolog.sim import fast as fastpath
@@ -64,29 +65,19 @@ _ZERO4.setflags(write=False)
 
 @dataclass(frozen=True)
 class Bodies:
-    """Mass properties of the 5 bodies (links 1..4, payload) for a given payload mass.
+    """The 5 bodies (links 1..4, payload) for a given payload mass.
 
     m : ndarray, shape (5,), kg
-    Ia, Ip : ndarray, shape (5,), kg m^2: inertia about the link axis / perpendicular to it, at the centroid
-    r0, c : shape (5,), (5, 3), m: r_b = r0_b + sum_i c_bi cos(phi_i), z_b = h + sum_i c_bi sin(phi_i)
-    A : shape (3, 3), kg m^2: A_ij = sum_b m_b c_bi c_bj;  a : shape (3,), kg m: sum_b m_b c_bi
-    P : shape (3,): sum of Ip over the bodies on pitch link i;  E : shape (3,): sum of Ia - Ip there
-    J0 : float, kg m^2: sum_b Ip_b;  g : m/s^2;  h : m (base height)
+    kw : shape (1, len(scalar.KW)): the bodies with these masses, folded for the kernel's scalar
+        form (:func:`hydrolog.model.scalar.fold`)
+    c : shape (5, 3), m: z_b = h + sum_i c_bi sin(phi_i);  g : m/s^2;  h : m (base height)
     """
 
     m: np.ndarray
-    Ia: np.ndarray
-    Ip: np.ndarray
-    r0: np.ndarray
+    kw: np.ndarray
     c: np.ndarray
-    A: np.ndarray
-    a: np.ndarray
-    P: np.ndarray
-    E: np.ndarray
-    J0: float
     g: float
     h: float
-    mc: np.ndarray = field(repr=False)
 
 
 def make_bodies(geom: Geometry, link_masses, link_radii, inertia_scale, load_mass, payload_radius,
@@ -101,20 +92,14 @@ def make_bodies(geom: Geometry, link_masses, link_radii, inertia_scale, load_mas
     gravity : m/s^2
     """
     props = MassProperties.rods(geom, link_masses, link_radii, inertia_scale, load_mass, payload_radius)
-    m = props.m
-    Ia, Ip = m * props.ka, m * props.kp
-    r0, c, _ = geom.coeffs
-    link = geom.body_link
-    P = np.array([Ip[link == i + 1].sum() for i in range(3)])
-    E = np.array([(Ia - Ip)[link == i + 1].sum() for i in range(3)])
-    mc = m[:, None] * c
-    return Bodies(m=m, Ia=Ia, Ip=Ip, r0=np.asarray(r0, float), c=c, A=c.T @ mc, a=mc.sum(0), P=P,
-                  E=E, J0=float(Ip.sum()), g=float(gravity), h=float(geom.base_height), mc=mc)
+    kern = Kernel(geom, gravity, props.ka, props.kp)
+    return Bodies(m=props.m, kw=scalar.fold(kern, props.m), c=kern.c, g=float(gravity),
+                  h=float(geom.base_height))
 
 
 def rigid_body(bd: Bodies, q, qd):
     """M(q) and h(q, qd) = C(q, qd) qd + G(q) of eq. 1 for the bodies ``bd``, from the
-    substep's own :func:`hydrolog.sim.fast.rigid_body`.
+    substep's own :func:`hydrolog.model.scalar.terms`.
 
     Parameters
     ----------
@@ -124,12 +109,14 @@ def rigid_body(bd: Bodies, q, qd):
     -------
     M : ndarray, shape (4, 4), kg m^2;  h : ndarray, shape (4,), N m
     """
-    J1, x00, x01, x02, x11, x12, x22, h0, h1, h2, h3 = fastpath.rigid_body(
-        fastpath.pack_bodies(bd), *(float(v) for v in q), *(float(v) for v in qd))
+    qd = np.asarray(qd, float)
+    out = scalar.output()
+    scalar.terms(bd.kw, np.asarray(q, float), qd, np.zeros(4), qd, scalar.WANT_COLUMNS, out)
+    x00, x01, x02, x11, x12, x22 = out[0, scalar.O_X:scalar.O_X + 6]
     M = np.zeros((4, 4))
-    M[0, 0] = J1
+    M[0, 0] = out[0, scalar.O_J1]
     M[1:, 1:] = [[x00, x01, x02], [x01, x11, x12], [x02, x12, x22]]
-    return M, np.array([h0, h1, h2, h3])
+    return M, out[0, scalar.O_COL:scalar.O_COL + 4].copy()
 
 
 def mechanical_energy(bd: Bodies, q, qd) -> float:
@@ -285,11 +272,11 @@ def plant_step(p: PlantParams, bd: Bodies, s: PlantState, u, dt: float):
     -------
     PlantState at ``s.t + dt``, StepInfo
     """
-    pj, ps_, bvec = fastpath.pack(p, bd)
+    pj, ps_, kw = fastpath.pack(p, bd)
     x = _state_vector(s)
     diag = _diag_vector(PlantDiagnostics())
     info = np.zeros(6)
-    fastpath.run_substeps(pj, ps_, bvec, x, np.asarray(u, float), _alpha(p, dt), float(dt), 1, diag, info)
+    fastpath.run_substeps(pj, ps_, kw, x, np.asarray(u, float), _alpha(p, dt), float(dt), 1, diag, info)
     pen = info[2:].copy()
     return (_state_of(x, s.t + dt),
             StepInfo(draw=float(info[0]), relief=float(info[1]), penetration=pen if pen.any() else _ZERO4))
@@ -420,7 +407,7 @@ class Plant:
         if float(load_mass) != self._load_mass:
             self._load_mass = float(load_mass)
             self.bodies = self._bodies(self._load_mass)
-            self._packed = self._packed[:2] + (fastpath.pack_bodies(self.bodies),)
+            self._packed = self._packed[:2] + (self.bodies.kw,)
 
     # the substep's flat arrays are the truth (the state vector ``_x`` at time ``_t``, the
     # running diagnostics ``_dv``); ``state`` and ``diag`` are built from them when read
@@ -460,9 +447,9 @@ class Plant:
         h = dt / n
         if self._alpha_dt != h:
             self._alpha, self._alpha_dt = _alpha(self.params, h), h
-        pj, ps_, bvec = self._packed
+        pj, ps_, kw = self._packed
         d = self._diag
-        fastpath.run_sample(pj, ps_, bvec, self._x, np.asarray(u, float), self.params.u_max, self._alpha, h, n,
+        fastpath.run_sample(pj, ps_, kw, self._x, np.asarray(u, float), self.params.u_max, self._alpha, h, n,
                             self._dv, d.min_stop_margin, self._info)
         self._t = self._t + n * h
         self._state = None

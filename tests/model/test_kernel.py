@@ -64,25 +64,3 @@ def test_theta_layout_names_the_groups(rig):
     np.testing.assert_array_equal(th[THETA.viscous], rig.arm.viscous)
     np.testing.assert_array_equal(th[THETA.link_masses], rig.arm.masses)
     assert THETA.indices("Fv") == list(range(9, 13))
-
-
-@settings(max_examples=20, deadline=None)
-@given(s=st.floats(0.5, 1.5), R=st.floats(0.0, 0.3), seed=st.integers(0, 2**16))
-def test_momentum_and_force_loop_equals_momenta(rig, s, R, seed):
-    """The estimator's compiled loop (and its plain source) against the kernel's numpy form on
-    random states: p_b = M_b qd and G_b - k_b."""
-    from hydrolog.model import kernel as K
-
-    arm = rig.arm
-    props = MassProperties.rods(arm.geom, arm.masses, arm.radii, inertia_scale=s, payload_radius=R)
-    kern = Kernel(arm.geom, arm.g, props.ka, props.kp)
-    rng = np.random.default_rng(seed)
-    q, qd = rng.uniform(-2.5, 2.5, (2, 9, 4))
-    p, k, G = kern.momenta(q, qd)
-    pc, fc = kern.momentum_and_force(q, qd)
-    np.testing.assert_allclose(pc, p.reshape(9, 20), rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(fc, (G - k).reshape(9, 20), rtol=1e-12, atol=1e-12)
-    pp, fp = np.empty((9, 20)), np.empty((9, 20))
-    K._momentum_force_rows(q, qd, kern.r0, kern.c, kern.ka, kern.kp, kern.rod, kern.g, pp, fp)
-    np.testing.assert_allclose(pp, pc, rtol=1e-13, atol=1e-13)
-    np.testing.assert_allclose(fp, fc, rtol=1e-13, atol=1e-13)

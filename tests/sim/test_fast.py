@@ -1,44 +1,18 @@
-"""The plant's one substep (hydrolog.sim.fast): its rigid body equals the dynamics kernel, and
-the compiled path (numba) gives the same numbers as the same source run as plain Python."""
+"""The plant's one substep (hydrolog.sim.fast): its actuator geometry is the model's, and the
+compiled path (numba) gives the same numbers as the same source run as plain Python.  (Its rigid
+body, the kernel's one scalar form, is checked in tests/model/test_scalar.py.)"""
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
 from hydrolog.compiled import HAVE_NUMBA
-from hydrolog.model.kernel import Kernel, MassProperties, combine
 from hydrolog.sim import fast
 from hydrolog.sim.perturb import perturb_rig
 from hydrolog.sim.plant import Plant
 
-vec = lambda lo, hi: st.lists(st.floats(lo, hi), min_size=4, max_size=4).map(np.array)  # noqa: E731
-
-
 @pytest.fixture(scope="module")
 def plant(rig):
     return Plant(perturb_rig(rig, 5), load_mass=3.0, payload_radius=0.04)
-
-
-@settings(max_examples=80, deadline=None)
-@given(q=vec(-2.0, 2.0), qd=vec(-2.0, 2.0))
-def test_substep_rigid_body_equals_the_kernel(plant, q, qd):
-    """M(q) and C(q, qd) qd + G(q) of the substep against the batched kernel with the same
-    per-body mass properties (perturbed inertias, a spherical payload)."""
-    rig = plant.rig
-    props = MassProperties.rods(rig.arm.geom, [j.link.mass for j in rig.joints],
-                                [j.link.radius for j in rig.joints], plant.physical.inertia_scale,
-                                3.0, 0.04)
-    kern = Kernel(rig.arm.geom, rig.gravity, props.ka, props.kp)
-    M_b, _, _ = kern.matrices(q, qd)
-    M = combine(props.m, M_b)[0]
-    h = combine(props.m, kern.columns(q, qd, np.zeros(4)))[0]
-    J1, x00, x01, x02, x11, x12, x22, *hh = fast.rigid_body(fast.pack_bodies(plant.bodies), *q, *qd)
-    np.testing.assert_allclose(J1, M[0, 0], rtol=1e-13)
-    np.testing.assert_allclose([[x00, x01, x02], [x01, x11, x12], [x02, x12, x22]], M[1:, 1:],
-                               rtol=1e-12, atol=1e-13)
-    np.testing.assert_allclose(M[0, 1:], 0.0, atol=1e-13)  # the slew joint decouples
-    np.testing.assert_allclose(hh, h, rtol=1e-11, atol=1e-11)
 
 
 def test_friction_and_geometry_are_the_models(rig, plant):
