@@ -197,6 +197,14 @@ class RigEmulator:
             frames.insert(0, can.Message(is_error_frame=True, arbitration_id=0, data=b""))
         return frames, False
 
+    def _poll_command(self):
+        """The first valve command already queued on the bus (decoded, V), or None; never waits."""
+        while (msg := self.bus.recv(timeout=0.0)) is not None:
+            if not msg.is_error_frame and self.codec.is_command(msg.arbitration_id):
+                self.commands += 1
+                return self.codec.decode_command(bytes(msg.data))
+        return None
+
     def _wait_command(self, deadline: float, stop, resend=None):
         """The last valve command received before ``deadline`` (wall s), or None.
 
@@ -212,12 +220,10 @@ class RigEmulator:
             if stop is not None and stop.is_set():
                 # asked to stop: still apply what is already queued (the live side's last frame,
                 # 0 V after a fault, was sent before it returned)
-                while (msg := self.bus.recv(timeout=0.0)) is not None:
-                    if not msg.is_error_frame and self.codec.is_command(msg.arbitration_id):
-                        u = self.codec.decode_command(bytes(msg.data))
-                        self.commands += 1
-                        if self.lockstep:
-                            break
+                if self.lockstep:
+                    return self._poll_command()
+                while (got := self._poll_command()) is not None:
+                    u = got
                 return u
             if left <= 0:
                 return u
@@ -234,82 +240,144 @@ class RigEmulator:
             if self.lockstep:
                 return u
 
-    # ------------------------------------------------------------------ run
+    # ------------------------------------------------------------------ one period
     def warm_up(self) -> None:
         """Step a copy of the plant once: its compiled substep is loaded from numba's cache (or
         compiled, on the first run after an install) before any clock runs."""
         copy.deepcopy(self.plant).step(np.zeros(self.n), self.period)
 
+    def _start(self, duration: float) -> None:
+        """A run's state: the noise stream, the record, the command held (0 V), the counters."""
+        # the simulator's noise stream for this seed (hydrolog.sim.simulate draws from [seed, 1])
+        self._rng = None if self.seed is None else np.random.default_rng([int(self.seed), 1])
+        self._K = int(round(duration / self.period))
+        self._record = ([], [], [], [])  # t, u, m_true, q per period
+        self._u = np.zeros(self.n)
+        self.commands = 0
+        self._sent = 0
+        self._late = 0
+        self._reason = "done"
+        self._partner_silent = False  # lock-step ended because the live side stopped commanding
+        self._silent = False
+        self._k = 0
+        self.warm_up()
+        self._wall0 = self.clock()
+
+    def _send_period(self, k: int) -> list:
+        """Period k's sensor frames (load, measurement, reference; faults applied), sent on the
+        bus; sets ``_silent`` when the rig has fallen silent.  Returns the frames sent."""
+        T = self.period
+        if k % _REF_CHUNK == 0:  # reference and payload of the next periods at once (same numbers)
+            tk = np.arange(k, min(k + _REF_CHUNK, self._K)) * T
+            self._refs = self.trajectory.evaluate(tk)[0]
+            self._masses = np.asarray(self.load.mass_at(tk), float)
+        self.plant.set_load(float(self._masses[k % _REF_CHUNK]))
+        meas = self.plant.measure(self._rng)
+        frames, self._silent = self._frames(sensor_values(meas, self._refs[k % _REF_CHUNK], self.n), k * T)
+        for f in frames:
+            self.bus.send(f)
+            self._sent += 1
+        return frames
+
+    def _keep(self, k: int) -> None:
+        """Period k's record: the command held over [t, t + T), the payload, the true angles."""
+        t, u, m, q = self._record
+        t.append(k * self.period), u.append(self._u.copy()), m.append(self.plant.load_mass)
+        q.append(self.plant.state.q.copy())
+
+    def _apply(self, u) -> None:
+        """Hold ``u`` over the current period: record it, step the plant, go to the next period."""
+        self._u = u
+        self._keep(self._k)
+        self.plant.step(u, self.period)
+        self._k += 1
+
+    def _result(self) -> EmulatorResult:
+        wall = self.clock() - self._wall0
+        n = self.n
+        ts, us, ms, qs = self._record
+        sim_s = len(ts) * self.period
+        stats = {"periods": len(ts), "frames_sent": self._sent, "commands_received": self.commands,
+                 "stop_reason": self._reason, "wall_s": wall,
+                 "realtime_factor": sim_s / wall if wall > 0 else None, "late_periods": self._late,
+                 "lockstep": self.lockstep, "partner_silent": self._partner_silent}
+        return EmulatorResult(t=np.array(ts), u=np.array(us).reshape(-1, n), m_true=np.array(ms),
+                              q=np.array(qs).reshape(-1, n), stats=stats)
+
+    # ------------------------------------------------------------------ run in its own thread
     def run(self, duration: float, stop=None) -> EmulatorResult:
         """Emulate ``duration`` s (or until ``stop`` is set / no command in lock-step)."""
-        # the simulator's noise stream for this seed (hydrolog.sim.simulate draws from [seed, 1])
-        rng = None if self.seed is None else np.random.default_rng([int(self.seed), 1])
         T = self.period
-        K = int(round(duration / T))
-        ts, us, ms, qs = [], [], [], []
-        u = np.zeros(self.n)
-        self.commands = 0
-        sent = 0
-        late = 0
-        reason = "done"
-        partner_silent = False  # lock-step ended because the live side stopped commanding
-        self.warm_up()
-        wall0 = self.clock()
+        self._start(duration)
+        wall0 = self._wall0
         self.ready.set()
-        for k in range(K):
+        for k in range(self._K):
             if stop is not None and stop.is_set():
-                reason = "stopped"
+                self._reason = "stopped"
                 break
-            t = k * T
             if not self.lockstep:
                 ahead = wall0 + k * T - self.clock()
                 if ahead > 0:
                     time.sleep(ahead)
                 elif ahead < -0.5 * T:
-                    late += 1
-            if k % _REF_CHUNK == 0:  # reference and payload of the next periods at once (same numbers)
-                tk = np.arange(k, min(k + _REF_CHUNK, K)) * T
-                refs = self.trajectory.evaluate(tk)[0]
-                masses = np.asarray(self.load.mass_at(tk), float)
-            self.plant.set_load(float(masses[k % _REF_CHUNK]))
-            meas = self.plant.measure(rng)
-            qref = refs[k % _REF_CHUNK]
-            frames, silent = self._frames(sensor_values(meas, qref, self.n), t)
-            for f in frames:
-                self.bus.send(f)
-                sent += 1
+                    self._late += 1
+            frames = self._send_period(k)
             wait = self.startup_timeout if self.commands == 0 else self.command_timeout
             deadline = self.clock() + (wait if self.lockstep else max(0.0, wall0 + (k + 1) * T - self.clock()))
-            def keep():  # the period's record: the command held over [t, t + T)
-                ts.append(t), us.append(u.copy()), ms.append(self.plant.load_mass)
-                qs.append(self.plant.state.q.copy())
-
-            if silent:
+            if self._silent:
                 # a silent rig stops talking; it still applies what it hears, then ends
                 got = self._wait_command(self.clock() + self.command_timeout, stop)
                 if got is not None:
-                    u = got
-                reason = "silent (fault injected)"
-                keep()
+                    self._u = got
+                self._reason = "silent (fault injected)"
+                self._keep(k)
                 break
             got = self._wait_command(deadline, stop,
                                      resend=frames if self.lockstep and self.commands == 0 else None)
             if got is None and self.lockstep:
-                partner_silent = not (stop is not None and stop.is_set())
-                reason = f"no valve command within {wait:g} s" if partner_silent else "stopped"
-                keep()
+                self._partner_silent = not (stop is not None and stop.is_set())
+                self._reason = f"no valve command within {wait:g} s" if self._partner_silent else "stopped"
+                self._keep(k)
                 break
-            if got is not None:
-                u = got
-            keep()
-            self.plant.step(u, T)
-        wall = self.clock() - wall0
-        n = self.n
-        t_arr = np.array(ts)
-        sim_s = len(ts) * T
-        stats = {"periods": len(ts), "frames_sent": sent, "commands_received": self.commands,
-                 "stop_reason": reason, "wall_s": wall,
-                 "realtime_factor": sim_s / wall if wall > 0 else None, "late_periods": late,
-                 "lockstep": self.lockstep, "partner_silent": partner_silent}
-        return EmulatorResult(t=t_arr, u=np.array(us).reshape(-1, n), m_true=np.array(ms),
-                              q=np.array(qs).reshape(-1, n), stats=stats)
+            self._apply(self._u if got is None else got)
+        return self._result()
+
+    # ------------------------------------------------------------------ lock-step in the caller's thread
+    def begin(self, duration: float) -> None:
+        """Lock-step driven from the live loop's own thread (:meth:`advance`, :meth:`end`):
+        the run's state, and period 0's frames on the bus."""
+        self.lockstep = True
+        self._start(duration)
+        if self._K > 0:
+            self._send_period(0)
+
+    def advance(self) -> bool:
+        """Apply the valve command already on the bus, if one is, and send the next period's
+        frames: True when the emulator moved on a period.  Never waits."""
+        if self._silent or self._k >= self._K:
+            return False
+        u = self._poll_command()
+        if u is None:
+            return False
+        self._apply(u)
+        if self._k < self._K:
+            self._send_period(self._k)
+        return True
+
+    def end(self) -> EmulatorResult:
+        """The live side stopped: apply a command still queued (the last one, or 0 V after a
+        fault, went out before the loop returned), as :meth:`run` does when asked to stop."""
+        if self._k < self._K:
+            u = self._poll_command()
+            if self._silent:
+                if u is not None:
+                    self._u = u
+                self._keep(self._k)
+                self._reason = "silent (fault injected)"
+            elif u is not None:
+                self._apply(u)
+                self._reason = "done" if self._k >= self._K else "stopped"
+            else:
+                self._keep(self._k)
+                self._reason = "stopped"
+        return self._result()

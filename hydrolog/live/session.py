@@ -1,8 +1,10 @@
 """Putting live mode together: open a python-can bus, build the codec, run the loop.
 
 :func:`run_live` is what ``hydrolog live --can`` calls; :func:`run_emulated` runs live mode
-against the rig emulator in one process on python-can's virtual bus (the emulator in a
-thread), in lock-step, so a scenario runs faster than real time.
+against the rig emulator in one process on python-can's virtual bus, in lock-step, so a
+scenario runs faster than real time.  In lock-step the emulator runs in the loop's own thread
+(:class:`LockstepBus`: a period is stepped when the loop has answered it), so no period waits
+for a thread hand-off; in real time (observe-only) it runs in a thread of its own.
 """
 
 from __future__ import annotations
@@ -60,6 +62,48 @@ def make_codec(rig, config: LiveConfig, dbc=None, channel_map=None) -> CanCodec:
         if dbc is None and cmap.dbc:
             dbc = cmap.dbc_path()
     return CanCodec.from_dbc(dbc_path(dbc or config.dbc), n=rig.n, channel_map=cmap)
+
+
+class LockstepBus:
+    """The live side's python-can bus with the lock-step emulator behind it, in one thread.
+
+    Every frame still goes through python-can: the loop sends on and receives from ``bus`` (its
+    own connection to the virtual channel), the emulator talks on its own connection.  When the
+    loop asks for a frame and none is queued, the emulator applies the command the loop has
+    sent and puts the next period's frames on the channel (:meth:`RigEmulator.advance`); only
+    when the emulator has nothing to give (a silent rig, the run's end) does the receive wait,
+    for the loop's watchdog budget.  An exception raised by the emulator stops the loop as
+    Ctrl-C does (valves to 0 V) and is kept in ``error`` for the caller to report.
+
+    Parameters
+    ----------
+    bus : can.BusABC, the live side's bus
+    emulator : RigEmulator, after :meth:`RigEmulator.begin`
+    """
+
+    def __init__(self, bus, emulator: RigEmulator):
+        self.bus = bus
+        self.emulator = emulator
+        self.error: BaseException | None = None
+
+    def send(self, msg, timeout=None) -> None:
+        self.bus.send(msg, timeout)
+
+    def recv(self, timeout=None):
+        msg = self.bus.recv(timeout=0.0)
+        if msg is not None:
+            return msg
+        try:
+            moved = self.emulator.advance()
+        except Exception as err:  # reported by run_emulated, as a thread's failure is
+            self.error = err
+            raise StopRequested(f"rig emulator failed: {err}") from err
+        if moved:
+            msg = self.bus.recv(timeout=0.0)
+        return msg if msg is not None else self.bus.recv(timeout=timeout)
+
+    def shutdown(self) -> None:
+        self.bus.shutdown()
 
 
 def run_live(bus, codec: CanCodec, rig, controller, config: LiveConfig, *, observe_only=False,
@@ -136,13 +180,41 @@ def run_emulated(rig, scenario, controller, config: LiveConfig, codec: CanCodec,
     own_bus = live_bus is None
     bus = open_bus("virtual", channel) if own_bus else live_bus
     emu_bus = open_bus("virtual", channel)
-    stop = threading.Event()
     emu = RigEmulator.from_scenario(emu_bus, codec, plant_rig or rig, scenario, load_mass=load_mass,
                                     load_schedule=load_schedule, rig_seed=rig_seed, seed=seed,
                                     ideal=ideal, lockstep=lockstep,
                                     command_timeout=config.emulator.command_timeout, faults=faults)
-    emu.warm_up()  # in this thread, before the emulator's clock and the loop's watchdog run
+    # build the loop (controller, estimator; compiled code loaded) before the emulator starts its clock
+    loop_bus = bus
+    if lockstep:
+        loop_bus = LockstepBus(bus, emu)
+    loop = LiveLoop(loop_bus, codec, rig, controller, config, observe_only=observe_only, lockstep=lockstep)
+    n_samples = int(round(duration / rig.sample_time))
     box: dict[str, Any] = {}
+    try:
+        if lockstep:
+            emu.begin(duration)
+            live = loop.run(max_samples=n_samples, on_status=on_status)
+            if loop_bus.error is None:
+                box["result"] = emu.end()
+            else:
+                box["error"] = loop_bus.error
+        else:
+            live = _run_with_emulator_thread(loop, emu, duration, n_samples, config, box, on_status)
+    finally:
+        emu_bus.shutdown()
+        if own_bus:
+            bus.shutdown()
+    if "error" in box:
+        raise LiveError(f"rig emulator failed: {box['error']}") from box["error"]
+    return EmulatedRun(live=live, emulator=box.get("result"), channel=channel)
+
+
+def _run_with_emulator_thread(loop: LiveLoop, emu: RigEmulator, duration, n_samples, config, box, on_status):
+    """The real-time emulator in a thread of its own while ``loop`` runs here; its result (or
+    its error) goes into ``box``."""
+    stop = threading.Event()
+    emu.warm_up()  # in this thread, before the emulator's clock and the loop's watchdog run
 
     def emulate():
         try:
@@ -151,20 +223,11 @@ def run_emulated(rig, scenario, controller, config: LiveConfig, codec: CanCodec,
             box["error"] = err
             emu.ready.set()
 
-    # build the loop (controller, estimator) before the emulator starts its clock
-    loop = LiveLoop(bus, codec, rig, controller, config, observe_only=observe_only, lockstep=lockstep)
     th = threading.Thread(target=emulate, name="hydrolog-rig-emulator", daemon=True)
     th.start()
     emu.ready.wait(10.0)
     try:
-        n_samples = int(round(duration / rig.sample_time))
-        live = loop.run(max_samples=n_samples, on_status=on_status)
+        return loop.run(max_samples=n_samples, on_status=on_status)
     finally:
         stop.set()
         th.join(timeout=config.emulator.command_timeout + 5.0)
-        emu_bus.shutdown()
-        if own_bus:
-            bus.shutdown()
-    if "error" in box:
-        raise LiveError(f"rig emulator failed: {box['error']}") from box["error"]
-    return EmulatedRun(live=live, emulator=box.get("result"), channel=channel)

@@ -55,3 +55,59 @@ def test_scenario_leaving_the_joint_range_is_refused(rig, codec):
                                             "move_time": 0.5, "dwell": 0.2}}, "bad.toml")
     with pytest.raises(ConfigError, match="leaves joint j1's range"):
         RigEmulator.from_scenario(None, codec, rig, sc)
+
+
+def test_lockstep_in_the_loops_thread_equals_the_emulator_in_its_own_thread(rig, codec, live_config, channel):
+    """run_emulated steps the lock-step emulator from the loop's receive (one thread); a
+    RigEmulator.run in a thread of its own, against the same loop, gives the same record to
+    the bit (the pacing changes, the periods do not)."""
+    import threading
+
+    from hydrolog.live.loop import LiveLoop
+    from hydrolog.live.session import open_bus
+    from hydrolog.live.emulator import RigEmulator
+
+    sc = short_scenario(1.0)
+    one = run_emulated(rig, sc, make_controller("diarc", rig), live_config, codec)
+    live_bus, emu_bus = open_bus("virtual", channel), open_bus("virtual", channel)
+    try:
+        emu = RigEmulator.from_scenario(emu_bus, codec, rig, sc, lockstep=True)
+        loop = LiveLoop(live_bus, codec, rig, make_controller("diarc", rig), live_config, lockstep=True)
+        box = {}
+        th = threading.Thread(target=lambda: box.setdefault("emu", emu.run(1.0)), daemon=True)
+        th.start()
+        emu.ready.wait(10.0)
+        two = loop.run(max_samples=40)
+        th.join(10.0)
+    finally:
+        live_bus.shutdown(), emu_bus.shutdown()
+    keep = [c for c in one.live.columns if c != "loop_ms"]
+    a, b = one.live.to_frame()[keep].to_numpy(), two.to_frame()[keep].to_numpy()
+    np.testing.assert_array_equal(a, b)
+    for name in ("t", "u", "m_true", "q"):
+        np.testing.assert_array_equal(getattr(one.emulator, name), getattr(box["emu"], name))
+    assert one.emulator.stats["stop_reason"] == box["emu"].stats["stop_reason"] == "done"
+    assert one.emulator.stats["commands_received"] == 40
+
+
+def test_emulator_failure_in_the_loops_thread_zeroes_the_valves_and_is_named(rig, codec, live_config, channel,
+                                                                            listener_factory, monkeypatch):
+    from hydrolog.errors import LiveError
+    from hydrolog.live.emulator import RigEmulator
+
+    calls = {"n": 0}
+    step = RigEmulator._apply
+
+    def failing(self, u):
+        calls["n"] += 1
+        if calls["n"] > 5:
+            raise FloatingPointError("plant diverged")
+        step(self, u)
+
+    monkeypatch.setattr(RigEmulator, "_apply", failing)
+    lst = listener_factory(channel)
+    with pytest.raises(LiveError, match="rig emulator failed: plant diverged"):
+        run_emulated(rig, short_scenario(1.0), make_controller("pid", rig), live_config, codec, channel=channel)
+    frames = [m for m in lst.close() if codec.is_command(m.arbitration_id)]
+    np.testing.assert_array_equal(codec.decode_command(bytes(frames[-1].data)), np.zeros(4))
+    assert len(frames) == 7  # six answered periods, then 0 V
