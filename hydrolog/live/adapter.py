@@ -24,6 +24,7 @@ import numpy as np
 from hydrolog.errors import ConfigError, LiveError
 from hydrolog.io.canmap import Route, load_dbc, routes_from_dbc, routes_from_map  # noqa: F401 - the one resolver
 from hydrolog.io.channelmap import channel_kind
+from hydrolog.live.frames import FrameLayout
 from hydrolog.step import Sample
 
 SENSOR_KINDS = ("q", "pa", "pb", "ps", "qref")
@@ -89,6 +90,12 @@ class CanCodec:
             if rs and all(channel_kind(r.channel) == "qref" for r in rs))
         self._id_routes = {db.get_message_by_name(m).frame_id: (db.get_message_by_name(m), rs)
                            for m, rs in self._by_message.items()}
+        # the per-frame fast path (hydrolog.live.frames; None: cantools itself) and, per frame
+        # id, where each route's signal sits in the layout's values
+        self._layouts = {fid: FrameLayout.of(msg) for fid, (msg, _) in self._id_routes.items()}
+        self._fast_routes = {fid: [(r, lay.names.index(r.signal)) for r in self._id_routes[fid][1]]
+                             for fid, lay in self._layouts.items() if lay is not None}
+        self._command_layout = self._layouts.get(self.command.frame_id)
         # per sensor frame (by id): the message, its signals at 0 and its routes with their DBC
         # range (lo, hi), for encode_sensors
         self._sensor_plan = []
@@ -130,6 +137,11 @@ class CanCodec:
         if len(data) != msg.length:
             raise FrameError(f"frame {msg.name} (0x{frame_id:X}) has {len(data)} bytes, "
                              f"the DBC says {msg.length}")
+        layout = self._layouts[frame_id]
+        if layout is not None:
+            values = layout.decode(data)
+            return {r.channel: (r.to_si(float(values[i])) if isinstance(values[i], (int, float))
+                                else float("nan")) for r, i in self._fast_routes[frame_id]}
         try:
             raw = msg.decode(bytes(data), decode_choices=True, scaling=True)
         except Exception as err:  # cantools.database.errors.DecodeError and friends
@@ -144,6 +156,11 @@ class CanCodec:
         values = {s.name: 0.0 for s in self.command.signals}
         for r, ui in zip(self._u_routes, np.asarray(u, float)):
             values[r.signal] = r.from_si(float(ui))
+        lay = self._command_layout
+        if lay is not None:
+            data = lay.encode([values[name] for name in lay.names], strict=True)
+            if data is not None:
+                return data
         try:
             return self.command.encode(values, scaling=True, padding=True, strict=True)
         except Exception as err:  # cantools EncodeError: value outside the DBC's range
@@ -165,7 +182,9 @@ class CanCodec:
             for r, lo, hi in plan:
                 if r.channel in values:
                     d[r.signal] = min(max(r.from_si(float(values[r.channel])), lo), hi)
-            out.append((fid, msg.encode(d, scaling=True, padding=True, strict=False)))
+            lay = self._layouts[fid]
+            data = None if lay is None else lay.encode([d[name] for name in lay.names], strict=False)
+            out.append((fid, msg.encode(d, scaling=True, padding=True, strict=False) if data is None else data))
         return out
 
     def message_name(self, frame_id: int) -> str:
