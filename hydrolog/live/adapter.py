@@ -16,9 +16,11 @@ recorded live log replays to the same commands.
 
 from __future__ import annotations
 
+import copy
 from pathlib import Path
 from typing import Iterable, Mapping
 
+import can
 import numpy as np
 
 from hydrolog.errors import ConfigError, LiveError
@@ -30,16 +32,28 @@ from hydrolog.step import Sample
 SENSOR_KINDS = ("q", "pa", "pb", "ps", "qref")
 
 
-class FrameData(bytearray):
-    """A frame's payload for ``can.Message(data=...)``: the same bytes, with a deep copy that
-    is a plain copy.  python-can's virtual bus deep-copies every message it delivers, and the
-    generic deep copy of a bytearray costs more than encoding the frame; a python-can Message
-    keeps a bytearray it is given as it is, so the faster copy travels with it."""
+class FrameMessage(can.Message):
+    """A python-can Message whose deep copy is python-can's own ``Message.__deepcopy__`` without
+    its two nested generic deep copies: the payload copied as a bytearray, the channel kept when
+    it is None, a str or an int (immutable; anything else is deep-copied as python-can does).
+    python-can's virtual bus deep-copies every message once per receiver, and the generic deep
+    copy of the payload and the channel cost more than encoding the frame."""
 
     __slots__ = ()
 
     def __deepcopy__(self, memo):
-        return FrameData(self)
+        ch = self.channel
+        return can.Message(timestamp=self.timestamp, arbitration_id=self.arbitration_id,
+                           is_extended_id=self.is_extended_id, is_remote_frame=self.is_remote_frame,
+                           is_error_frame=self.is_error_frame,
+                           channel=ch if ch is None or type(ch) in (str, int) else copy.deepcopy(ch, memo),
+                           dlc=self.dlc, data=bytearray(self.data), is_fd=self.is_fd, is_rx=self.is_rx,
+                           bitrate_switch=self.bitrate_switch, error_state_indicator=self.error_state_indicator)
+
+
+def frame_message(frame_id: int, data, extended: bool) -> FrameMessage:
+    """The data frame ``frame_id`` (29-bit id when ``extended``) carrying ``data``."""
+    return FrameMessage(arbitration_id=frame_id, data=bytearray(data), is_extended_id=extended)
 
 
 class FrameError(LiveError):

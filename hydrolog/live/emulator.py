@@ -35,7 +35,7 @@ import numpy as np
 import pandas as pd
 
 from hydrolog.errors import ConfigError
-from hydrolog.live.adapter import CanCodec, FrameData, channel_kind
+from hydrolog.live.adapter import CanCodec, channel_kind, frame_message
 from hydrolog.trace import block_columns
 
 FAULT_KINDS = ("silence", "bad_length", "angle_range", "error_frame")
@@ -188,7 +188,7 @@ class RigEmulator:
             # one Message per frame id, its payload rewritten each period: the bus sends copies
             msg = self._messages.get(fid)
             if msg is None or len(msg.data) != len(data):
-                msg = can.Message(arbitration_id=fid, data=FrameData(data), is_extended_id=fid > 0x7FF)
+                msg = frame_message(fid, data, extended=fid > 0x7FF)
                 self._messages[fid] = msg
             else:
                 msg.data[:] = data

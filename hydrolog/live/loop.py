@@ -34,7 +34,7 @@ import pandas as pd
 from hydrolog.errors import LiveError
 from hydrolog.estimation import PayloadEstimator
 from hydrolog.io.log import Log, LogMeta
-from hydrolog.live.adapter import CanCodec, FrameData, SampleAssembler
+from hydrolog.live.adapter import CanCodec, SampleAssembler, frame_message
 from hydrolog.live.safety import Safety
 from hydrolog.live.watchdog import Watchdog
 from hydrolog.step import Estimator, Sample
@@ -179,11 +179,9 @@ class LiveLoop:
     # ------------------------------------------------------------------ bus helpers
     def _send(self, u) -> np.ndarray:
         """Encode and send ``u``; returns what the valve receives (decoded back)."""
-        import can
-
+        cmd = self.codec.command
         data = self.codec.encode_command(u)
-        self.bus.send(can.Message(arbitration_id=self.codec.command.frame_id, data=FrameData(data),
-                                  is_extended_id=self.codec.command.is_extended_frame))
+        self.bus.send(frame_message(cmd.frame_id, data, extended=cmd.is_extended_frame))
         self.frames_sent += 1
         return self.codec.decode_command(data)
 

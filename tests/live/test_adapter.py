@@ -201,3 +201,23 @@ def test_frame_order_within_a_period_does_not_matter(codec, rig, seed, data):
         for fld in ("q", "pa", "pb", "qref"):
             np.testing.assert_array_equal(getattr(a[-1], fld), getattr(b[-1], fld))
         assert a[-1].t == b[-1].t and a[-1].ps == b[-1].ps
+
+
+@pytest.mark.parametrize("channel", [None, "vcan0", 3, ("a", ["b"])])
+def test_frame_message_deep_copy_is_python_cans(channel):
+    """The lean deep copy gives what python-can's Message.__deepcopy__ gives, and shares nothing."""
+    import copy
+
+    import can
+
+    from hydrolog.live.adapter import frame_message
+
+    fm = frame_message(0x1ABCDE, b"\x01\x02\x03", extended=True)
+    fm.timestamp, fm.channel, fm.is_rx = 12.5, channel, False
+    ref = can.Message(timestamp=12.5, arbitration_id=0x1ABCDE, data=b"\x01\x02\x03", is_extended_id=True,
+                      channel=channel, is_rx=False)
+    got, want = copy.deepcopy(fm), copy.deepcopy(ref)
+    assert got.equals(want, timestamp_delta=0.0) and got.channel == want.channel
+    assert got.data is not fm.data and type(got.data) is bytearray
+    if isinstance(channel, tuple):
+        assert got.channel is not fm.channel and got.channel[1] is not fm.channel[1]
