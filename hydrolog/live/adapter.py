@@ -25,11 +25,12 @@ import numpy as np
 
 from hydrolog.errors import ConfigError, LiveError
 from hydrolog.io.canmap import Route, load_dbc, routes_from_dbc, routes_from_map  # noqa: F401 - the one resolver
-from hydrolog.io.channelmap import channel_kind
+from hydrolog.io.channelmap import channel_kind, to_si
 from hydrolog.live.frames import FrameLayout
 from hydrolog.step import Sample
 
 SENSOR_KINDS = ("q", "pa", "pb", "ps", "qref")
+_NAN = float("nan")
 
 
 class FrameMessage(can.Message):
@@ -107,18 +108,21 @@ class CanCodec:
         # the per-frame fast path (hydrolog.live.frames; None: cantools itself) and, per frame
         # id, where each route's signal sits in the layout's values
         self._layouts = {fid: FrameLayout.of(msg) for fid, (msg, _) in self._id_routes.items()}
-        self._fast_routes = {fid: [(r, lay.names.index(r.signal)) for r in self._id_routes[fid][1]]
+        self._fast_routes = {fid: [(r.channel, lay.names.index(r.signal), r.scale, r.offset, r.factor)
+                                   for r in self._id_routes[fid][1]]
                              for fid, lay in self._layouts.items() if lay is not None}
         self._command_layout = self._layouts.get(self.command.frame_id)
-        # per sensor frame (by id): the message, its signals at 0 and its routes with their DBC
-        # range (lo, hi), for encode_sensors
+        # per sensor frame (by id), for encode_sensors: the message, its layout, and per signal
+        # in the message's order the route that fills it (None: left at 0) with its DBC range
         self._sensor_plan = []
         for fid in sorted(self.sensor_ids):
             msg, rs = self._id_routes[fid]
-            sigs = [msg.get_signal_by_name(r.signal) for r in rs]
-            self._sensor_plan.append((fid, msg, {s.name: 0.0 for s in msg.signals}, [
-                (r, -np.inf if g.minimum is None else g.minimum, np.inf if g.maximum is None else g.maximum)
-                for r, g in zip(rs, sigs)]))
+            by_signal = {r.signal: r for r in rs}
+            plan = []
+            for g in msg.signals:
+                plan.append((by_signal.get(g.name), -np.inf if g.minimum is None else g.minimum,
+                             np.inf if g.maximum is None else g.maximum))
+            self._sensor_plan.append((fid, msg, self._layouts[fid], tuple(g.name for g in msg.signals), plan))
         self.channels: tuple[str, ...] = tuple(sorted(
             {r.channel for r in self.routes if channel_kind(r.channel) in SENSOR_KINDS}))
         self.has_qref = all(f"qref{i}" in by_channel for i in range(1, n + 1))
@@ -154,8 +158,11 @@ class CanCodec:
         layout = self._layouts[frame_id]
         if layout is not None:
             values = layout.decode(data)
-            return {r.channel: (r.to_si(float(values[i])) if isinstance(values[i], (int, float))
-                                else float("nan")) for r, i in self._fast_routes[frame_id]}
+            out = {}
+            for channel, i, scale, offset, factor in self._fast_routes[frame_id]:
+                v = values[i]  # Route.to_si, as below
+                out[channel] = to_si(float(v), scale, offset, factor) if isinstance(v, (int, float)) else _NAN
+            return out
         try:
             raw = msg.decode(bytes(data), decode_choices=True, scaling=True)
         except Exception as err:  # cantools.database.errors.DecodeError and friends
@@ -191,14 +198,13 @@ class CanCodec:
         Values are clipped into each signal's DBC range, as a sensor's output saturates.
         """
         out = []
-        for fid, msg, zeros, plan in self._sensor_plan:
-            d = dict(zeros)
-            for r, lo, hi in plan:
-                if r.channel in values:
-                    d[r.signal] = min(max(r.from_si(float(values[r.channel])), lo), hi)
-            lay = self._layouts[fid]
-            data = None if lay is None else lay.encode([d[name] for name in lay.names], strict=False)
-            out.append((fid, msg.encode(d, scaling=True, padding=True, strict=False) if data is None else data))
+        for fid, msg, lay, names, plan in self._sensor_plan:
+            d = [0.0 if r is None or r.channel not in values else min(max(r.from_si(float(values[r.channel])), lo), hi)
+                 for r, lo, hi in plan]
+            data = None if lay is None else lay.encode(d, strict=False)
+            if data is None:
+                data = msg.encode(dict(zip(names, d)), scaling=True, padding=True, strict=False)
+            out.append((fid, data))
         return out
 
     def message_name(self, frame_id: int) -> str:
