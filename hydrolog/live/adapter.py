@@ -16,29 +16,45 @@ recorded live log replays to the same commands.
 
 from __future__ import annotations
 
+import copy
 from pathlib import Path
 from typing import Iterable, Mapping
 
+import can
 import numpy as np
 
 from hydrolog.errors import ConfigError, LiveError
 from hydrolog.io.canmap import Route, load_dbc, routes_from_dbc, routes_from_map  # noqa: F401 - the one resolver
-from hydrolog.io.channelmap import channel_kind
+from hydrolog.io.channelmap import channel_kind, to_si
+from hydrolog.live.frames import FrameLayout
 from hydrolog.step import Sample
 
 SENSOR_KINDS = ("q", "pa", "pb", "ps", "qref")
+_NAN = float("nan")
 
 
-class FrameData(bytearray):
-    """A frame's payload for ``can.Message(data=...)``: the same bytes, with a deep copy that
-    is a plain copy.  python-can's virtual bus deep-copies every message it delivers, and the
-    generic deep copy of a bytearray costs more than encoding the frame; a python-can Message
-    keeps a bytearray it is given as it is, so the faster copy travels with it."""
+class FrameMessage(can.Message):
+    """A python-can Message whose deep copy is python-can's own ``Message.__deepcopy__`` without
+    its two nested generic deep copies: the payload copied as a bytearray, the channel kept when
+    it is None, a str or an int (immutable; anything else is deep-copied as python-can does).
+    python-can's virtual bus deep-copies every message once per receiver, and the generic deep
+    copy of the payload and the channel cost more than encoding the frame."""
 
     __slots__ = ()
 
     def __deepcopy__(self, memo):
-        return FrameData(self)
+        ch = self.channel
+        return can.Message(timestamp=self.timestamp, arbitration_id=self.arbitration_id,
+                           is_extended_id=self.is_extended_id, is_remote_frame=self.is_remote_frame,
+                           is_error_frame=self.is_error_frame,
+                           channel=ch if ch is None or type(ch) in (str, int) else copy.deepcopy(ch, memo),
+                           dlc=self.dlc, data=bytearray(self.data), is_fd=self.is_fd, is_rx=self.is_rx,
+                           bitrate_switch=self.bitrate_switch, error_state_indicator=self.error_state_indicator)
+
+
+def frame_message(frame_id: int, data, extended: bool) -> FrameMessage:
+    """The data frame ``frame_id`` (29-bit id when ``extended``) carrying ``data``."""
+    return FrameMessage(arbitration_id=frame_id, data=bytearray(data), is_extended_id=extended)
 
 
 class FrameError(LiveError):
@@ -89,15 +105,24 @@ class CanCodec:
             if rs and all(channel_kind(r.channel) == "qref" for r in rs))
         self._id_routes = {db.get_message_by_name(m).frame_id: (db.get_message_by_name(m), rs)
                            for m, rs in self._by_message.items()}
-        # per sensor frame (by id): the message, its signals at 0 and its routes with their DBC
-        # range (lo, hi), for encode_sensors
+        # the per-frame fast path (hydrolog.live.frames; None: cantools itself) and, per frame
+        # id, where each route's signal sits in the layout's values
+        self._layouts = {fid: FrameLayout.of(msg) for fid, (msg, _) in self._id_routes.items()}
+        self._fast_routes = {fid: [(r.channel, lay.names.index(r.signal), r.scale, r.offset, r.factor)
+                                   for r in self._id_routes[fid][1]]
+                             for fid, lay in self._layouts.items() if lay is not None}
+        self._command_layout = self._layouts.get(self.command.frame_id)
+        # per sensor frame (by id), for encode_sensors: the message, its layout, and per signal
+        # in the message's order the route that fills it (None: left at 0) with its DBC range
         self._sensor_plan = []
         for fid in sorted(self.sensor_ids):
             msg, rs = self._id_routes[fid]
-            sigs = [msg.get_signal_by_name(r.signal) for r in rs]
-            self._sensor_plan.append((fid, msg, {s.name: 0.0 for s in msg.signals}, [
-                (r, -np.inf if g.minimum is None else g.minimum, np.inf if g.maximum is None else g.maximum)
-                for r, g in zip(rs, sigs)]))
+            by_signal = {r.signal: r for r in rs}
+            plan = []
+            for g in msg.signals:
+                plan.append((by_signal.get(g.name), -np.inf if g.minimum is None else g.minimum,
+                             np.inf if g.maximum is None else g.maximum))
+            self._sensor_plan.append((fid, msg, self._layouts[fid], tuple(g.name for g in msg.signals), plan))
         self.channels: tuple[str, ...] = tuple(sorted(
             {r.channel for r in self.routes if channel_kind(r.channel) in SENSOR_KINDS}))
         self.has_qref = all(f"qref{i}" in by_channel for i in range(1, n + 1))
@@ -130,6 +155,14 @@ class CanCodec:
         if len(data) != msg.length:
             raise FrameError(f"frame {msg.name} (0x{frame_id:X}) has {len(data)} bytes, "
                              f"the DBC says {msg.length}")
+        layout = self._layouts[frame_id]
+        if layout is not None:
+            values = layout.decode(data)
+            out = {}
+            for channel, i, scale, offset, factor in self._fast_routes[frame_id]:
+                v = values[i]  # Route.to_si, as below
+                out[channel] = to_si(float(v), scale, offset, factor) if isinstance(v, (int, float)) else _NAN
+            return out
         try:
             raw = msg.decode(bytes(data), decode_choices=True, scaling=True)
         except Exception as err:  # cantools.database.errors.DecodeError and friends
@@ -144,6 +177,11 @@ class CanCodec:
         values = {s.name: 0.0 for s in self.command.signals}
         for r, ui in zip(self._u_routes, np.asarray(u, float)):
             values[r.signal] = r.from_si(float(ui))
+        lay = self._command_layout
+        if lay is not None:
+            data = lay.encode([values[name] for name in lay.names], strict=True)
+            if data is not None:
+                return data
         try:
             return self.command.encode(values, scaling=True, padding=True, strict=True)
         except Exception as err:  # cantools EncodeError: value outside the DBC's range
@@ -160,12 +198,13 @@ class CanCodec:
         Values are clipped into each signal's DBC range, as a sensor's output saturates.
         """
         out = []
-        for fid, msg, zeros, plan in self._sensor_plan:
-            d = dict(zeros)
-            for r, lo, hi in plan:
-                if r.channel in values:
-                    d[r.signal] = min(max(r.from_si(float(values[r.channel])), lo), hi)
-            out.append((fid, msg.encode(d, scaling=True, padding=True, strict=False)))
+        for fid, msg, lay, names, plan in self._sensor_plan:
+            d = [0.0 if r is None or r.channel not in values else min(max(r.from_si(float(values[r.channel])), lo), hi)
+                 for r, lo, hi in plan]
+            data = None if lay is None else lay.encode(d, strict=False)
+            if data is None:
+                data = msg.encode(dict(zip(names, d)), scaling=True, padding=True, strict=False)
+            out.append((fid, data))
         return out
 
     def message_name(self, frame_id: int) -> str:
