@@ -5,7 +5,7 @@
 1. Frames: a simulated run of paper_p2p (hydrolog.sim.simulate, the lab's rig) is encoded
    into the rig's CAN frames with the DBC (recipes/dbc/lab4dof.dbc), once, outside the timing.
 2. Timed per sample, exactly what live mode does between the last frame of a period and the
-   command on the bus: cantools decode of every sensor frame, sample assembly, range checks,
+   command on the bus: the DBC decode of every sensor frame (docs/live.md, "The DBC path"), sample assembly, range checks,
    controller.step (and the estimator: DIARC's own, or a PayloadEstimator beside PID), the
    rate limiter, the encode of the command frame.  perf_counter around each sample.
 3. ``--bus``: the whole thing on python-can's virtual bus against the rig emulator in

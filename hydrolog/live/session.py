@@ -169,7 +169,9 @@ def run_emulated(rig, scenario, controller, config: LiveConfig, codec: CanCodec,
         the same machine)
     scenario : hydrolog.sim.Scenario; duration : s (default: the scenario's)
     controller : Controller or None (observe-only)
-    lockstep : bool; the emulator waits for each command (observe-only forces real time)
+    lockstep : bool; the emulator waits for each command, stepped from the loop's receive in
+        this thread (:class:`LockstepBus`); else it runs in real time in a thread of its own
+        (observe-only forces real time)
     faults : iterable of hydrolog.live.emulator.Fault
     channel : virtual bus channel (default: a fresh unique one)
     live_bus : a bus to use on the live side instead of a new virtual one (fault tests)
