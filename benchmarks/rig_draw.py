@@ -13,7 +13,8 @@ one, within physically sensible ranges and unlike the four shipped rigs in its m
 - valves sized for a design speed of the joint (next catalogue size up, 3-60 L/min at 7 MPa),
   spool lags of 5-25 ms; pump flow a share of the valves' sum; hose volumes from a hose length;
 - seal friction from a seal force per mm of bore (3-7 N/mm) times the mid-range moment arm; the
-  plant's Stribeck ratio and valve deadband; hoses of 0.3-2 m to each port.
+  plant's Stribeck ratio and valve deadband (the valves' stated overlap, ``hydraulics.valve_deadband``,
+  drawn so that the plant's lies within ``tolerances.valve_deadband`` of it); hoses of 0.3-2 m to each port.
 
 The joint ranges contain recipes/scenarios/paper_sim.toml's and slew_heavy.toml's waypoints.  Nothing
 here reads the shipped rigs or the derivation rule: the draws are for judging the rule
@@ -24,6 +25,7 @@ here reads the shipped rigs or the derivation rule: the draws are for judging th
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 from pathlib import Path
 
@@ -146,7 +148,11 @@ def draw_rig(seed: int, prefix: str = "gen") -> Rig:
               plant=Plant(stribeck_ratio=_u(rng, 1.3, 1.7), stribeck_velocity=_u(rng, 0.003, 0.006),
                           stiction_velocity=0.0005, valve_deadband=_u(rng, 0.05, 0.15)),
               tolerances=Tolerances())
-    return rig
+    # the valves' stated overlap (the datasheet figure the controller reads), drawn after every other
+    # draw so that each seed's machine is the one it was before the figure was stated: the plant's
+    # overlap (above) lies within tolerances.valve_deadband of it, truth = stated (1 + tol u)
+    stated = rig.plant.valve_deadband / (1.0 + rig.tolerances.valve_deadband * rng.uniform(-1.0, 1.0))
+    return rig.replace(hydraulics=dataclasses.replace(rig.hydraulics, valve_deadband=round(stated, 4)))
 
 
 def write_rigs(out: Path, seeds, prefix: str = "gen") -> list[Path]:

@@ -107,6 +107,11 @@ class Hydraulics:
     pump_flow: float  # m^3/s, fixed-displacement pump
     relief_gain: float  # m^3/(s Pa) above cracking pressure
     line_volume: float  # m^3, pump-to-valves volume (hoses, filter)
+    #: V, the valves' spool overlap (deadband of the command) as their datasheet states it, one
+    #: figure for the rig's valves; the real valves lie within ``tolerances.valve_deadband`` of it.
+    #: None: the file states none (the controller then keeps its config's ``deadband_comp``,
+    #: docs/tuning.md)
+    valve_deadband: float | None = None
 
 
 @dataclass(frozen=True)
@@ -120,12 +125,18 @@ class Sensors:
 
 @dataclass(frozen=True)
 class Plant:
-    """How the physical rig differs from the model (used only by the simulator)."""
+    """How the physical rig differs from the model (used only by the simulator).
+
+    valve_deadband : V, the simulated valves' own overlap on every rig seed (the shipped rig
+        files pin it at their stated ``hydraulics.valve_deadband``, so that their simulated logs
+        stay as they were).  None: the simulator draws it per rig seed within
+        ``tolerances.valve_deadband`` of the stated figure (hydrolog.sim.perturb).
+    """
 
     stribeck_ratio: float  # static / Coulomb friction
     stribeck_velocity: float  # m/s at the cylinder
     stiction_velocity: float  # m/s, smoothing width of sign(v)
-    valve_deadband: float  # V
+    valve_deadband: float | None = None  # V
 
 
 @dataclass(frozen=True)
@@ -145,6 +156,7 @@ class Tolerances:
     friction : Coulomb and viscous friction
     bulk_modulus : oil bulk modulus
     valve_flow : valve flow gains (rated flow)
+    valve_deadband : the valves' spool overlap (``hydraulics.valve_deadband``)
     offset : N m, absolute half-width of the constant torque offsets D1c (0: the file's
         offsets are exact; pressure sensors with an uncalibrated zero need a figure here)
     """
@@ -155,6 +167,8 @@ class Tolerances:
     bulk_modulus: float = 0.20
     valve_flow: float = 0.10
     offset: float = 0.0
+    #: +-20 %: a proportional valve's overlap from its datasheet (machining and spool-centring spread)
+    valve_deadband: float = 0.20
 
 
 @dataclass(frozen=True)
@@ -249,7 +263,8 @@ def _convert(tp, value, key, path):
             raise ConfigError(f"{path}: '{key}' must be a string, got {value!r}")
         return value
     if origin in (typing.Union, types.UnionType):
-        return value
+        args = [a for a in typing.get_args(tp) if a is not type(None)]
+        return _convert(args[0], value, key, path) if len(args) == 1 else value  # Optional[X]: as X
     return value
 
 
@@ -284,7 +299,7 @@ def _validate(rig: Rig, path: str) -> None:
         for k in ("rated_flow", "rated_dp", "u_max", "time_constant"):
             if getattr(j.valve, k) <= 0:
                 bad(f"{w}.valve.{k}", "must be positive")
-    for k in ("link_mass", "link_inertia", "friction", "bulk_modulus", "valve_flow", "offset"):
+    for k in ("link_mass", "link_inertia", "friction", "bulk_modulus", "valve_flow", "offset", "valve_deadband"):
         v = getattr(rig.tolerances, k)
         if not (0 <= v < (float("inf") if k == "offset" else 1.0)):
             bad(f"tolerances.{k}", "must be >= 0" + ("" if k == "offset" else " and below 1 (a relative half-width)"))
@@ -294,6 +309,10 @@ def _validate(rig: Rig, path: str) -> None:
             bad(f"hydraulics.{k}", "must be positive")
     if not 0 <= h.tank_pressure < h.supply_pressure:
         bad("hydraulics.tank_pressure", "must be in [0, supply_pressure)")
+    u_max = min(j.valve.u_max for j in rig.joints)
+    for key, v in (("hydraulics.valve_deadband", h.valve_deadband), ("plant.valve_deadband", rig.plant.valve_deadband)):
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 <= v < u_max):
+            bad(key, f"must be a voltage in [0, u_max = {u_max:g}) V, got {v!r}")
     # every joint's range must fit in its actuator's stroke
     acts = ActuatorSet.from_rig(rig)
     import numpy as np
@@ -357,7 +376,7 @@ def rig_to_toml(rig: Rig, header: str = "", notes: dict[str, str] | None = None)
             lines.append(f"{k} = {val(v)}")
     for k, v in tables.items():
         lines.append(f"\n[{k}]")
-        lines += [f"{kk} = {val(vv)}" for kk, vv in v.items()]
+        lines += [f"{kk} = {val(vv)}" for kk, vv in v.items() if vv is not None]  # None: not stated
     for i, j in enumerate(joints):
         lines.append("\n[[joints]]")
         subs = {k: v for k, v in j.items() if isinstance(v, dict)}

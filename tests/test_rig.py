@@ -84,3 +84,24 @@ def test_wider_tolerances_widen_an_uncalibrated_interval_only(tmp_path, rig):
     assert wider == pytest.approx(2 * base, rel=1e-6) and base > 0
     cal = wide.replace(calibration="a log")
     assert estimate_log(log, cal).stats["ci95_tolerance_kg"] == 0.0
+
+
+def test_the_valves_stated_overlap_is_optional_checked_and_kept(tmp_path):
+    """``hydraulics.valve_deadband`` (the datasheet overlap the controller may read) is optional, so a
+    rig file written before it loads; ``[plant] valve_deadband`` (the simulated valves' own) too."""
+    import re
+
+    lab = load_rig("lab4dof")
+    assert lab.hydraulics.valve_deadband == 0.1 and lab.tolerances.valve_deadband == 0.2
+    p = tmp_path / "r.toml"
+    old = re.sub(r"\nvalve_deadband = 0\.1 .*\n.*\n", "\n", _text(), count=1)  # the file before the figure
+    p.write_text(old)
+    assert load_rig(p).hydraulics.valve_deadband is None and load_rig(p).plant.valve_deadband == 0.1
+    p.write_text(rig_to_toml(load_rig(p)))  # a figure not stated is not written
+    assert load_rig(p).hydraulics.valve_deadband is None
+    p.write_text(_text().replace("valve_deadband = 0.1    # V: the valves'", "valve_deadband = 12.0   # V: the valves'"))
+    with pytest.raises(ConfigError, match=r"'hydraulics\.valve_deadband' must be a voltage in \[0, u_max = 10\) V"):
+        load_rig(p)
+    p.write_text(_text().replace("valve_deadband = 0.20 ", "valve_deadband = 1.2 "))
+    with pytest.raises(ConfigError, match=r"'tolerances\.valve_deadband' must be >= 0 and below 1"):
+        load_rig(p)

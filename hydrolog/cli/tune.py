@@ -13,7 +13,7 @@ from hydrolog.cli.options import json_option, output_option
                metavar="FILE")
 @json_option("Print the derived gains and how each was found as one JSON object.")
 def tune(rig_file, output, as_json):
-    """Derive DIARC's k1, k2, k3, gamma1, gamma2, d1_max and d2_max (and C1's PID gains, as
+    """Derive DIARC's k1, k2, k3, gamma1, gamma2, d1_max, d2_max and deadband_comp (and C1's PID gains, as
     comments) for RIG (a rig file or a name in recipes/rigs) from its sample time, valves, and
     each joint's inertia and hydraulic natural frequency over its workspace and payload range
     (docs/tuning.md).  Each number carries a comment saying how it was derived."""
@@ -22,13 +22,18 @@ def tune(rig_file, output, as_json):
     from hydrolog.cli.common import echo_json, rig_option_value
     from hydrolog.cli.options import check_output
     from hydrolog.control.diarc import DEFAULT_CONFIG
-    from hydrolog.control.tuning import derive_diarc, derive_pid, tuned_config_toml
+    from hydrolog.control.tuning import derive_deadband_comp, derive_diarc, derive_pid, tuned_config_toml
     from hydrolog.recipes import read_toml
 
     rig = rig_option_value(rig_file)
     check_output(output, [p for p in (rig.source, DEFAULT_CONFIG) if p], kind="file")
     common, _ = read_toml(DEFAULT_CONFIG, "controllers", "controller config")
     text = tuned_config_toml(rig, dict(common.get("common", {})))
+    db, why = derive_deadband_comp(rig)
+    if db is None:
+        click.echo(f"Warning: {rig.source or rig.name}: {why} "
+                   f"({common.get('common', {}).get('deadband_comp', 0.0)} V, lab4dof's hand-tuned figure); "
+                   "state the valves' overlap to have it derived", err=True)
     if output:
         from hydrolog.io.atomic import write_text_atomic
 
@@ -38,7 +43,7 @@ def tune(rig_file, output, as_json):
         echo_json({"rig": rig.name, "output": output,
                    "diarc": {**{k: list(v) for k, v in dataclasses.asdict(g.gains).items()},
                              "d1_max": list(g.d1_max), "d2_max": list(g.d2_max),
-                             "velocity_bandwidth": g.velocity_bandwidth},
+                             "velocity_bandwidth": g.velocity_bandwidth, "deadband_comp": g.deadband_comp},
                    "pid": {k: list(getattr(p, k)) for k in ("kp", "ki", "kd", "kff", "i_max")},
                    "why": {**g.why, **{f"pid.{k}": v for k, v in p.why.items()}}})
     elif output:

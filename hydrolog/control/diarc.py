@@ -125,12 +125,16 @@ class DiarcConfig:
     rig: str = ""
 
     def with_derived(self, rig) -> "DiarcConfig":
-        """The same config with the gains, the bounds and the velocity tracker's bandwidth derived
-        from ``rig``'s file (gain set ``derived``: hydrolog.control.tuning.derive_diarc, docs/tuning.md)."""
+        """The same config with the gains, the bounds, the velocity tracker's bandwidth and the
+        valve-deadband inverse derived from ``rig``'s file (gain set ``derived``:
+        hydrolog.control.tuning.derive_diarc, docs/tuning.md; a file that states no valve overlap
+        keeps this config's ``deadband_comp``)."""
         g = derive_diarc(rig, self.beta_min_ratio)
         sets = tuple((k, v) for k, v in self.sets if k != "derived") + (("derived", g.gains),)
+        db = self.deadband_comp if g.deadband_comp is None else g.deadband_comp
         return dataclasses.replace(self, gain_set="derived", gains=g.gains, sets=sets, d1_max=g.d1_max,
-                                   d2_max=g.d2_max, velocity_bandwidth=g.velocity_bandwidth, rig=rig.name)
+                                   d2_max=g.d2_max, velocity_bandwidth=g.velocity_bandwidth, deadband_comp=db,
+                                   rig=rig.name)
 
     def for_rig(self, rig, gain_set: str | None = None) -> "DiarcConfig":
         """The config the controller runs on ``rig``.

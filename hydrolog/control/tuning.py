@@ -22,6 +22,10 @@ each well below the hydraulic resonance), written per joint:
                                                                        (tol_m: the file's tolerances.link_mass)
     d2_max  = r_2 Q_L,full                                             eq. 23, 25: a small share of the valve's load flow
     velocity_bandwidth = 0.625 / Ts                                    the qd tracker: poles at exp(-0.625) per sample
+    deadband_comp = (1 - tol_db) u_db                                  the inverse of the valves' overlap u_db
+                                                                       (hydraulics.valve_deadband, V) at the low
+                                                                       edge of its tolerance band: never more
+                                                                       than the real valve's overlap
 
 and for C1 (no model, only the valve): kff from the valve's flow gain, kp = omega_c kff,
 ki = kp / T_i, kd = kp Ts / 4 (:func:`derive_pid`).
@@ -161,6 +165,9 @@ class TunedDiarc:
     velocity_bandwidth: float
     why: dict
     scan: JointScan
+    #: V, the valve-deadband inverse (control/law.py valve_command); None: the rig file states no
+    #: overlap (``hydraulics.valve_deadband``) and the controller keeps its config's figure
+    deadband_comp: float | None = None
 
 
 def _t(x) -> tuple[float, ...]:
@@ -251,8 +258,28 @@ def derive_diarc(rig, beta_min_ratio: float = 0.7) -> TunedDiarc:
     why["velocity_bandwidth"] = (f"{TRACKER_PER_SAMPLE:g} / Ts = {w_track:.3g} rad/s: the tracker's poles at "
                                  f"exp(-{TRACKER_PER_SAMPLE:g}) per sample, above the velocity loop where the "
                                  "sampling allows")
+    db, why["deadband_comp"] = derive_deadband_comp(rig)
     gains = DiarcGains(k1=_t(k1), k2=_t(k2), k3=_t(k3), gamma1=_t(gamma1), gamma2=_t(gamma2))
-    return TunedDiarc(gains, _t(d1), _t(d2), w_track, why, s)
+    return TunedDiarc(gains, _t(d1), _t(d2), w_track, why, s, db)
+
+
+def derive_deadband_comp(rig) -> tuple[float | None, str]:
+    """The valve-deadband inverse (V) from the rig file's stated overlap, and how it was found.
+
+    deadband_comp = (1 - tol) u_db with u_db = ``hydraulics.valve_deadband`` (V, the
+    valves' datasheet overlap) and tol = ``tolerances.valve_deadband``: the low edge of the band the
+    real valves lie in, so that the inverse (U + deadband_comp tanh(U / width), control/law.py) never
+    exceeds the real overlap (an inverse above it throws the spool past centre on every small
+    command: a limit cycle at rest, docs/tuning.md).  Returns (None, why) when the file states no overlap.
+    """
+    u_db = rig.hydraulics.valve_deadband
+    if u_db is None:
+        return None, ("the rig file states no valve overlap (hydraulics.valve_deadband): "
+                      "the controller config's deadband_comp is kept")
+    tol = rig.tolerances.valve_deadband
+    return _sig((1.0 - tol) * u_db), (
+        f"(1 - tolerances.valve_deadband) hydraulics.valve_deadband = (1 - {tol:g}) x {u_db:g} V: the stated "
+        "overlap's low edge, never more than the real valve's")
 
 
 @dataclass(frozen=True)
@@ -333,8 +360,15 @@ def tuned_config_toml(rig, common: dict, pid: bool = True) -> str:
         out += [f"#   j{i + 1}: {w}" for i, w in enumerate(g.why[name])]
     out.append(f"velocity_bandwidth = {g.velocity_bandwidth!r}")
     out.append(f"#   {g.why['velocity_bandwidth']}")
+    derived = {"d1_max", "d2_max", "velocity_bandwidth"}
+    if g.deadband_comp is not None:
+        out.append(f"deadband_comp = {g.deadband_comp!r}")
+        out.append(f"#   V: {g.why['deadband_comp']}")
+        derived.add("deadband_comp")
+    else:
+        out.append(f"# deadband_comp below: {g.why['deadband_comp']} (lab4dof's hand-tuned figure)")
     for k, v in common.items():
-        if k in ("d1_max", "d2_max", "velocity_bandwidth"):
+        if k in derived:
             continue
         if isinstance(v, bool):
             out.append(f"{k} = {'true' if v else 'false'}  # as the default diarc.toml")

@@ -6,6 +6,12 @@ seed.  The spreads are the rig file's own ``[tolerances]`` (:class:`hydrolog.rig
 whose defaults are those figures): the machine lies where its file says it may.
 :data:`LAB_RIG_SEED` stands for "the lab's rig": every run without ``--rig-seed`` comes from
 this one machine, as in a lab.
+
+The valves' overlap (deadband) is the rig file's stated ``hydraulics.valve_deadband`` times a
+factor within ``tolerances.valve_deadband``, drawn after every other draw of the seed's stream (so
+the other parameters of every seed are what they were before the overlap was stated), unless
+``[plant] valve_deadband`` pins the machine's own figure (the shipped rig files do:
+docs/tuning.md, "The valve deadband").
 """
 
 from __future__ import annotations
@@ -25,7 +31,8 @@ LAB_RIG_SEED = 7
 class PhysicalRig:
     """The machine the simulator runs: a rig plus what a rig file cannot say.
 
-    rig : Rig, with perturbed link masses, friction, bulk modulus and valve rated flows
+    rig : Rig, with perturbed link masses, friction, bulk modulus and valve rated flows, and
+        ``plant.valve_deadband`` the machine's valve overlap (V)
     inertia_scale : ndarray, shape (4,), 1: factor on each link's rotational inertia about its
         centroid (the model's uniform-rod inertia times this)
     seed : int or None: the rig seed it was drawn with (None: the nominal rig)
@@ -37,8 +44,19 @@ class PhysicalRig:
 
 
 def nominal_rig(rig: Rig) -> PhysicalRig:
-    """The rig exactly as its file says (``--ideal``)."""
-    return PhysicalRig(rig=rig, inertia_scale=np.ones(rig.n), seed=None)
+    """The rig exactly as its file says (``--ideal``; its valves' overlap: the stated figure
+    unless ``[plant]`` pins one)."""
+    return PhysicalRig(rig=_with_deadband(rig, 1.0), inertia_scale=np.ones(rig.n), seed=None)
+
+
+def _with_deadband(rig: Rig, factor: float) -> Rig:
+    """``rig`` with ``plant.valve_deadband`` set: the pinned figure if ``[plant]`` gives one, else the
+    stated ``hydraulics.valve_deadband`` times ``factor`` (0 V when the file states none)."""
+    if rig.plant.valve_deadband is not None:
+        return rig
+    stated = rig.hydraulics.valve_deadband
+    db = 0.0 if stated is None else stated * factor
+    return dataclasses.replace(rig, plant=dataclasses.replace(rig.plant, valve_deadband=db))
 
 
 def perturb_rig(rig: Rig, seed: int = LAB_RIG_SEED) -> PhysicalRig:
@@ -64,6 +82,7 @@ def perturb_rig(rig: Rig, seed: int = LAB_RIG_SEED) -> PhysicalRig:
     f_coulomb, f_viscous = draw(tol.friction, n), draw(tol.friction, n)
     f_valve = draw(tol.valve_flow, n)
     f_bulk = draw(tol.bulk_modulus)
+    f_deadband = draw(tol.valve_deadband)  # the last draw: the ones above are those of every earlier version
     joints = []
     for i, j in enumerate(rig.joints):
         joints.append(dataclasses.replace(
@@ -74,6 +93,6 @@ def perturb_rig(rig: Rig, seed: int = LAB_RIG_SEED) -> PhysicalRig:
             valve=dataclasses.replace(j.valve, rated_flow=j.valve.rated_flow * f_valve[i]),
         ))
     hyd = dataclasses.replace(rig.hydraulics, bulk_modulus=rig.hydraulics.bulk_modulus * f_bulk)
-    physical = dataclasses.replace(rig, joints=tuple(joints), hydraulics=hyd,
+    physical = dataclasses.replace(_with_deadband(rig, f_deadband), joints=tuple(joints), hydraulics=hyd,
                                    name=f"{rig.name}#seed{seed}")
     return PhysicalRig(rig=physical, inertia_scale=f_inertia, seed=int(seed))

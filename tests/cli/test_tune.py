@@ -47,3 +47,20 @@ def test_tune_never_overwrites_its_input(tmp_path):
     assert rig.read_text() == before
     res = CliRunner().invoke(cli, ["tune", "no_such_rig"])
     assert res.exit_code == 1 and res.output.startswith("Error: ")
+
+
+def test_tune_derives_deadband_comp_and_warns_when_the_rig_states_no_overlap(tmp_path):
+    res = CliRunner().invoke(cli, ["tune", "reach4dof"])
+    assert res.exit_code == 0, res.output
+    lines = res.output.splitlines()
+    i = lines.index("deadband_comp = 0.096")  # (1 - 0.2) x 0.12 V
+    assert "hydraulics.valve_deadband" in lines[i + 1] and "Warning" not in res.output
+    old = tmp_path / "old.toml"
+    old.write_text("\n".join(ln for ln in (RECIPES / "rigs" / "lab4dof.toml").read_text().splitlines()
+                             if not ln.startswith(("valve_deadband = 0.1    # V: the valves'", "valve_deadband = 0.20",
+                                                   "                        # real valves"))) + "\n")
+    assert load_rig(old).hydraulics.valve_deadband is None
+    res = CliRunner().invoke(cli, ["tune", str(old)])
+    assert res.exit_code == 0, res.output
+    assert "Warning:" in res.stderr and "states no valve overlap" in res.stderr
+    assert "deadband_comp = 0.08  # as the default diarc.toml" in res.stdout

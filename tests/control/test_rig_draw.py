@@ -56,3 +56,12 @@ def test_the_velocity_loop_keeps_a_gain_margin_at_every_poses_resonance():
     assert np.all(gain <= 0.5 * (1 + 5e-3))  # 3 significant digits
     heavy = 2 * 0.4 * 2 * np.array(g.gains.k1) * s.M_max  # 2 zeta_2 omega_2 M_max
     assert g.gains.k2[0] < 0.5 * heavy[0]  # the cap binds on joint 1
+
+
+@pytest.mark.parametrize("seed", [1, 304])
+def test_a_drawn_rig_states_its_valves_overlap_and_the_plants_lies_within_its_tolerance(seed):
+    rig = rig_draw.draw_rig(seed)
+    stated, true, tol = rig.hydraulics.valve_deadband, rig.plant.valve_deadband, rig.tolerances.valve_deadband
+    assert stated > 0 and stated != true
+    assert abs(true - stated) <= tol * stated * (1 + 1e-3)  # stated rounded to 0.1 mV
+    assert derive_diarc(rig).deadband_comp <= true  # the rule never over-compensates
