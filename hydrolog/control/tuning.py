@@ -22,10 +22,9 @@ each well below the hydraulic resonance), written per joint:
                                                                        (tol_m: the file's tolerances.link_mass)
     d2_max  = r_2 Q_L,full                                             eq. 23, 25: a small share of the valve's load flow
     velocity_bandwidth = 0.625 / Ts                                    the qd tracker: poles at exp(-0.625) per sample
-    deadband_comp = (1 - tol_db) u_db                                  the inverse of the valves' overlap u_db
-                                                                       (hydraulics.valve_deadband, V) at the low
-                                                                       edge of its tolerance band: never more
-                                                                       than the real valve's overlap
+    deadband_comp = u_db                                               the inverse of the valves' stated overlap
+                                                                       (hydraulics.valve_deadband, V): the centre
+                                                                       of the band the real valves lie in
 
 and for C1 (no model, only the valve): kff from the valve's flow gain, kp = omega_c kff,
 ki = kp / T_i, kd = kp Ts / 4 (:func:`derive_pid`).
@@ -266,20 +265,24 @@ def derive_diarc(rig, beta_min_ratio: float = 0.7) -> TunedDiarc:
 def derive_deadband_comp(rig) -> tuple[float | None, str]:
     """The valve-deadband inverse (V) from the rig file's stated overlap, and how it was found.
 
-    deadband_comp = (1 - tol) u_db with u_db = ``hydraulics.valve_deadband`` (V, the
-    valves' datasheet overlap) and tol = ``tolerances.valve_deadband``: the low edge of the band the
-    real valves lie in, so that the inverse (U + deadband_comp tanh(U / width), control/law.py) never
-    exceeds the real overlap (an inverse above it throws the spool past centre on every small
-    command: a limit cycle at rest, docs/tuning.md).  Returns (None, why) when the file states no overlap.
+    deadband_comp = u_db, the valves' overlap as the file states it (``hydraulics.valve_deadband``,
+    the datasheet figure, V), the centre of the band ``tolerances.valve_deadband`` the real valves
+    lie in: the inverse U + deadband_comp tanh(U / width) (control/law.py) is then at most tol / (1 - tol)
+    above the real overlap and tol / (1 + tol) below it.  The band's low edge, which never
+    over-compensates, was tried and dropped: on the drawn development rigs an inverse 22-33 % short
+    of the real overlap cost a cylinder slew's joint 1 +75 % of max error, one 25 % over it +13-30 %
+    without any limit cycle (docs/tuning.md, "The valve deadband").  Returns (None, why) when the
+    file states no overlap.
     """
     u_db = rig.hydraulics.valve_deadband
     if u_db is None:
         return None, ("the rig file states no valve overlap (hydraulics.valve_deadband): "
                       "the controller config's deadband_comp is kept")
     tol = rig.tolerances.valve_deadband
-    return _sig((1.0 - tol) * u_db), (
-        f"(1 - tolerances.valve_deadband) hydraulics.valve_deadband = (1 - {tol:g}) x {u_db:g} V: the stated "
-        "overlap's low edge, never more than the real valve's")
+    return _sig(u_db), (
+        f"hydraulics.valve_deadband = {u_db:g} V, the valves' stated overlap (the real ones within "
+        f"+-{100 * tol:g} %, tolerances.valve_deadband): the band's centre, since a short inverse costs "
+        "more than a long one")
 
 
 @dataclass(frozen=True)

@@ -53,7 +53,7 @@ def test_tune_derives_deadband_comp_and_warns_when_the_rig_states_no_overlap(tmp
     res = CliRunner().invoke(cli, ["tune", "reach4dof"])
     assert res.exit_code == 0, res.output
     lines = res.output.splitlines()
-    i = lines.index("deadband_comp = 0.096")  # (1 - 0.2) x 0.12 V
+    i = lines.index("deadband_comp = 0.12")  # the stated overlap
     assert "hydraulics.valve_deadband" in lines[i + 1] and "Warning" not in res.output
     old = tmp_path / "old.toml"
     old.write_text("\n".join(ln for ln in (RECIPES / "rigs" / "lab4dof.toml").read_text().splitlines()

@@ -64,4 +64,4 @@ def test_a_drawn_rig_states_its_valves_overlap_and_the_plants_lies_within_its_to
     stated, true, tol = rig.hydraulics.valve_deadband, rig.plant.valve_deadband, rig.tolerances.valve_deadband
     assert stated > 0 and stated != true
     assert abs(true - stated) <= tol * stated * (1 + 1e-3)  # stated rounded to 0.1 mV
-    assert derive_diarc(rig).deadband_comp <= true  # the rule never over-compensates
+    assert derive_diarc(rig).deadband_comp == pytest.approx(stated, rel=5e-3)  # the controller gets the stated figure, not the truth

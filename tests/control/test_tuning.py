@@ -134,18 +134,18 @@ def test_d1_bound_follows_the_files_tolerance_and_d2s_integral_stays_below_the_p
     assert np.all(zero <= np.array(g.gains.k1) / 2 * 1.01) and zero[0] < zero[3]
 
 
-def test_deadband_comp_is_the_stated_overlaps_low_edge_or_the_configs_when_none_is_stated():
+def test_deadband_comp_is_the_stated_overlap_or_the_configs_when_none_is_stated():
     from hydrolog.control.tuning import derive_deadband_comp
 
     lab = load_rig("lab4dof")
     db, why = derive_deadband_comp(lab)
-    assert db == pytest.approx((1 - 0.2) * 0.1) and "tolerances.valve_deadband" in why
-    assert db == load_diarc_config().deadband_comp  # the hand-tuned 0.08 V: the same figure on the lab rig
-    wide = lab.replace(tolerances=dataclasses.replace(lab.tolerances, valve_deadband=0.5))
-    assert derive_diarc(wide).deadband_comp == pytest.approx(0.05)
-    cfg = load_diarc_config().with_derived(wide)
-    assert cfg.deadband_comp == pytest.approx(0.05)
+    assert db == 0.1 and "hydraulics.valve_deadband" in why and "+-20 %" in why
+    cfg = load_diarc_config().with_derived(lab)
+    assert cfg.deadband_comp == 0.1 and cfg.deadband_width == load_diarc_config().deadband_width
+    bench = load_rig("bench4dof")
+    assert load_diarc_config().with_derived(bench).deadband_comp == bench.hydraulics.valve_deadband == 0.08
     unstated = lab.replace(hydraulics=dataclasses.replace(lab.hydraulics, valve_deadband=None))
     assert derive_diarc(unstated).deadband_comp is None
     assert load_diarc_config().with_derived(unstated).deadband_comp == load_diarc_config().deadband_comp
-    assert make_diarc(lab, use_estimator=False).config.deadband_comp == 0.08  # the lab's own file, as it stands
+    # the lab's own hand-tuned file, as it stands (its 0.08 V), on the lab rig
+    assert make_diarc(lab, use_estimator=False).config.deadband_comp == 0.08
