@@ -7,7 +7,7 @@ chamber volumes, the piston areas and the moment arm mu(q)).  It is the standard
 bandwidth separation (position loop < velocity loop, force loop below the sampling and the valve,
 each well below the hydraulic resonance), written per joint:
 
-    omega_1 = min(c_s / Ts, omega_h,min / 4, omega_v / 5)              position loop, 1/s
+    omega_1 = min(c_s / Ts, omega_h,min / 4, omega_v / 3.5)            position loop, 1/s
     k1      = omega_1                                                  eq. 11: Z2 = Z1' + k1 Z1
     omega_2 = 2 omega_1, zeta_2 = 0.4                                  velocity loop with d1_hat's integral
     omega_3 = min(1 / Ts, omega_v)                                     force loop, 1/s (locked piston)
@@ -54,8 +54,13 @@ C_SAMPLE = 0.4
 #: estimate's lag); a velocity loop at 0.8 omega_h (N_HYDRAULIC 2.5) rang on drawn rigs
 #: (benchmarks/heldout_rigs.py), 0.5 omega_h did not
 N_HYDRAULIC = 4.0
-#: and this far below the valve's spool bandwidth 1/tau_v
-N_VALVE = 5.0
+#: and this far below the valve's spool bandwidth 1/tau_v (the spool lag costs the position loop
+#: atan(1 / 3.5) = 16 deg of phase, the velocity loop 30 deg).  The valves' flow-gain spread
+#: (tolerances.valve_flow, +-10 %) leaves a tracking error of about spread x qd / k1 that no model
+#: term removes (d2_hat's integral is slower than the motion), so a valve-bound k1 pays for every
+#: octave of margin in degrees: 5 left valve-bound joints at 0.22-0.27 deg (docs/tuning.md,
+#: "The valves' flow-gain spread and k1")
+N_VALVE = 3.5
 #: velocity loop (Z2 with d1_hat's integral): natural frequency N_VELOCITY omega_1, damping ZETA_2
 N_VELOCITY = 2.0
 ZETA_2 = 0.4
