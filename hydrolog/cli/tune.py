@@ -44,7 +44,7 @@ def tune(rig_file, output, as_json):
                    "diarc": {**{k: list(v) for k, v in dataclasses.asdict(g.gains).items()},
                              "d1_max": list(g.d1_max), "d2_max": list(g.d2_max),
                              "velocity_bandwidth": g.velocity_bandwidth, "deadband_comp": g.deadband_comp},
-                   "pid": {k: list(getattr(p, k)) for k in ("kp", "ki", "kd", "kff", "i_max")},
+                   "pid": {k: list(getattr(p.gains, k)) for k in ("kp", "ki", "kd", "kff", "i_max")},
                    "why": {**g.why, **{f"pid.{k}": v for k, v in p.why.items()}}})
     elif output:
         click.echo(f"{output}: DIARC gains for rig {rig.name} (docs/tuning.md)")

@@ -1,8 +1,10 @@
-"""DIARC's gain set of Table 1's form (k1, k2, k3, gamma1, gamma2), one type for both sources.
+"""The controllers' gain sets, one type each for both sources: DIARC's of Table 1's form (k1, k2,
+k3, gamma1, gamma2) and PID's (C1).
 
-A set is read from a controller file (:func:`hydrolog.control.diarc.load_diarc_config`) or derived
-from a rig file (:func:`hydrolog.control.tuning.derive_diarc`, docs/tuning.md); the controller
-takes either as it stands.  It lives below both modules so that neither imports the other for it.
+A set is read from a controller file (:func:`hydrolog.control.diarc.load_diarc_config`,
+:func:`hydrolog.control.pid.load_pid_gains`) or derived from a rig file
+(:func:`hydrolog.control.tuning.derive_diarc`, ``derive_pid``, docs/tuning.md); the controller
+takes either as it stands.  They live below those modules so that neither imports the other for them.
 """
 
 from __future__ import annotations
@@ -24,3 +26,19 @@ class DiarcGains:
     k3: tuple[float, ...]
     gamma1: tuple[float, ...]
     gamma2: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class PIDGains:
+    """PID gains per joint, each a tuple of 4.
+
+    kp : V/rad;  ki : V/(rad s);  kd : V s/rad;  kff : V s/rad (on the reference velocity);
+    i_max : V (bound of the integral's contribution);  deriv_tau : s (derivative low-pass)
+    """
+
+    kp: tuple[float, ...]
+    ki: tuple[float, ...]
+    kd: tuple[float, ...]
+    kff: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)
+    i_max: tuple[float, ...] = (5.0, 5.0, 5.0, 5.0)
+    deriv_tau: float = 0.05

@@ -36,25 +36,10 @@ from dataclasses import dataclass, fields, replace
 import numpy as np
 
 from hydrolog.compiled import jit, jitable
+from hydrolog.control.gains import PIDGains
 from hydrolog.control.tuning import derive_pid
 from hydrolog.errors import ConfigError
 from hydrolog.recipes import default, read_toml
-
-
-@dataclass(frozen=True)
-class PIDGains:
-    """PID gains per joint, each a tuple of 4.
-
-    kp : V/rad;  ki : V/(rad s);  kd : V s/rad;  kff : V s/rad (on the reference velocity);
-    i_max : V (bound of the integral's contribution);  deriv_tau : s (derivative low-pass)
-    """
-
-    kp: tuple[float, ...]
-    ki: tuple[float, ...]
-    kd: tuple[float, ...]
-    kff: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)
-    i_max: tuple[float, ...] = (5.0, 5.0, 5.0, 5.0)
-    deriv_tau: float = 0.05
 
 
 #: section 5.2 of the paper (C1 on the authors' rig)
@@ -100,8 +85,7 @@ def pid_file_rig(path=None) -> str:
 
 def derived_pid_gains(rig) -> PIDGains:
     """C1 gains derived from ``rig``'s file (hydrolog.control.tuning.derive_pid, docs/tuning.md)."""
-    d = derive_pid(rig)
-    return PIDGains(kp=d.kp, ki=d.ki, kd=d.kd, kff=d.kff, i_max=d.i_max, deriv_tau=d.deriv_tau)
+    return derive_pid(rig).gains
 
 
 def load_pid_gains(path=None, table: str = "retuned") -> PIDGains:

@@ -41,7 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hydrolog.control.filters import velocity_response
-from hydrolog.control.gains import GAIN_NAMES, DiarcGains
+from hydrolog.control.gains import GAIN_NAMES, DiarcGains, PIDGains
 from hydrolog.model.hydraulics import a_o
 
 #: position loop: k1 Ts at most this (a flow-driven position loop sampled with a zero-order hold
@@ -287,14 +287,9 @@ def derive_deadband_comp(rig) -> tuple[float | None, str]:
 
 @dataclass(frozen=True)
 class TunedPid:
-    """Derived C1 gains (tuples of 4, as hydrolog.control.pid.PIDGains) and how each was found."""
+    """Derived C1 gains and how each was found (``why``: per gain name, one sentence per joint)."""
 
-    kp: tuple[float, ...]
-    ki: tuple[float, ...]
-    kd: tuple[float, ...]
-    kff: tuple[float, ...]
-    i_max: tuple[float, ...]
-    deriv_tau: float
+    gains: PIDGains
     why: dict
 
 
@@ -327,7 +322,7 @@ def derive_pid(rig, scan: JointScan | None = None) -> TunedPid:
                   f"omega_v/{PID_N_VALVE:g}) = {wc[i]:.3g} rad/s" for i in range(4)],
            "ki": [f"kp / {PID_TI:g} s" for _ in range(4)],
            "kd": [f"kp Ts / 4 = {kp[i]:.3g} x {Ts:g} / 4" for i in range(4)]}
-    return TunedPid(r(kp), r(ki), r(kd), r(kff), r(u_max / 2), _sig(2 * Ts), why)
+    return TunedPid(PIDGains(r(kp), r(ki), r(kd), r(kff), r(u_max / 2), _sig(2 * Ts)), why)
 
 
 # ---------------------------------------------------------------- the file `hydrolog tune` writes
@@ -387,8 +382,8 @@ def tuned_config_toml(rig, common: dict, pid: bool = True) -> str:
                 "# pid.toml under a [retuned] table (hydrolog derives the same set itself for a rig that",
                 "# pid.toml does not name)."]
         for name in ("kp", "ki", "kd", "kff"):
-            out.append(f"# {name} = {_vec(getattr(p, name))}")
+            out.append(f"# {name} = {_vec(getattr(p.gains, name))}")
             out += [f"#   j{i + 1}: {w}" for i, w in enumerate(p.why[name])]
-        out.append(f"# i_max = {_vec(p.i_max)}  (u_max / 2)")
-        out.append(f"# deriv_tau = {p.deriv_tau:g}  (2 Ts)")
+        out.append(f"# i_max = {_vec(p.gains.i_max)}  (u_max / 2)")
+        out.append(f"# deriv_tau = {p.gains.deriv_tau:g}  (2 Ts)")
     return "\n".join(out) + "\n"

@@ -29,7 +29,7 @@ def test_a_drawn_rig_is_a_valid_file_the_scenarios_fit(tmp_path, seed):
         assert np.all(wp >= lo) and np.all(wp <= hi), name
     g = derive_diarc(rig)
     p = derive_pid(rig, g.scan)
-    for v in (*dataclasses.astuple(g.gains), g.d1_max, g.d2_max, p.kp, p.kff):
+    for v in (*dataclasses.astuple(g.gains), g.d1_max, g.d2_max, p.gains.kp, p.gains.kff):
         assert np.all(np.isfinite(v)) and np.all(np.array(v) > 0)
 
 

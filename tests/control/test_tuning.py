@@ -33,7 +33,7 @@ def test_derived_gains_obey_the_separation_rule(name):
     assert np.all(np.array(g.gains.k3) / 0.7 <= np.minimum(1 / rig.sample_time, s.omega_v) * tol)
     assert np.all(s.M_min <= s.M_max) and np.all(s.omega_h_min <= s.omega_h_max)
     p = derive_pid(rig)
-    assert np.all(np.array(p.kp) > 0) and np.all(np.array(p.kff) > 0)
+    assert np.all(np.array(p.gains.kp) > 0) and np.all(np.array(p.gains.kff) > 0)
 
 
 def test_a_faster_sample_time_and_a_heavier_arm_move_the_gains_the_right_way():
@@ -70,16 +70,15 @@ def test_pid_gains_follow_the_same_rule():
     lab = load_rig("lab4dof")
     assert make_pid(lab).gains == load_pid_gains()
     other = lab.replace(name="some_other_arm")
-    d = derive_pid(other)
-    g = make_pid(other).gains
-    assert g.kp == d.kp and g.kff == d.kff and g.ki == d.ki
-    assert make_pid(lab, gains="derived").gains.kp == d.kp
+    d = derive_pid(other).gains
+    assert make_pid(other).gains == d
+    assert make_pid(lab, gains="derived").gains == d
 
 
 def test_derived_pid_on_the_lab_rig_is_near_the_hand_tuned_one():
     """The C1 rule keeps the hand-tuned lab set's structure (kff from the valve, kp = omega_c kff)
     with a half-supply land drop and a crossover of 0.34 / Ts (docs/tuning.md)."""
-    d = derive_pid(load_rig("lab4dof"))
+    d = derive_pid(load_rig("lab4dof")).gains
     hand = load_pid_gains()
     assert_allclose(d.kff, hand.kff, rtol=0.15)
     assert_allclose(d.kp, hand.kp, rtol=0.4)
