@@ -1,7 +1,7 @@
 """C1 / C2 / C3 with derived gains on drawn rigs (benchmarks/rig_draw.py): issue-style acceptance per rig.
 
     python benchmarks/heldout_rigs.py OUT_DIR --seeds 1-8 [--duration 60] [--joint1-duration 26.4]
-        [--calibration-duration S] [-j 2]
+        [--calibration-duration S] [--rig-seed N] [-j 2]
 
 Draws one rig file per seed into OUT_DIR/rigs, writes a ``controllers_rigs`` study recipe over them
 (paper_sim with 5 and 10 kg, slew_heavy for joint 1, each rig file calibrated from an empty-arm C1
@@ -9,7 +9,9 @@ run, gains derived from each rig file: docs/tuning.md) and runs it (hydrolog.stu
 prints per rig and payload: the max error of C1 / C2 / C3 per joint (deg), C2's reduction against
 C3 (%), the worst valve saturation (%) and each check (C2 <= 0.2 deg, C2 < C1, C2 cuts C3 >= 25 %
 on joints 2-4, saturation <= 5 %), and the joint-1 scenario's C2 against C3.  The study's own
-report (controllers_rigs.md / .json) is in OUT_DIR/study.  Slow: 9 runs per rig (about 3 min of
+report (controllers_rigs.md / .json) is in OUT_DIR/study.  ``--rig-seed N`` runs the machine drawn
+from each rig file by rig seed N (its valves' flow spread, masses, friction, overlap; default: the
+lab's rig seed, whose valve spread gives joint 4 the largest flow deficit on every rig).  Slow: 9 runs per rig (about 3 min of
 CPU per rig with 60 s runs at 10 ms sampling on the machine named in README).
 """
 
@@ -57,6 +59,7 @@ def main(argv=None):
     ap.add_argument("--masses", default="5,10")
     ap.add_argument("--calibration-duration", type=float, default=None,
                     help="s of the empty-arm C1 run each rig file is calibrated on (default: paper_p2p's 120 s)")
+    ap.add_argument("--rig-seed", type=int, default=None, help="physical machine drawn from each file (default: the lab's)")
     ap.add_argument("--no-joint1", action="store_true")
     ap.add_argument("-j", "--jobs", type=int, default=2)
     a = ap.parse_args(argv)
@@ -69,6 +72,8 @@ def main(argv=None):
              "calibrate = true"]
     if a.calibration_duration:
         lines.append(f"calibration_duration = {a.calibration_duration}")
+    if a.rig_seed is not None:
+        lines.append(f"rig_seed = {a.rig_seed}")
     if not a.no_joint1:
         lines += ['joint1_scenario = "slew_heavy"', f"joint1_duration = {a.joint1_duration}"]
     rec.write_text("\n".join(lines) + "\n")

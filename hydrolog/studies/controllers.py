@@ -94,7 +94,7 @@ def run_job(job: dict) -> dict:
     t, q, qref = log.t, log.block("q"), log.block("qref")
     geom = rig.arm.geom
     out = {k: job[k] for k in ("controller", "seed") if k in job}
-    out.update({k: job.get(k) for k in ("mass", "sample_time", "label", "rig_key")})
+    out.update({k: job.get(k) for k in ("mass", "sample_time", "label", "rig_key", "rig_seed")})
     whole = tracking_figures(t, q, qref, geom)
     m = t >= job.get("eval_from", 0.0)
     win = tracking_figures(t[m], q[m], qref[m], geom)
@@ -383,8 +383,9 @@ def run_controllers_rigs(recipe: dict, out: Path, jobs: int = 2, on_run=None) ->
     beside the derived one; and the joint-1 scenario's C2 vs C3 on every rig."""
     _known(recipe, {"kind", "description", "rigs", "scenario", "load_masses", "seeds", "duration",
                     "eval_from_s", "reference_rig", "joint1_scenario", "joint1_duration", "calibrate",
-                    "calibration_seed", "calibration_scenario", "calibration_duration"})
+                    "calibration_seed", "calibration_scenario", "calibration_duration", "rig_seed"})
     rigs = _get(recipe, "rigs", ["lab4dof"], "str_list")
+    rig_seed = _get(recipe, "rig_seed", None, int)  # the physical machine drawn from each rig file (None: the lab's)
     scenario = _get(recipe, "scenario", "paper_sim", str)
     masses = _get(recipe, "load_masses", [5.0, 10.0], "num_list")
     seeds = _get(recipe, "seeds", [0], "int_list")
@@ -404,7 +405,8 @@ def run_controllers_rigs(recipe: dict, out: Path, jobs: int = 2, on_run=None) ->
     diarc_opts = lambda r: {"gains": "derived", **models[r]}  # noqa: E731 - C2 / C3: the rule's set on every rig
     jl = []
     for r in rigs:
-        base = {"scenario": scenario, "rig": r, "duration": duration, "eval_from": eval_from, "rig_key": r}
+        base = {"scenario": scenario, "rig": r, "rig_seed": rig_seed, "duration": duration, "eval_from": eval_from,
+                "rig_key": r}
         for m in masses:
             for s in seeds:
                 keep = s == seeds[0] and m == masses[-1]
@@ -517,7 +519,7 @@ def run_controllers_rigs(recipe: dict, out: Path, jobs: int = 2, on_run=None) ->
     for x in results:
         x.pop("series", None)
     data = {"kind": "controllers_rigs", "recipe": recipe.get("_source"), "scenario": scenario, "masses": masses,
-            "seeds": seeds, "joint1_scenario": j1_scen, "rigs": per_rig, "runs": results}
+            "seeds": seeds, "rig_seed": rig_seed, "joint1_scenario": j1_scen, "rigs": per_rig, "runs": results}
     write_study(out, "controllers_rigs", f"Section 4 over machines: {scenario} on {len(rigs)} rigs", sections,
                 data, figures, captions)
     return data

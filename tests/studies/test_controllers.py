@@ -97,6 +97,30 @@ def test_short_study_over_rigs(tmp_path):
     runs = json.loads((tmp_path / "out" / "controllers_rigs.json").read_text())["runs"]
     assert sum(r.get("label") == "hand" for r in runs) == 1
     assert (tmp_path / "out" / "joint1_bench4dof.png").exists()
+    assert data["rig_seed"] is None and all(r.get("rig_seed") is None for r in runs)
+
+
+def test_study_over_rigs_runs_the_machine_of_its_rig_seed(tmp_path):
+    """``rig_seed`` picks the physical machine drawn from each rig file (its valves' flow spread,
+    masses, friction...): every run and the calibration use it; the lab's machine without it."""
+    rec = tmp_path / "r.toml"
+    body = ('kind = "controllers_rigs"\nrigs = ["lab4dof"]\nload_masses = [5.0]\nseeds = [0]\n'
+            'duration = 3.0\ncalibrate = false\n')
+    rec.write_text(body + "rig_seed = 3\n")
+    data = run_study(rec, tmp_path / "a", jobs=1)
+    assert data["rig_seed"] == 3 and {r["rig_seed"] for r in data["runs"]} == {3}
+    rec.write_text(body)
+    lab = run_study(rec, tmp_path / "b", jobs=1)
+    t3 = data["rigs"]["lab4dof"]["masses"]["5.0"]["table2"]["C1"]["rmse_deg"]
+    t7 = lab["rigs"]["lab4dof"]["masses"]["5.0"]["table2"]["C1"]["rmse_deg"]
+    assert t3 != t7
+
+
+def test_study_over_rigs_recipe_errors(tmp_path):
+    rec = tmp_path / "r.toml"
+    rec.write_text('kind = "controllers_rigs"\nrigs = ["lab4dof"]\nrig_seed = "seven"\n')
+    with pytest.raises(ConfigError, match="rig_seed"):
+        run_study(rec, tmp_path / "out", jobs=1)
     rec.write_text('kind = "controllers_rigs"\nrigs = ["lab4dof"]\nreference_rig = "bench4dof"\n')
     with pytest.raises(ConfigError, match="'reference_rig' must be one of 'rigs'"):
         run_study(rec, tmp_path / "out2", jobs=1)
