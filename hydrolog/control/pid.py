@@ -138,15 +138,6 @@ def reference_velocity_of(t, qref, t1, q1, t0, q0, n_seen):
     return (qref - q1) / h1 + (qref - q1) / (h1 + h0) - (q1 - q0) / h0 * h1 / (h1 + h0)
 
 
-def reference_velocity(t, qref, t_hist, qref_hist, n_seen):
-    """:func:`reference_velocity_of` on a :class:`PIDState`'s history.
-
-    t : s;  qref : shape (n,), rad;  t_hist, qref_hist : the two previous (older first)
-    """
-    return reference_velocity_of(t, np.asarray(qref, float), t_hist[1], qref_hist[1], t_hist[0],
-                                 qref_hist[0], n_seen)
-
-
 #: rows of the gains array ``gk`` (:func:`pack_gains`), each over the joints
 GK = ("kp", "ki", "kd", "kff", "i_max", "u_max")
 #: rows of the diagnostics array (:func:`pid_core`'s ``diag``)

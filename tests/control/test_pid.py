@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 
 from hydrolog.control import make_controller
 from hydrolog.control.pid import (PAPER_GAINS, PIDController, PIDGains, initial_state, load_pid_gains,
-                                  make_pid, pid_step, reference_velocity)
+                                  make_pid, pid_step, reference_velocity_of)
 from hydrolog.errors import ConfigError
 from hydrolog.step import Sample
 
@@ -87,7 +87,7 @@ def test_reference_velocity_is_exact_for_quadratics(c, h):
     t0, t1 = 1.0, 1.0 + h[0]
     t = t1 + h[1]
     f = lambda x: c[0] + c[1] * x + c[2] * x**2  # noqa: E731
-    v = reference_velocity(t, np.array([f(t)]), np.array([t0, t1]), np.array([[f(t0)], [f(t1)]]), 2)
+    v = reference_velocity_of(t, np.array([f(t)]), t1, np.array([f(t1)]), t0, np.array([f(t0)]), 2)
     np.testing.assert_allclose(v, [c[1] + 2 * c[2] * t], rtol=1e-9, atol=1e-9)
 
 
