@@ -23,14 +23,13 @@ from __future__ import annotations
 import numpy as np
 
 from hydrolog.compiled import jit
-from hydrolog.model.actuators import cylinder_geometry
+from hydrolog.model.actuators import GEOMETRY_ARGS, cylinder_geometry
 from hydrolog.model.hydraulics import a_o, chamber_volumes, valve_voltage
 from hydrolog.model.scalar import O_COL, OUT, WANT_COLUMNS, terms
 
 #: rows of ``pj``: the gains (k3 as k3/theta2max), eq. 25 and 29's bounds, the valve and the actuators
 PJ = ("k1", "k2", "k3_si", "gamma1", "gamma2", "d1_max", "d2_max", "nu1", "nu2", "omega12", "kq",
-      "u_max", "leak_max", "leakage", "area_a", "area_b", "dead_a", "dead_b", "stroke", "rotary",
-      "phi0", "ab", "ab2", "two_ab", "lever", "x_rot0", "l_retracted")
+      "u_max", "leak_max", "leakage", "area_a", "area_b", "dead_a", "dead_b", "stroke", *GEOMETRY_ARGS)
 #: entries of ``sc``
 SC = ("theta_m_norm", "eta1", "eta2", "coulomb_velocity", "fd_step", "theta2", "theta2max",
       "deadband", "deadband_width")
@@ -145,10 +144,7 @@ def pack(ctrl) -> tuple[np.ndarray, np.ndarray]:
             "gamma2": ctrl.gamma2, "d1_max": c.d1_max, "d2_max": c.d2_max, "nu1": c.nu1, "nu2": c.nu2,
             "omega12": ctrl.omega12, "kq": ctrl.kq, "u_max": ctrl.u_max, "leak_max": ctrl.leak_max,
             "leakage": acts.leakage, "area_a": acts.area_a, "area_b": acts.area_b,
-            "dead_a": acts.dead_a, "dead_b": acts.dead_b, "stroke": acts.stroke,
-            "rotary": acts.rotary_f, "phi0": acts.phi0, "ab": acts.ab, "ab2": acts.ab2,
-            "two_ab": acts.two_ab, "lever": acts.lever, "x_rot0": acts.x_rot0,
-            "l_retracted": acts.l_retracted}
+            "dead_a": acts.dead_a, "dead_b": acts.dead_b, "stroke": acts.stroke, **acts.geometry_args()}
     pj = np.ascontiguousarray([np.broadcast_to(np.asarray(rows[k], float), (N,)) for k in PJ])
     scal = {"theta_m_norm": ctrl.theta_m_norm, "eta1": c.eta1, "eta2": c.eta2,
             "coulomb_velocity": c.coulomb_velocity, "fd_step": c.fd_step, "theta2": ctrl.theta2,

@@ -23,20 +23,18 @@ import numpy as np
 
 from hydrolog.compiled import jit
 from hydrolog.estimation.filters import lowpass_step
-from hydrolog.model.actuators import cylinder_geometry
+from hydrolog.model.actuators import GEOMETRY_ARGS, cylinder_geometry
 from hydrolog.model.scalar import O_F, O_P, OUT, WANT_MOMENTA, terms
 
 #: rows of ``geo``
-GEO = ("rotary", "phi0", "ab", "ab2", "two_ab", "lever", "x_rot0", "l_retracted", "area_a", "area_b")
+GEO = (*GEOMETRY_ARGS, "area_a", "area_b")
 
 _step = jit(lowpass_step)
 
 
 def pack_geometry(acts) -> np.ndarray:
     """``geo`` of an :class:`hydrolog.model.actuators.ActuatorSet` (rows :data:`GEO`)."""
-    rows = {"rotary": acts.rotary_f, "phi0": acts.phi0, "ab": acts.ab, "ab2": acts.ab2, "two_ab": acts.two_ab,
-            "lever": acts.lever, "x_rot0": acts.x_rot0, "l_retracted": acts.l_retracted,
-            "area_a": acts.area_a, "area_b": acts.area_b}
+    rows = {**acts.geometry_args(), "area_a": acts.area_a, "area_b": acts.area_b}
     return np.ascontiguousarray([np.asarray(rows[k], float) for k in GEO])
 
 

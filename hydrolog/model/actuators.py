@@ -14,6 +14,10 @@ from hydrolog.compiled import jitable
 from hydrolog.model.hydraulics import chamber_volumes
 
 
+#: the parameters of :func:`cylinder_geometry` after ``q``, in its order
+GEOMETRY_ARGS = ("rotary", "phi0", "ab", "ab2", "two_ab", "lever", "x_rot0", "l_retracted")
+
+
 @jitable
 def cylinder_geometry(q, rotary, phi0, ab, ab2, two_ab, lever, x_rot0, l_retracted):
     """Moment arm mu(q) = dl/dq (m/rad) and piston position x(q) = l(q) - l_retracted (m).
@@ -79,10 +83,16 @@ class ActuatorSet:
         """Piston position of a rotary actuator at q = 0 (centred), m."""
         return self.stroke / 2
 
+    def geometry_args(self) -> dict:
+        """:func:`cylinder_geometry`'s parameters after ``q`` (names :data:`GEOMETRY_ARGS`), each
+        shape (n,): what the compiled paths pack beside their other per-joint rows."""
+        return {"rotary": self.rotary_f, "phi0": self.phi0, "ab": self.ab, "ab2": self.ab2,
+                "two_ab": self.two_ab, "lever": self.lever, "x_rot0": self.x_rot0,
+                "l_retracted": self.l_retracted}
+
     def geometry(self, q):
         """(mu(q), x(q)), m/rad and m, each shape of ``q`` (..., n): :func:`cylinder_geometry`."""
-        return cylinder_geometry(np.asarray(q, float), self.rotary_f, self.phi0, self.ab, self.ab2,
-                                 self.two_ab, self.lever, self.x_rot0, self.l_retracted)
+        return cylinder_geometry(np.asarray(q, float), **self.geometry_args())
 
     @classmethod
     def from_rig(cls, rig) -> "ActuatorSet":

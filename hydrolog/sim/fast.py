@@ -19,16 +19,15 @@ from __future__ import annotations
 import numpy as np
 
 from hydrolog.compiled import jit
-from hydrolog.model.actuators import cylinder_geometry
+from hydrolog.model.actuators import GEOMETRY_ARGS, cylinder_geometry
 from hydrolog.model.hydraulics import P_LAMINAR, chamber_step, chamber_volumes, land_drops, orifice_flow
 from hydrolog.model.scalar import O_COL, O_J1, O_X, OUT, WANT_COLUMNS, terms
 
 #: rad/s: in ``ideal`` mode, s(qd) of the model friction is linear inside this band
 IDEAL_SIGN_BAND = 1.0e-4
 
-PJ = ("kq", "stroke", "rotary", "phi0", "ab", "ab2", "two_ab", "lever", "x_rot0", "l_retracted",
-      "area_a", "area_b", "area_a2", "area_b2", "dead_a", "dead_b", "leakage", "Fc_cyl", "Fs_cyl",
-      "Fv_cyl", "Fc", "Fv", "offset")
+PJ = ("kq", "stroke", *GEOMETRY_ARGS, "area_a", "area_b", "area_a2", "area_b2", "dead_a", "dead_b", "leakage",
+      "Fc_cyl", "Fs_cyl", "Fv_cyl", "Fc", "Fv", "offset")
 PS = ("deadband", "pt", "beta", "v_st", "v_s", "k_stop", "c_stop", "pump_flow", "relief_gain",
       "p_crack", "line_volume", "stribeck")
 DIAG = ("max_draw", "over_demand_time", "min_ps", "max_ps", "pump_limited_time",

@@ -211,9 +211,7 @@ def plant_params(physical: PhysicalRig, ideal: bool = False) -> PlantParams:
         stribeck=not ideal, Fc_cyl=Fc_cyl, Fs_cyl=rig.plant.stribeck_ratio * Fc_cyl,
         Fv_cyl=Fv / mu_ref**2, v_s=rig.plant.stribeck_velocity, v_st=rig.plant.stiction_velocity,
         Fc=Fc, Fv=Fv, offset=np.array([j.friction.offset for j in js]),
-        rotary=acts.rotary_f, phi0=acts.phi0, ab=acts.ab, ab2=acts.ab2, two_ab=acts.two_ab,
-        lever=acts.lever, l_retracted=acts.l_retracted, x_rot0=acts.x_rot0, area_a2=acts.area_a**2,
-        area_b2=acts.area_b**2,
+        **acts.geometry_args(), area_a2=acts.area_a**2, area_b2=acts.area_b**2,
     )
 
 

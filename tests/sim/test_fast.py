@@ -2,10 +2,13 @@
 compiled path (numba) gives the same numbers as the same source run as plain Python.  (Its rigid
 body, the kernel's one scalar form, is checked in tests/model/test_scalar.py.)"""
 
+import inspect
+
 import numpy as np
 import pytest
 
 from hydrolog.compiled import HAVE_NUMBA
+from hydrolog.model.actuators import GEOMETRY_ARGS, cylinder_geometry
 from hydrolog.sim import fast
 from hydrolog.sim.perturb import perturb_rig
 from hydrolog.sim.plant import Plant
@@ -23,6 +26,13 @@ def test_friction_and_geometry_are_the_models(rig, plant):
                                p.x_rot0[1], p.l_retracted[1])
         assert mu == pytest.approx(p.actuators.mu(q)[1], rel=1e-15)
         assert x == pytest.approx(p.actuators.piston_position(q)[1], rel=1e-15, abs=1e-16)
+
+
+def test_packed_geometry_rows_are_the_geometry_laws_parameters(plant):
+    """The compiled paths pack the actuator rows by GEOMETRY_ARGS: cylinder_geometry's own
+    parameter names, in its order, and ActuatorSet.geometry_args gives exactly those."""
+    assert tuple(inspect.signature(cylinder_geometry).parameters)[1:] == GEOMETRY_ARGS
+    assert tuple(plant.params.actuators.geometry_args()) == GEOMETRY_ARGS
 
 
 _RUN = """
