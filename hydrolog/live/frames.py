@@ -78,15 +78,8 @@ class FrameLayout:
         scaling=True)`` gives them (a named raw value is cantools' NamedSignalValue).  ``data``
         must have the DBC's length (the caller checks)."""
         out = []
-        if self._little:
-            x = int.from_bytes(data, "little")
-            for little, shift, mask, signed, _, conv in self._fields:
-                raw = (x >> shift) & mask
-                if signed and raw > (mask >> 1):
-                    raw -= mask + 1
-                out.append(conv.raw_to_scaled(raw, True))
-            return out
-        xl, xb = int.from_bytes(data, "little"), int.from_bytes(data, "big")
+        xl = int.from_bytes(data, "little")
+        xb = xl if self._little else int.from_bytes(data, "big")  # all little-endian: not read
         for little, shift, mask, signed, _, conv in self._fields:
             raw = ((xl if little else xb) >> shift) & mask
             if signed and raw > (mask >> 1):
