@@ -21,7 +21,9 @@ columns                      unit    what
 ===========================  ======  =================================================
 
 :class:`TraceRecorder` keeps the rows in numpy blocks (preallocated when the length is known,
-else growing in chunks; no per-sample dicts), fills a row from a Sample
+else growing in chunks; no per-sample dicts) or, spilling (:meth:`~TraceRecorder.spill_to`),
+hands every finished row to a sink (live mode's spill file, :mod:`hydrolog.io.spill`) and
+keeps one chunk in memory; it fills a row from a Sample
 (:meth:`~TraceRecorder.put_sample`) or from an estimator's state
 (:meth:`~TraceRecorder.put_estimate`, any :class:`hydrolog.step.Estimator`), and gives the
 columns back as arrays (:meth:`~TraceRecorder.block`) or a DataFrame.
@@ -88,6 +90,21 @@ class TraceRecorder:
         self._chunks: list[np.ndarray] = []
         self._cur = np.full((self._chunk, len(self.columns)), fill)
         self._n = capacity if self._fixed else 0  # rows in use in _cur
+        self._sink = None  # spill_to: where finished rows go
+        self._sent = 0     # rows of _cur already given to the sink
+        self._spilled = 0  # rows of earlier chunks given to the sink
+        self._every = 0
+
+    def spill_to(self, sink, every: int) -> None:
+        """From now on give finished rows to ``sink`` (``sink.append(rows)``, rows of shape
+        (k, len(columns))) instead of keeping them: at least every ``every`` rows, and a
+        whole chunk when it is full, whose memory is then reused.  A row is finished when the
+        next one is made; the last one is given by :meth:`flush`.  Only a growing recorder
+        with no rows yet can spill; it then has no :meth:`table`."""
+        if self._fixed or len(self):
+            raise ValueError("only an empty recorder without a fixed capacity can spill")
+        self._sink = sink
+        self._every = max(1, int(every))
 
     # ------------------------------------------------------------ rows
     def new_row(self) -> np.ndarray:
@@ -95,9 +112,18 @@ class TraceRecorder:
         if self._fixed:
             raise ValueError("a recorder of fixed capacity has all its rows already")
         if self._n == self._chunk:
-            self._chunks.append(self._cur)
-            self._cur = np.full((self._chunk, len(self.columns)), self._fill)
+            if self._sink is None:
+                self._chunks.append(self._cur)
+                self._cur = np.full((self._chunk, len(self.columns)), self._fill)
+            else:
+                self._sink.append(self._cur[self._sent:])
+                self._cur.fill(self._fill)
+                self._spilled += self._chunk
+                self._sent = 0
             self._n = 0
+        elif self._sink is not None and self._n - self._sent >= self._every:
+            self._sink.append(self._cur[self._sent:self._n])
+            self._sent = self._n
         self._n += 1
         return self._cur[self._n - 1]
 
@@ -112,7 +138,13 @@ class TraceRecorder:
         return self._cur[k]
 
     def __len__(self) -> int:
-        return len(self._chunks) * self._chunk + self._n
+        return self._spilled + len(self._chunks) * self._chunk + self._n
+
+    def flush(self) -> None:
+        """Give the rows not yet given (the last one included) to the sink, if spilling."""
+        if self._sink is not None and self._n > self._sent:
+            self._sink.append(self._cur[self._sent:self._n])
+            self._sent = self._n
 
     # ------------------------------------------------------------ filling a row
     def put(self, row: np.ndarray, block: str, value) -> None:
@@ -146,7 +178,9 @@ class TraceRecorder:
 
     # ------------------------------------------------------------ reading back
     def table(self) -> np.ndarray:
-        """Every row, shape (N, len(columns))."""
+        """Every row, shape (N, len(columns)) (not while spilling: the rows are the sink's)."""
+        if self._sink is not None:
+            raise ValueError("a spilling recorder keeps no table: the rows are in its sink")
         if self._fixed:
             return self._cur
         return np.vstack(self._chunks + [self._cur[: self._n]])

@@ -9,9 +9,25 @@ from pathlib import Path
 import click
 
 from hydrolog.cli.common import echo_json, rig_option_value
+from hydrolog.errors import HydrologError
 from hydrolog.cli.options import (Finite, bus_options, check_output, check_payload, controller_option, duration_option,
                                   gains_controller_options, gains_options, json_option, load_options, map_option,
                                   output_option, rig_option, rig_seed_option, seed_option)
+
+
+def _kept(spill: Path, output: Path | None) -> str:
+    """After an error: where the record so far is (the spill, kept when it holds a row and an
+    output was asked for), or "" (the spill removed)."""
+    from hydrolog.io.spill import spill_info
+
+    try:
+        rows = spill_info(spill).rows if output is not None else 0
+    except HydrologError:  # empty: the run never started
+        rows = 0
+    if not rows:
+        spill.unlink(missing_ok=True)
+        return ""
+    return f"the record so far ({rows} samples) is in {spill}: hydrolog convert {spill} -o {output}"
 
 
 def _output_path(output: str) -> Path:
@@ -55,7 +71,7 @@ def live(use_can, interface, channel, bitrate, dbc, channel_map, controller, gai
     0 V, the record written complete)."""
     from hydrolog.control import make_controller
     from hydrolog.errors import LiveError
-    from hydrolog.io import write_log
+    from hydrolog.io.spill import spill_path_for
     from hydrolog.live.config import load_live_config, validate_config
     from hydrolog.live.loop import format_status
     from hydrolog.live.session import make_codec, open_bus, run_emulated, run_live, stop_on_sigterm
@@ -71,15 +87,12 @@ def live(use_can, interface, channel, bitrate, dbc, channel_map, controller, gai
 
         check_payload(plant, load_mass, load_schedule)
         sc = load_scenario(scenario)
-        check_fits(sc.duration if duration is None else duration, rig.sample_time)
+        check_fits(sc.duration if duration is None else duration, rig.sample_time)  # the emulator's record
     elif load_mass is not None or load_schedule is not None:
         raise click.UsageError("--load-mass and --load-schedule need --emulate")
-    elif duration is not None:
-        from hydrolog.sim.budget import check_fits
-
-        check_fits(duration, rig.sample_time)  # the run is recorded in memory
-    if output:
-        check_output(_output_path(output), [rig_file, plant_rig, settings, dbc, channel_map, scenario, gains_file])
+    out = _output_path(output) if output else None
+    if out:
+        check_output(out, [rig_file, plant_rig, settings, dbc, channel_map, scenario, gains_file])
     config = load_live_config(settings)
     if rate_limit is not None:
         config = dataclasses.replace(config, safety=dataclasses.replace(config.safety, rate_limit=rate_limit))
@@ -92,36 +105,52 @@ def live(use_can, interface, channel, bitrate, dbc, channel_map, controller, gai
         def status(st):
             click.echo("\r" + format_status(st), nl=False, err=True)
 
-    with stop_on_sigterm():  # kill / systemd stop ends like Ctrl-C: valves to 0 V, record written
-        if scenario is not None:
-            run = run_emulated(rig, sc, ctrl, config, codec, duration=duration,
-                               load_mass=load_mass, load_schedule=load_schedule, rig_seed=rig_seed, seed=seed,
-                               observe_only=observe_only, on_status=status,
-                               plant_rig=plant)
-            result = run.live
-            extra = {"emulated": {"scenario": scenario, **dict(run.emulator.stats)} if run.emulator else None}
-            bus_name = f"virtual:{run.channel}"
-            make_log = run.to_log
-            estimation = run.estimation() if result.stats["samples"] else None
-        else:
-            kw = {"bitrate": bitrate} if bitrate else {}
-            bus = open_bus(interface, channel, **kw)
-            try:
-                result = run_live(bus, codec, rig, ctrl, config, observe_only=observe_only, lockstep=lockstep,
-                                  duration=duration, on_status=status)
-            finally:
-                bus.shutdown()
-            extra = {}
-            bus_name = f"{interface}:{channel}"
-            make_log = result.to_log
-            estimation = None
-    if status is not None:
-        click.echo("", err=True)
-    st = result.stats
-    written = None
-    if output and st["samples"]:
-        log = make_log({**extra, "bus": bus_name, "dbc": codec.source, "controller": st["controller"]})
-        written = write_log(log, _output_path(output))
+    # the record goes to a spill file as the run goes (beside the output, or in the temporary
+    # folder without one) and becomes the output at the end (docs/live.md, "The record")
+    spill = spill_path_for(out)
+    meta = {"bus": "virtual" if scenario is not None else f"{interface}:{channel}", "dbc": codec.source,
+            "controller": getattr(ctrl, "name", None), "emulated": {"scenario": scenario} if scenario else None}
+    try:
+        with stop_on_sigterm():  # kill / systemd stop ends like Ctrl-C: valves to 0 V, record written
+            if scenario is not None:
+                run = run_emulated(rig, sc, ctrl, config, codec, duration=duration,
+                                   load_mass=load_mass, load_schedule=load_schedule, rig_seed=rig_seed, seed=seed,
+                                   observe_only=observe_only, on_status=status, plant_rig=plant,
+                                   spill=spill, spill_meta=meta)
+                result = run.live
+                extra = {"emulated": {"scenario": scenario, **dict(run.emulator.stats)} if run.emulator else None}
+                bus_name = f"virtual:{run.channel}"
+                write = run.write
+                estimation = run.estimation() if result.stats["samples"] else None
+            else:
+                kw = {"bitrate": bitrate} if bitrate else {}
+                bus = open_bus(interface, channel, **kw)
+                try:
+                    result = run_live(bus, codec, rig, ctrl, config, observe_only=observe_only, lockstep=lockstep,
+                                      duration=duration, on_status=status, spill=spill, spill_meta=meta)
+                finally:
+                    bus.shutdown()
+                extra = {}
+                bus_name = f"{interface}:{channel}"
+                write = result.write
+                estimation = None
+        if status is not None:
+            click.echo("", err=True)
+        st = result.stats
+        written = None
+        if out and st["samples"]:
+            written = write(out, {**extra, "bus": bus_name, "dbc": codec.source, "controller": st["controller"]})
+    except HydrologError as err:  # the record could not be written, or the run could not end
+        where = _kept(spill, out)
+        if where:
+            raise type(err)(f"{err}; {where}") from err
+        raise
+    except BaseException:  # Ctrl-C while writing, or hydrolog's bug: the main prints it
+        where = _kept(spill, out)
+        if where:
+            click.echo(f"Warning: {where}", err=True)
+        raise
+    spill.unlink(missing_ok=True)
     if st["fault"]:
         where = f"; record in {written}" if written else ""
         valves = {True: "; valves set to 0 V", None: "; no command was ever sent"}.get(st["valves_zeroed"], "")

@@ -6,6 +6,7 @@ import json
 import os
 import re
 from pathlib import Path
+from typing import Callable, Iterable, Sequence
 
 import numpy as np
 import pandas as pd
@@ -13,7 +14,7 @@ import pandas as pd
 from hydrolog.errors import LogReadError
 from hydrolog.io.atomic import atomic_file
 from hydrolog.io.channelmap import resolve_map
-from hydrolog.io.log import Log, canonical_order
+from hydrolog.io.log import Log, LogMeta, canonical_order
 from hydrolog.io.matlog import log_from_rows
 from hydrolog.io.rosmsg import TopicInfo
 
@@ -24,13 +25,29 @@ def meta_path(path: Path) -> Path:
 
 
 def write_csv_log(log: Log, path) -> None:
-    path = Path(path)
     frame = log.frame[canonical_order(log.frame.columns)]
-    d = log.meta.to_dict()
-    d["extra"] = {k: v for k, v in d["extra"].items() if k != "source_topics"}
+    _write(path, lambda tmp: write_csv_table(frame, tmp), log.meta)
+
+
+def write_csv_blocks(path, columns: Sequence[str], blocks: Iterable[np.ndarray], meta: LogMeta) -> None:
+    """hydrolog's CSV of a float64 table given a block of rows at a time (each of shape
+    (k, len(columns)), ``columns`` in canonical order), and its ``.meta.json``: the bytes
+    :func:`write_csv_log` writes of the whole table, whatever the blocks' sizes (a live
+    record is written from its spill this way, docs/live.md)."""
+    _write(path, lambda tmp: write_csv_rows(columns, blocks, tmp), meta)
+
+
+def _write(path, table: Callable[[Path], None], meta: LogMeta) -> None:
+    path = Path(path)
     with atomic_file(path) as tmp, atomic_file(meta_path(path)) as tmp_meta:
-        write_csv_table(frame, tmp)
-        tmp_meta.write_text(json.dumps(d, indent=2, default=str))
+        table(tmp)
+        tmp_meta.write_text(_meta_text(meta))
+
+
+def _meta_text(meta: LogMeta) -> str:
+    d = meta.to_dict()
+    d["extra"] = {k: v for k, v in d["extra"].items() if k != "source_topics"}
+    return json.dumps(d, indent=2, default=str)
 
 
 #: the text of a float in hydrolog's CSV: 17 significant digits (every float64 reads back exactly)
@@ -39,28 +56,35 @@ _ROWS = 8192  # rows formatted per write (bounded memory on long logs)
 
 
 def write_csv_table(frame: pd.DataFrame, path) -> None:
-    """``frame.to_csv(path, index=False, float_format=FLOAT_FORMAT)``, byte for byte, formatted
-    a row at a time with one ``%`` per row (about 3x faster than pandas' per-value call).
-
-    The header is pandas' own; a NaN is written as pandas writes it (an empty field; ``""`` when it is the row's only
-    field, as the csv module writes one empty field).  A frame
-    with a column that is not float64 goes to pandas itself.
-    """
+    """``frame.to_csv(path, index=False, float_format=FLOAT_FORMAT)``, byte for byte
+    (:func:`write_csv_rows`); a frame with a column that is not float64 goes to pandas itself."""
     if not all(dt == np.float64 for dt in frame.dtypes):
         frame.to_csv(path, index=False, float_format=FLOAT_FORMAT)
         return
+    write_csv_rows(list(frame.columns), [frame.to_numpy(float)], path)
+
+
+def write_csv_rows(columns: Sequence[str], blocks: Iterable[np.ndarray], path) -> None:
+    """``frame.to_csv(path, index=False, float_format=FLOAT_FORMAT)`` of the float64 frame
+    whose rows are ``blocks`` one after the other (arrays (k, len(columns))), byte for byte,
+    formatted a row at a time with one ``%`` per row (about 3x faster than pandas' per-value
+    call), at most :data:`_ROWS` rows in memory as text.
+
+    The header is pandas' own; a NaN is written as pandas writes it (an empty field; ``""`` when it is the row's only
+    field, as the csv module writes one empty field).
+    """
     eol = os.linesep
-    row_fmt = ",".join([FLOAT_FORMAT] * frame.shape[1])
-    A = frame.to_numpy(float)
+    row_fmt = ",".join([FLOAT_FORMAT] * len(columns))
     with open(path, "w", newline="") as f:
-        f.write(frame.iloc[:0].to_csv(index=False, lineterminator=eol))
-        for k in range(0, len(A), _ROWS):
-            piece = A[k:k + _ROWS]
-            nan_rows = np.isnan(piece).any(1)
-            lines = [(row_fmt % tuple(r)) if not bad else
-                     (",".join("" if v != v else FLOAT_FORMAT % v for v in r) or '""')
-                     for r, bad in zip(piece.tolist(), nan_rows.tolist())]
-            f.write(eol.join(lines) + eol)
+        f.write(pd.DataFrame(columns=list(columns)).to_csv(index=False, lineterminator=eol))
+        for A in blocks:
+            for k in range(0, len(A), _ROWS):
+                piece = A[k:k + _ROWS]
+                nan_rows = np.isnan(piece).any(1)
+                lines = [(row_fmt % tuple(r)) if not bad else
+                         (",".join("" if v != v else FLOAT_FORMAT % v for v in r) or '""')
+                         for r, bad in zip(piece.tolist(), nan_rows.tolist())]
+                f.write(eol.join(lines) + eol)
 
 
 def read_table(path: Path, what: str, **kw) -> tuple[pd.DataFrame, list[str]]:

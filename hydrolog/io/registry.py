@@ -8,7 +8,8 @@ from ``format`` (needed for ROS 2 bags, which are folders: a path without a suff
 bag with MCAP storage, ``format="ros2-sqlite3"`` gives sqlite3 storage).
 
 Formats: csv, mcap, bag (ROS 1), ros2 (ROS 2 bag folder), db3 (a bare ROS 2 sqlite3 file),
-mat (QUARC MAT v4/v5), quarc-csv, can (.log candump, .asc, .blf, .trc, can-csv).
+mat (QUARC MAT v4/v5), quarc-csv, can (.log candump, .asc, .blf, .trc, can-csv); read only:
+spill (``.spill``, a live record written as the run went, :mod:`hydrolog.io.spill`).
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ READERS = {
     "db3": "hydrolog.io.bags:read_bag_log",
     "mat": "hydrolog.io.matlog:read_mat_log",
     "can": "hydrolog.io.canlog:read_can_log",
+    "spill": "hydrolog.io.spill:read_spill_log",
 }
 WRITERS = {
     "csv": "hydrolog.io.csvlog:write_csv_log",
@@ -44,7 +46,8 @@ WRITERS = {
     "trc": "hydrolog.io.canlog:write_can_log",
 }
 _READ_SUFFIX = {".csv": "csv", ".mcap": "mcap", ".bag": "bag", ".db3": "db3", ".mat": "mat",
-                ".log": "can", ".asc": "can", ".blf": "can", ".trc": "can"}
+                ".log": "can", ".asc": "can", ".blf": "can", ".trc": "can",
+                ".spill": "spill"}
 _WRITE_SUFFIX = {".csv": "csv", ".mcap": "mcap", ".bag": "bag", ".mat": "mat", ".log": "candump",
                  ".asc": "asc", ".blf": "blf", ".trc": "trc", "": "ros2"}
 

@@ -24,14 +24,17 @@ on the bus after saturation, rate limit and the DBC's quantization, and the esti
 
 from __future__ import annotations
 
+import dataclasses
 import time
+from collections import deque
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Callable, Mapping
 
 import numpy as np
 import pandas as pd
 
-from hydrolog.errors import LiveError
+from hydrolog.errors import LiveError, LogWriteError
 from hydrolog.estimation import PayloadEstimator
 from hydrolog.io.log import Log, LogMeta
 from hydrolog.live.adapter import CanCodec, SampleAssembler, frame_message
@@ -94,7 +97,6 @@ def estimator_for(controller, rig, observe_only: bool) -> tuple[Estimator, bool]
 class LiveResult:
     """What a live run recorded.
 
-    table : ndarray (N, len(columns)) of every sample (SI units; NaN where absent)
     columns : tuple of column names: t, q1..n, pa, pb, ps, qref (what the controller saw),
         u1..n (controller command, V), usent1..n (sent on the bus, V), m_hat, m_lo, m_hi (kg),
         loop_ms (decode + step + encode of that sample, ms)
@@ -102,25 +104,74 @@ class LiveResult:
         fault (bool), valves_zeroed (True: the 0 V frame went out at the end; False: it could
         not be sent; None: nothing was ever sent), wall_s, log_s, realtime_factor, loop_ms_mean, loop_ms_p99, loop_ms_max,
         mass_kg, ci95_kg, events, observe_only
+    rows : ndarray (N, len(columns)) of every sample (SI units; NaN where absent), when the
+        run was recorded in memory; else None
+    spill : Path of the spill file the rows are in (:mod:`hydrolog.io.spill`), when the run
+        spilled; else None
     """
 
-    table: np.ndarray
     columns: tuple[str, ...]
     stats: Mapping[str, Any] = field(default_factory=dict)
+    rows: np.ndarray | None = None
+    spill: Path | None = None
+
+    @property
+    def table(self) -> np.ndarray:
+        """Every row, shape (N, len(columns)) (read from the spill, whole, when it spilled)."""
+        if self.spill is None:
+            return self.rows
+        from hydrolog.io.spill import read_spill
+
+        return read_spill(self.spill)[1]
+
+    def column(self, name: str) -> np.ndarray:
+        """One column, shape (N,) (read a block at a time from the spill when it spilled)."""
+        j = self.columns.index(name)
+        if self.spill is None:
+            return self.rows[:, j]
+        from hydrolog.io.spill import iter_spill, spill_info
+
+        parts = [b[:, j].copy() for b in iter_spill(spill_info(self.spill))]
+        return np.concatenate(parts) if parts else np.zeros(0)
 
     def to_frame(self) -> pd.DataFrame:
-        frame = pd.DataFrame(self.table, columns=list(self.columns))
-        return frame.dropna(axis=1, how="all") if len(frame) else frame
+        from hydrolog.io.spill import record_frame
 
-    def to_log(self, meta_extra: Mapping[str, Any] | None = None):
-        """The record as a hydrolog Log (meta.extra["kind"] = "live")."""
+        return record_frame(self.table, self.columns)
+
+    def log_meta(self, meta_extra: Mapping[str, Any] | None = None) -> LogMeta:
+        """The record's LogMeta (meta.extra["kind"] = "live", the events, the stats)."""
         extra = {"kind": "live", "events": list(self.stats.get("events", [])),
                  "live": {k: v for k, v in self.stats.items() if k != "events"}}
         extra.update(meta_extra or {})
+        return LogMeta(start_time=self.stats.get("start_time"), source="live", format="live",
+                       rig=self.stats.get("rig"), sample_period=self.stats.get("period"), extra=extra)
+
+    def to_log(self, meta_extra: Mapping[str, Any] | None = None):
+        """The record as a hydrolog Log (meta.extra["kind"] = "live")."""
+        return Log(self.to_frame(), self.log_meta(meta_extra))
+
+    def write(self, path, meta_extra: Mapping[str, Any] | None = None,
+              extra: Mapping[str, np.ndarray] | None = None) -> Path:
+        """Write the record as the log ``path`` (format from the suffix), with ``extra``
+        columns beside its own: from the spill (CSV a block at a time,
+        :func:`hydrolog.io.spill.write_spill_log`) or from memory, the same bytes."""
+        meta = self.log_meta(meta_extra)
+        if self.spill is not None:
+            from hydrolog.io.spill import spill_info, write_spill_log
+
+            return write_spill_log(spill_info(self.spill), path, meta, extra)
+        from hydrolog.io import write_log
+
         frame = self.to_frame()
-        return Log(frame, LogMeta(start_time=self.stats.get("start_time"), source="live",
-                                  format="live", rig=self.stats.get("rig"),
-                                  sample_period=self.stats.get("period"), extra=extra))
+        for c, v in (extra or {}).items():
+            frame[c] = v
+        return write_log(Log(frame, meta), path)
+
+    def discard(self) -> None:
+        """Remove the spill file (once the record is written, or when none is wanted)."""
+        if self.spill is not None:
+            self.spill.unlink(missing_ok=True)
 
 
 # ====================================================================== the loop
@@ -205,8 +256,14 @@ class LiveLoop:
 
     # ------------------------------------------------------------------ run
     def run(self, *, duration: float | None = None, max_samples: int | None = None, stop=None,
-            on_status: Callable[[dict], None] | None = None) -> LiveResult:
+            on_status: Callable[[dict], None] | None = None, spill=None,
+            spill_meta: Mapping[str, Any] | None = None) -> LiveResult:
         """Run until ``duration`` s of samples, ``max_samples``, ``stop.is_set()``, Ctrl-C or a fault.
+
+        ``spill`` : a path: the record goes to this spill file as the run goes
+        (:mod:`hydrolog.io.spill`; ``spill_meta`` in its header), memory holds one chunk of
+        rows; None: the record is kept in memory.  A spill that cannot be written stops the
+        run as a fault does (valves to 0 V).
 
         Returns a LiveResult whatever the ending (a fault is in its stats, not raised), so the
         caller can write the record before it reports the fault.
@@ -220,16 +277,23 @@ class LiveLoop:
         self.safety.reset()
         self.assembler.reset()
         rec = TraceRecorder(self._blocks, self.n)
+        start_time = time.time()
+        sink = None
+        if spill is not None:
+            from hydrolog.io.spill import FLUSH_S, Spill
+
+            sink = Spill(spill, rec.columns, {"rig": self.rig.name, "period": self.period,
+                                              "start_time": start_time, "meta": dict(spill_meta or {})})
+            rec.spill_to(sink, every=round(FLUSH_S / self.period))
         self.frames_sent = 0
         self.zeroed = None
         frames_in = 0
         fault = False
         reason = ""
         wall0 = self.clock()
-        start_time = time.time()
         self.watchdog.start(wall0)
         last_status = wall0
-        compute = []
+        compute = deque(maxlen=200)  # the status line's recent loop times
 
         def stop_for(why: str, is_fault: bool = True):
             nonlocal fault, reason
@@ -315,18 +379,31 @@ class LiveLoop:
                     on_status(self._status(rec, compute, now - wall0))
         except KeyboardInterrupt as exc:  # Ctrl-C, or StopRequested from a SIGTERM handler
             stop_for(str(exc) if isinstance(exc, StopRequested) else "interrupted (Ctrl-C)", is_fault=False)
+        except LogWriteError as err:  # the spill: the run cannot keep its record
+            stop_for(f"record: {err}")
         # the estimator learns from its partly filled block at the end, as replay and
         # estimate_log do at a log's end, so the record's last estimate is theirs
         if len(rec):
             self.estimator.finish()
             rec.put_estimate(rec.last_row(), self.estimator)
+        if sink is not None:
+            try:
+                rec.flush()
+            except LogWriteError as err:
+                fault, reason = True, f"{reason}; record: {err}"
+            sink.close()
         wall = self.clock() - wall0
-        table = rec.table()
-        log_s = float(table[-1, 0] + self.period) if len(table) else 0.0
-        ms = np.array(compute) * 1e3 if compute else np.array([np.nan])
+        last = rec.last_row()
+        log_s = float(last[0] + self.period) if last is not None else 0.0
+        result = LiveResult(columns=tuple(rec.columns), rows=None if sink else rec.table(),
+                            spill=sink.path if sink else None)
+        ms = result.column("loop_ms") if len(rec) else np.zeros(0)
+        ms = ms[~np.isnan(ms)]  # the samples whose step ran (compute's)
+        if not len(ms):
+            ms = np.array([np.nan])
         st = self._status(rec, compute, wall)
         stats = {
-            "samples": len(table), "frames_received": frames_in, "frames_sent": self.frames_sent,
+            "samples": len(rec), "frames_received": frames_in, "frames_sent": self.frames_sent,
             "incomplete_periods": self.assembler.incomplete, "stop_reason": reason, "fault": fault,
             "valves_zeroed": self.zeroed,
             "wall_s": wall, "log_s": log_s, "realtime_factor": log_s / wall if wall > 0 else None,
@@ -336,7 +413,7 @@ class LiveLoop:
             "period": self.period, "rig": self.rig.name, "start_time": start_time,
             "controller": getattr(self.controller, "name", None),
         }
-        return LiveResult(table=table, columns=tuple(rec.columns), stats=stats)
+        return dataclasses.replace(result, stats=stats)
 
     # ------------------------------------------------------------------ helpers
     def _estimate(self):
@@ -356,7 +433,7 @@ class LiveLoop:
 
     def _status(self, rec, compute, wall) -> dict:
         m, ci, events = self._estimate()
-        ms = np.array(compute[-200:]) * 1e3 if compute else np.array([np.nan])
+        ms = np.array(compute) * 1e3 if compute else np.array([np.nan])
         last = rec.last_row()
         return {"t": float(last[0]) if last is not None else 0.0, "samples": len(rec),
                 "m_hat": m, "ci95": ci, "events": events, "loop_ms_mean": float(np.mean(ms)),

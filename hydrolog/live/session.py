@@ -108,10 +108,12 @@ class LockstepBus:
 
 def run_live(bus, codec: CanCodec, rig, controller, config: LiveConfig, *, observe_only=False,
              lockstep=False, duration=None, max_samples=None, stop=None,
-             on_status: Callable[[dict], None] | None = None) -> LiveResult:
-    """One live run on an open bus (see :class:`hydrolog.live.loop.LiveLoop`)."""
+             on_status: Callable[[dict], None] | None = None, spill=None, spill_meta=None) -> LiveResult:
+    """One live run on an open bus (see :class:`hydrolog.live.loop.LiveLoop`; ``spill``, a
+    path: the record goes there as the run goes, :meth:`LiveLoop.run`)."""
     loop = LiveLoop(bus, codec, rig, controller, config, observe_only=observe_only, lockstep=lockstep)
-    return loop.run(duration=duration, max_samples=max_samples, stop=stop, on_status=on_status)
+    return loop.run(duration=duration, max_samples=max_samples, stop=stop, on_status=on_status,
+                    spill=spill, spill_meta=spill_meta)
 
 
 @dataclass(frozen=True)
@@ -127,7 +129,7 @@ class EmulatedRun:
         """The emulator's payload per live sample, kg, shape (N,) (NaN where it has none)."""
         import numpy as np
 
-        t = self.live.table[:, 0] if len(self.live.table) else np.zeros(0)
+        t = self.live.column("t")
         out = np.full(len(t), np.nan)
         if self.emulator is None or not len(self.emulator.t):
             return out
@@ -148,17 +150,22 @@ class EmulatedRun:
         frame["m_true"] = self.m_true()
         return dataclasses.replace(log, frame=frame)
 
+    def write(self, path, meta_extra=None):
+        """Write :meth:`to_log` as the log ``path`` (the spill's rows a block at a time where
+        the format allows, :meth:`LiveResult.write`)."""
+        return self.live.write(path, meta_extra, extra={"m_true": self.m_true()})
+
     def estimation(self) -> dict:
         """docs/design.md estimation figures per constant-load segment against the emulator's truth."""
-        f = self.live.to_frame()
-        return estimate_summary(f["t"].to_numpy(), f["m_hat"].to_numpy(), f["m_lo"].to_numpy(),
-                                f["m_hi"].to_numpy(), self.m_true(), self.live.stats.get("events", ()))
+        col = self.live.column
+        return estimate_summary(col("t"), col("m_hat"), col("m_lo"), col("m_hi"), self.m_true(),
+                                self.live.stats.get("events", ()))
 
 
 def run_emulated(rig, scenario, controller, config: LiveConfig, codec: CanCodec, *, duration=None,
                  load_mass=None, load_schedule=None, rig_seed=None, seed=0, ideal=False,
                  observe_only=False, lockstep=True, faults=(), channel=None, live_bus=None,
-                 on_status=None, plant_rig=None) -> EmulatedRun:
+                 on_status=None, plant_rig=None, spill=None, spill_meta=None) -> EmulatedRun:
     """Live mode against the rig emulator on python-can's virtual bus, in one process.
 
     Parameters
@@ -175,6 +182,7 @@ def run_emulated(rig, scenario, controller, config: LiveConfig, codec: CanCodec,
     faults : iterable of hydrolog.live.emulator.Fault
     channel : virtual bus channel (default: a fresh unique one)
     live_bus : a bus to use on the live side instead of a new virtual one (fault tests)
+    spill, spill_meta : the live record's spill file and its header's meta (:meth:`LiveLoop.run`)
     """
     duration = float(scenario.duration if duration is None else duration)
     lockstep = lockstep and not observe_only
@@ -196,13 +204,14 @@ def run_emulated(rig, scenario, controller, config: LiveConfig, codec: CanCodec,
     try:
         if lockstep:
             emu.begin(duration)
-            live = loop.run(max_samples=n_samples, on_status=on_status)
+            live = loop.run(max_samples=n_samples, on_status=on_status, spill=spill, spill_meta=spill_meta)
             if loop_bus.error is None:
                 box["result"] = emu.end()
             else:
                 box["error"] = loop_bus.error
         else:
-            live = _run_with_emulator_thread(loop, emu, duration, n_samples, config, box, on_status)
+            live = _run_with_emulator_thread(loop, emu, duration, n_samples, config, box,
+                                             dict(on_status=on_status, spill=spill, spill_meta=spill_meta))
     finally:
         emu_bus.shutdown()
         if own_bus:
@@ -212,9 +221,9 @@ def run_emulated(rig, scenario, controller, config: LiveConfig, codec: CanCodec,
     return EmulatedRun(live=live, emulator=box.get("result"), channel=channel)
 
 
-def _run_with_emulator_thread(loop: LiveLoop, emu: RigEmulator, duration, n_samples, config, box, on_status):
-    """The real-time emulator in a thread of its own while ``loop`` runs here; its result (or
-    its error) goes into ``box``."""
+def _run_with_emulator_thread(loop: LiveLoop, emu: RigEmulator, duration, n_samples, config, box, run_kw):
+    """The real-time emulator in a thread of its own while ``loop`` runs here (``run_kw``:
+    :meth:`LiveLoop.run`'s keywords); its result (or its error) goes into ``box``."""
     stop = threading.Event()
     emu.warm_up()  # in this thread, before the emulator's clock and the loop's watchdog run
 
@@ -229,7 +238,7 @@ def _run_with_emulator_thread(loop: LiveLoop, emu: RigEmulator, duration, n_samp
     th.start()
     emu.ready.wait(10.0)
     try:
-        return loop.run(max_samples=n_samples, on_status=on_status)
+        return loop.run(max_samples=n_samples, **run_kw)
     finally:
         stop.set()
         th.join(timeout=config.emulator.command_timeout + 5.0)
