@@ -98,6 +98,15 @@ def live(use_can, interface, channel, bitrate, dbc, channel_map, controller, gai
         config = dataclasses.replace(config, safety=dataclasses.replace(config.safety, rate_limit=rate_limit))
     config = validate_config(config, "--rate-limit")
     codec = make_codec(rig, config, dbc=dbc, channel_map=channel_map)
+    run_s = sc.duration if scenario is not None and duration is None else duration
+    if run_s is not None:  # the record is on disk: a spill, then the log beside it
+        import tempfile
+
+        from hydrolog.live.loop import record_row_bytes
+        from hydrolog.sim.budget import check_disk
+
+        check_disk(run_s, rig.sample_time, record_row_bytes(codec, rig.n),
+                   out.parent if out else Path(tempfile.gettempdir()), with_log=out is not None)
     ctrl = None if observe_only else make_controller(controller, rig, **options)
 
     status = None

@@ -38,6 +38,8 @@ DTYPE = np.dtype("<f8")
 SYNC_S = 2.0
 #: s of samples between two writes of the recorded rows (TraceRecorder's flush)
 FLUSH_S = 1.0
+#: rows read from a spill at a time (about 2 MB at 30 columns)
+BLOCK_ROWS = 8192
 
 
 def spill_path_for(output: Path | None) -> Path:
@@ -108,6 +110,8 @@ class Spill:
         if self._sync_error is not None:
             err, self._sync_error = self._sync_error, None
             raise LogWriteError(f"{self.path}: cannot sync the live record's spill: {err.strerror or err}")
+        if not len(rows):
+            return
         if DTYPE != rows.dtype:
             rows = rows.astype(DTYPE)
         try:
@@ -192,9 +196,11 @@ def spill_info(path) -> SpillInfo:
     return SpillInfo(p, columns, head, offset, rows, partial)
 
 
-def iter_spill(info: SpillInfo, rows: int = 8192) -> Iterator[np.ndarray]:
-    """The spill's whole rows, ``rows`` at a time: arrays of shape (k, len(columns))."""
+def iter_spill(info: SpillInfo, rows: int | None = None) -> Iterator[np.ndarray]:
+    """The spill's whole rows, ``rows`` (default :data:`BLOCK_ROWS`) at a time: arrays of
+    shape (k, len(columns))."""
     width = len(info.columns)
+    rows = rows or BLOCK_ROWS
     try:
         with open(info.path, "rb") as f:
             f.seek(info.offset)

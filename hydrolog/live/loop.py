@@ -177,6 +177,20 @@ class LiveResult:
 # ====================================================================== the loop
 
 
+def record_blocks(codec: CanCodec) -> tuple[str, ...]:
+    """The blocks (hydrolog.trace) a live run records with ``codec``: what the controller saw,
+    commanded and sent, the estimate, the loop's time."""
+    return (("t", "q", "pa", "pb") + (("ps",) if codec.has_ps else ()) + (("qref",) if codec.has_qref else ())
+            + ("u", "usent", "m_hat", "m_lo", "m_hi", "loop_ms"))
+
+
+def record_row_bytes(codec: CanCodec, n: int) -> int:
+    """Bytes one sample takes in the spill (:mod:`hydrolog.io.spill`: 8 a column)."""
+    from hydrolog.trace import block_columns
+
+    return 8 * sum(len(block_columns(b, n)) for b in record_blocks(codec))
+
+
 class LiveLoop:
     """Live mode on one CAN bus.
 
@@ -220,12 +234,9 @@ class LiveLoop:
         for obj in (self.controller, None if self._est_inside else self.estimator):
             if callable(getattr(obj, "warm_up", None)):
                 obj.warm_up()
-        n = rig.n
         #: the recorded columns (hydrolog.trace): what the controller saw, commanded and sent
-        self._blocks = (("t", "q", "pa", "pb") + (("ps",) if codec.has_ps else ())
-                        + (("qref",) if codec.has_qref else ())
-                        + ("u", "usent", "m_hat", "m_lo", "m_hi", "loop_ms"))
-        self.n = n
+        self._blocks = record_blocks(codec)
+        self.n = rig.n
 
     # ------------------------------------------------------------------ bus helpers
     def _send(self, u) -> np.ndarray:

@@ -114,6 +114,7 @@ def test_live_fault_exits_1_with_one_line(rig, codec, channel, tmp_path, fault, 
     lines = res.output.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(why), res.output
     assert f"record in {out}" in lines[0] and out.exists()
+    assert not list(tmp_path.glob("*.spill"))  # the record written, its spill removed
     np.testing.assert_array_equal(emu.u[-1], np.zeros(4))  # the rig's valves ended at 0 V
 
 
@@ -298,4 +299,5 @@ def test_ctrl_c_stops_cleanly_with_zero_volt_and_a_complete_record(rig, codec, c
     assert signal.getsignal(signal.SIGTERM) is term_before  # the CLI put the previous handler back
     log = read_log(out)
     assert len(log) == 20 and log.frame[[f"u{i}" for i in range(1, 5)]].notna().all().all()
+    assert not list(tmp_path.glob("*.spill"))
     np.testing.assert_array_equal(emu.u[-1], np.zeros(4))
