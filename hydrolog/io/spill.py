@@ -28,7 +28,7 @@ import numpy as np
 import pandas as pd
 
 from hydrolog.errors import LogReadError, LogWriteError
-from hydrolog.io.log import Log, LogMeta, canonical_order
+from hydrolog.io.log import Log, LogMeta
 
 MAGIC = b"HYDROLOG-SPILL 1\n"
 SUFFIX = ".spill"
@@ -241,47 +241,6 @@ def kept_columns(info: SpillInfo) -> list[str]:
     for block in iter_spill(info):
         seen |= ~np.isnan(block).all(0)
     return [c for c, s in zip(info.columns, seen) if s]
-
-
-def write_spill_log(info: SpillInfo, path, meta: LogMeta, extra: Mapping[str, np.ndarray] | None = None,
-                    format: str | None = None) -> Path:
-    """Write the spill's rows as the log at ``path`` (format from the suffix or ``format``):
-    the bytes ``write_log(Log(record_frame(rows) + extra, meta), path)`` writes.
-
-    CSV is written a block of rows at a time (memory: one block); every other writer takes
-    a whole :class:`~hydrolog.io.log.Log`, so the rows are read into memory first.
-
-    extra : column name -> (N,) array put beside the spill's columns (the emulator's m_true)
-    """
-    from hydrolog.io.csvlog import write_csv_blocks
-    from hydrolog.io.registry import write_format, write_log
-
-    extra = dict(extra or {})
-    fmt = write_format(path, format)
-    if fmt != "csv":
-        frame = record_frame(read_spill(info.path)[1][: info.rows], info.columns)
-        for c, v in extra.items():
-            frame[c] = v
-        return write_log(Log(frame, meta), path, format=fmt)
-    keep = kept_columns(info)
-    names = keep + [c for c in extra if c not in keep]
-    order = canonical_order(names)
-    pick = [info.columns.index(c) for c in keep]
-    perm = [names.index(c) for c in order]
-
-    def blocks():
-        k = 0
-        for block in iter_spill(info):
-            cols = [block[:, pick]] + [np.asarray(extra[c], float)[k:k + len(block), None]
-                                       for c in names[len(keep):]]
-            k += len(block)
-            yield np.hstack(cols)[:, perm]
-
-    path = Path(path)
-    if path.parent and not path.parent.exists():
-        raise LogWriteError(f"{path}: folder {path.parent} does not exist")
-    write_csv_blocks(path, order, blocks(), meta)
-    return path
 
 
 def read_spill_log(path, channel_map=None) -> Log:

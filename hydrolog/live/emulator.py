@@ -36,7 +36,7 @@ import pandas as pd
 
 from hydrolog.errors import ConfigError
 from hydrolog.live.adapter import CanCodec, channel_kind, frame_message
-from hydrolog.trace import block_columns
+from hydrolog.trace import TraceRecorder, block_columns
 
 FAULT_KINDS = ("silence", "bad_length", "angle_range", "error_frame")
 #: periods whose reference the emulator evaluates at once
@@ -251,7 +251,8 @@ class RigEmulator:
         # the simulator's noise stream for this seed (hydrolog.sim.simulate draws from [seed, 1])
         self._rng = None if self.seed is None else np.random.default_rng([int(self.seed), 1])
         self._K = int(round(duration / self.period))
-        self._record = ([], [], [], [])  # t, u, m_true, q per period
+        # t, u, m_true, q per period: 80 bytes a period at 4 joints, in chunks (hydrolog.trace)
+        self._record = TraceRecorder(("t", "q", "u", "m_true"), self.n)
         self._u = np.zeros(self.n)
         self.commands = 0
         self._sent = 0
@@ -281,9 +282,12 @@ class RigEmulator:
 
     def _keep(self, k: int) -> None:
         """Period k's record: the command held over [t, t + T), the payload, the true angles."""
-        t, u, m, q = self._record
-        t.append(k * self.period), u.append(self._u.copy()), m.append(self.plant.load_mass)
-        q.append(self.plant.state.q.copy())
+        rec = self._record
+        row = rec.new_row()
+        rec.put(row, "t", k * self.period)
+        rec.put(row, "u", self._u)
+        rec.put(row, "m_true", self.plant.load_mass)
+        rec.put(row, "q", self.plant.state.q)
 
     def _apply(self, u) -> None:
         """Hold ``u`` over the current period: record it, step the plant, go to the next period."""
@@ -294,15 +298,15 @@ class RigEmulator:
 
     def _result(self) -> EmulatorResult:
         wall = self.clock() - self._wall0
-        n = self.n
-        ts, us, ms, qs = self._record
-        sim_s = len(ts) * self.period
-        stats = {"periods": len(ts), "frames_sent": self._sent, "commands_received": self.commands,
+        rec = self._record
+        sim_s = len(rec) * self.period
+        stats = {"periods": len(rec), "frames_sent": self._sent, "commands_received": self.commands,
                  "stop_reason": self._reason, "wall_s": wall,
                  "realtime_factor": sim_s / wall if wall > 0 else None, "late_periods": self._late,
                  "lockstep": self.lockstep, "partner_silent": self._partner_silent}
-        return EmulatorResult(t=np.array(ts), u=np.array(us).reshape(-1, n), m_true=np.array(ms),
-                              q=np.array(qs).reshape(-1, n), stats=stats)
+        tab, sl = rec.table(), rec.slices
+        return EmulatorResult(t=tab[:, 0].copy(), u=tab[:, sl["u"]].copy(), m_true=tab[:, sl["m_true"]][:, 0].copy(),
+                              q=tab[:, sl["q"]].copy(), stats=stats)
 
     # ------------------------------------------------------------------ run in its own thread
     def run(self, duration: float, stop=None) -> EmulatorResult:

@@ -155,10 +155,11 @@ class LiveResult:
               extra: Mapping[str, np.ndarray] | None = None) -> Path:
         """Write the record as the log ``path`` (format from the suffix), with ``extra``
         columns beside its own: from the spill (CSV a block at a time,
-        :func:`hydrolog.io.spill.write_spill_log`) or from memory, the same bytes."""
+        :func:`hydrolog.live.record.write_spill_log`) or from memory, the same bytes."""
         meta = self.log_meta(meta_extra)
         if self.spill is not None:
-            from hydrolog.io.spill import spill_info, write_spill_log
+            from hydrolog.io.spill import spill_info
+            from hydrolog.live.record import write_spill_log
 
             return write_spill_log(spill_info(self.spill), path, meta, extra)
         from hydrolog.io import write_log

@@ -11,7 +11,8 @@ from hydrolog.errors import LogReadError
 from hydrolog.io import read_log, write_log
 from hydrolog.io.log import Log, LogMeta
 from hydrolog.io import spill as spill_mod
-from hydrolog.io.spill import Spill, read_spill, record_frame, spill_info, spill_path_for, write_spill_log
+from hydrolog.io.spill import Spill, read_spill, record_frame, spill_info, spill_path_for
+from hydrolog.live.record import write_spill_log
 from hydrolog.trace import TraceRecorder
 
 COLUMNS = ("t", "q1", "q2", "usent1", "usent2", "m_hat", "loop_ms")
