@@ -28,13 +28,14 @@ default) and returns the canonical table plus the list of issues.  The policy, s
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable, Sequence
+from typing import Callable, Mapping, Sequence
 
 import numpy as np
 import pandas as pd
 
 from hydrolog.errors import LogReadError
 from hydrolog.io.log import TIME_WENT_BACK, canonical_order
+from hydrolog.io.scaled import ScaledArray, Steps, encode
 
 #: stamps behind the latest one seen, in a row, that make a clock jump rather than reordering
 CLOCK_JUMP_SAMPLES = 3
@@ -316,8 +317,8 @@ def _report_gaps(ref: np.ndarray, ns: bool, reference: str, issues: list[str]) -
 
 def assemble(streams: dict[str, Stream], reference: str, max_gap: float, *, ns: bool,
              issues: list[str], source: str = "log", rebase: bool = True,
-             lazy: Sequence[tuple[Sequence[str], Callable[[], dict[str, Stream | SpilledStream]]]] = ()
-             ) -> tuple[pd.DataFrame, float]:
+             lazy: Sequence[tuple[Sequence[str], Callable[[], dict[str, Stream | SpilledStream]]]] = (),
+             compact: Mapping[str, Steps] | None = None) -> tuple[pd.DataFrame, float]:
     """Canonical table from per-channel streams.
 
     streams : channel -> Stream (as the file holds them)
@@ -330,6 +331,11 @@ def assemble(streams: dict[str, Stream], reference: str, max_gap: float, *, ns: 
     lazy : groups of (channel names, loader) whose streams are loaded one group at a time and
         released once placed, so that only one group's raw samples and the table are in memory;
         a loader may give :class:`SpilledStream` objects, placed a block at a time
+    compact : channel -> the affine steps from integers to its values (a DBC signal's scaling
+        and the map's :func:`hydrolog.io.channelmap.to_si`): each such channel is placed into a
+        column of its own and kept as a :class:`hydrolog.io.scaled.ScaledArray` when the steps
+        give back every value bit for bit (:func:`hydrolog.io.scaled.encode`), else as that
+        float64 column; the others share one column-major float64 block, as without it
 
     Returns (frame with ``t`` (s) and one column per stream in canonical order, the first
     reference stamp in s).
@@ -353,29 +359,44 @@ def assemble(streams: dict[str, Stream], reference: str, max_gap: float, *, ns: 
     gap = int(round(max_gap * 1e9)) if ns else float(max_gap)
     _report_gaps(ref, ns, reference, issues)
     order = canonical_order(["t", *names_all])
+    compact = dict(compact or {})
     # column-major: pandas' own block layout, so the DataFrame wraps it without a copy, each
     # column is contiguous, and a column's pages are touched only when it is filled
-    out = np.empty((len(ref), len(order)), order="F")
-    col = {c: k for k, c in enumerate(order)}
-    out[:, col[reference]] = r.v
+    shared = [c for c in order if c not in compact]
+    out = np.empty((len(ref), len(shared)), order="F")
+    col = {c: k for k, c in enumerate(shared)}
+    own: dict[str, np.ndarray | ScaledArray] = {}     # the compact channels' columns
+
+    def column(c: str) -> np.ndarray:
+        return np.empty(len(ref)) if c in compact else out[:, col[c]]
+
+    def keep(c: str, v: np.ndarray) -> None:
+        if c in compact:
+            arr = encode(v, compact[c])
+            own[c] = v if arr is None else arr
+
+    v = column(reference)
+    v[:] = r.v
+    keep(reference, v)
     in_t = not ns and ref.dtype == np.float64     # float stamps wait in t's column, then rebased
     if in_t:
         out[:, 0] = ref
         ref = out[:, 0]
-    del r
+    del r, v
 
     def place(batch: dict[str, Stream | SpilledStream]) -> None:
         for c in list(batch):
             s = batch.pop(c)                         # release each raw stream once placed
-            n_bad = place_spilled(s, ref, gap, out[:, col[c]], issues) \
-                if isinstance(s, SpilledStream) else None
+            v = column(c)
+            n_bad = place_spilled(s, ref, gap, v, issues) if isinstance(s, SpilledStream) else None
             if n_bad is None:
                 s = clean_stream(s.load() if isinstance(s, SpilledStream) else s, issues)
-                _, n_bad = onto_clock(s.t, s.v, ref, gap, out=out[:, col[c]])
+                _, n_bad = onto_clock(s.t, s.v, ref, gap, out=v)
             if n_bad:
                 issues.append(f"{c}: {n_bad} row(s) further than {max_gap:g} s from any sample "
                               f"of {s.where or c}: NaN")
-            del s
+            keep(c, v)
+            del s, v
 
     place(eager)
     for names, load in groups:
@@ -391,5 +412,8 @@ def assemble(streams: dict[str, Stream], reference: str, max_gap: float, *, ns: 
         t0 = float(ref[0])
         np.subtract(ref, t0 if rebase else 0.0, out=out[:, 0], dtype=float)
     del ref
-    frame = pd.DataFrame(out, columns=order, copy=False)
+    if not compact:
+        return pd.DataFrame(out, columns=order, copy=False), t0
+    # one block per compact column, the shared block's columns as views of it: nothing copied
+    frame = pd.DataFrame({c: own[c] if c in own else out[:, col[c]] for c in order}, copy=False)
     return frame, t0

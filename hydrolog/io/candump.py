@@ -137,19 +137,44 @@ def blocks(f):
         yield buf[:cut]
 
 
+def conversion(signal):
+    """cantools' scaling of a DBC signal without its choices (the ``NamedSignalConversion`` of a
+    signal with named values wraps one of these): Identity (the raw value), Linear or
+    LinearInteger (``raw * scale + offset``)."""
+    from cantools.database.conversion import BaseConversion
+
+    return BaseConversion.factory(scale=signal.scale, offset=signal.offset, is_float=signal.is_float)
+
+
+def steps(signal, spec) -> tuple[tuple[str, float], ...] | None:
+    """The float64 steps from a DBC integer signal's raw value to its channel's SI value: cantools'
+    ``raw * scale + offset`` (nothing for the identity), then the map's
+    :func:`hydrolog.io.channelmap.to_si`, in the order they are computed (the steps of
+    :mod:`hydrolog.io.scaled`); None for a float or a non-linear signal."""
+    from cantools.database.conversion import IdentityConversion, LinearConversion, LinearIntegerConversion
+
+    conv = conversion(signal)
+    if signal.is_float or not isinstance(conv, (IdentityConversion, LinearConversion, LinearIntegerConversion)):
+        return None
+    out = [] if isinstance(conv, IdentityConversion) else [("*", float(conv.scale)), ("+", float(conv.offset))]
+    if spec.scale != 1.0 or spec.offset != 0.0:
+        out += [("*", float(spec.scale)), ("+", float(spec.offset))]
+    if spec.factor != 1.0:
+        out.append(("*", float(spec.factor)))
+    return tuple(out)
+
+
 def bulk_decoder(msg, signals: list[str]):
     """A numpy decoder ``data (N, L) uint8 -> values (N, len(signals))`` for the signals of
     ``msg``, or None when one of them is not an integer little-endian byte-aligned field."""
-    from cantools.database.conversion import (BaseConversion, IdentityConversion, LinearConversion,
-                                              LinearIntegerConversion)
+    from cantools.database.conversion import IdentityConversion, LinearConversion, LinearIntegerConversion
 
     if msg.is_multiplexed():
         return None
     plan = []
     for name in signals:
         s = msg.get_signal_by_name(name)
-        # the scaling without the choices (cantools' NamedSignalConversion wraps one of these)
-        conv = BaseConversion.factory(scale=s.scale, offset=s.offset, is_float=s.is_float)
+        conv = conversion(s)
         if s.byte_order != "little_endian" or s.start % 8 or s.length not in (8, 16, 32) or s.is_float \
                 or s.start + s.length > 8 * msg.length or s.multiplexer_ids \
                 or not isinstance(conv, (IdentityConversion, LinearConversion, LinearIntegerConversion)):

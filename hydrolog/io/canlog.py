@@ -202,8 +202,12 @@ def can_topics(path, channel_map=None) -> list[TopicInfo]:
             for i in sorted(counts)]
 
 
-def read_can_log(path, channel_map=None) -> Log:
-    """Read a CAN log into the canonical Log (map: can_default with recipes/dbc/lab4dof.dbc)."""
+def read_can_log(path, channel_map=None, *, compact_columns: bool = True) -> Log:
+    """Read a CAN log into the canonical Log (map: can_default with recipes/dbc/lab4dof.dbc).
+
+    ``compact_columns``: each linear integer DBC signal's column is kept as its raw integers
+    (:mod:`hydrolog.io.scaled`) wherever that gives back its float64 values bit for bit; False
+    gives every column as float64 (the same values)."""
     path = Path(path)
     cmap = resolve_map(channel_map, "can_default")
     db, dbc_path = load_dbc(cmap)
@@ -212,7 +216,7 @@ def read_can_log(path, channel_map=None) -> Log:
         with tempfile.TemporaryDirectory(prefix="hydrolog_can_") as spill_dir:
             spills = {fid: open(Path(spill_dir) / f"{fid:x}.f64", "w+b") for fid in plan}
             try:
-                return _read_can(path, cmap, plan, missing_specs, spills)
+                return _read_can(path, cmap, plan, missing_specs, spills, compact_columns)
             finally:
                 for f in spills.values():
                     f.close()
@@ -304,7 +308,22 @@ def _read_candump_bulk(path: Path, plan, acc, decoders):
     return n_frames, counts, bad_decode
 
 
-def _read_can(path: Path, cmap: ChannelMap, plan, missing_specs, spills) -> Log:
+def compact_steps(present) -> dict:
+    """channel -> the steps from its DBC signal's raw integers to its SI values
+    (:func:`hydrolog.io.candump.steps`), for every linear integer signal of ``present``
+    (frame id -> (cantools message, [channel spec]))."""
+    from hydrolog.io.candump import steps
+
+    out = {}
+    for m, specs in present.values():
+        for spec in specs:
+            st = steps(m.get_signal_by_name(spec.signal), spec)
+            if st is not None:
+                out[spec.channel] = st
+    return out
+
+
+def _read_can(path: Path, cmap: ChannelMap, plan, missing_specs, spills, compact_columns: bool) -> Log:
     """The streaming pass and the assembly of :func:`read_can_log`; decoded samples go to one
     spill file per DBC message and are placed one signal at a time, a block of its samples at a
     time (:class:`hydrolog.io.align.SpilledStream`), so memory holds the table plus one block."""
@@ -366,7 +385,7 @@ def _read_can(path: Path, cmap: ChannelMap, plan, missing_specs, spills) -> Log:
     lazy = [([spec.channel], loader(fid, k)) for fid, (_, specs) in present.items()
             for k, spec in enumerate(specs, 1)]
     frame, t0 = assemble({}, cmap.time.reference, cmap.time.max_gap, ns=False, issues=issues,
-                         source=str(path), lazy=lazy)
+                         source=str(path), lazy=lazy, compact=compact_steps(present) if compact_columns else None)
     meta = LogMeta(start_time=t0, source=str(path), format="can", channel_map=map_label(cmap))
     mp = meta_path(path)
     if mp.is_file():

@@ -16,6 +16,7 @@ from hydrolog.io.channelmap import resolve_map
 from hydrolog.io.log import Log, canonical_order
 from hydrolog.io.matlog import log_from_rows
 from hydrolog.io.rosmsg import TopicInfo
+from hydrolog.io.scaled import is_float_column
 
 
 def meta_path(path: Path) -> Path:
@@ -44,9 +45,10 @@ def write_csv_table(frame: pd.DataFrame, path) -> None:
 
     The header is pandas' own; a NaN is written as pandas writes it (an empty field; ``""`` when it is the row's only
     field, as the csv module writes one empty field).  A frame
-    with a column that is not float64 goes to pandas itself.
+    with a column that is not float64 (nor a compact float64 column, hydrolog/io/scaled.py) goes
+    to pandas itself.
     """
-    if not all(dt == np.float64 for dt in frame.dtypes):
+    if not all(is_float_column(dt) for dt in frame.dtypes):
         frame.to_csv(path, index=False, float_format=FLOAT_FORMAT)
         return
     eol = os.linesep

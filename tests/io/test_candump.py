@@ -96,6 +96,34 @@ def test_bulk_read_equals_python_can_and_cantools(logs):
         _same(read_log(p), _python_can(p))
 
 
+def test_compact_columns_are_the_float64_table_bit_for_bit(logs, tmp_path):
+    from hydrolog.io.canlog import read_can_log
+    from hydrolog.io.csvlog import write_csv_table
+    from hydrolog.io.scaled import ScaledDtype
+
+    bulk, aside = logs
+    for p in bulk + aside:
+        new, old = read_can_log(p), read_can_log(p, compact_columns=False)
+        assert all(dt == np.float64 for dt in old.frame.dtypes)
+        assert list(new.frame.columns) == list(old.frame.columns) and new.meta == old.meta
+        np.testing.assert_array_equal(new.frame.to_numpy(float).view(np.int64),
+                                      old.frame.to_numpy(float).view(np.int64))
+        write_csv_table(new.frame, tmp_path / "new.csv")
+        write_csv_table(old.frame, tmp_path / "old.csv")
+        assert (tmp_path / "new.csv").read_bytes() == (tmp_path / "old.csv").read_bytes()
+        kinds = {c: isinstance(dt, ScaledDtype) for c, dt in new.frame.dtypes.items()}
+        assert not kinds["t"]
+        if p.name == "short.log":         # one frame dropped: its row of those signals is interpolated
+            assert sum(not v for v in kinds.values()) == 1 + 2, kinds
+        elif p.name != "pc.log":          # every frame of a sample at one stamp: all compact
+            assert all(v for c, v in kinds.items() if c != "t"), (p.name, kinds)
+            assert new.frame.memory_usage(index=False).sum() < 0.6 * old.frame.memory_usage(index=False).sum()
+    # python-can's logger stamps each frame on its own: only the reference's frame lands exactly,
+    # the others are interpolated and stay float64
+    pc = read_can_log(bulk[2]).frame
+    assert isinstance(pc["q2"].dtype, ScaledDtype) and pc["pa1"].dtype == np.float64
+
+
 def test_bulk_path_takes_the_plain_logs_and_steps_aside_for_the_rest(logs):
     bulk, aside = logs
     for p in bulk:
