@@ -5,10 +5,13 @@ from a block that hydrolog's CAN writer encodes with recipes/dbc/lab4dof.dbc (11
 25 ms sample), repeated with shifted timestamps; then reads it with ``hydrolog.io.read_log`` in
 a fresh child process and prints the file size, frames, rows, wall time, MB/s, frames/s, the
 child's peak RSS (VmHWM: its own high-water mark, not the parent's) and the size of the decoded
-table it returns.  The reader parses the file in blocks of lines and decodes the DBC signals in
-bulk (docs/reading.md, "candump .log"), spills each DBC message's samples to a temporary file,
-and fills the table one signal at a time, a block of its samples at a time: the peak should be
-the interpreter with its imports, the table, and a few MB of blocks.
+table it returns (with how many of its columns are held compactly).  The reader parses the file
+in blocks of lines and decodes the DBC signals in bulk (docs/reading.md, "candump .log"), spills
+each DBC message's samples to a temporary file, and fills the table one signal at a time, a block
+of its samples at a time, keeping each signal's column as its DBC integers where that gives back
+every float64 value bit for bit (docs/reading.md, "Compact columns"; here all 22: every frame of
+a sample carries the sample's stamp): the peak should be the interpreter with its imports, the
+table, and a few MB of blocks.
 
     nice python benchmarks/bench_candump.py              # 1 GB (takes minutes)
     python benchmarks/bench_candump.py --size-mb 50      # a quick look
@@ -88,12 +91,14 @@ def peak_kb():
 
 CHILD = PEAK_KB + """
 import json, resource, sys, time
+import numpy as np
 from hydrolog.io import read_log
 t0 = time.perf_counter()
 log = read_log(sys.argv[1])
 wall = time.perf_counter() - t0
 print(json.dumps({"wall_s": wall, "rows": len(log), "cols": log.frame.shape[1],
                   "table_bytes": int(log.frame.memory_usage(index=False).sum()),
+                  "compact": sum(not isinstance(dt, np.dtype) for dt in log.frame.dtypes),
                   "peak_rss_kb": peak_kb(),
                   "cpu_s": resource.getrusage(resource.RUSAGE_SELF).ru_utime + resource.getrusage(resource.RUSAGE_SELF).ru_stime,
                   "issues": list(log.meta.issues)[:5]}))
@@ -144,7 +149,7 @@ def main(argv=None):
           f"{r['cpu_s']:.1f} CPU s (imports included): {size / 2**20 / r['cpu_s']:.2f} MB per CPU second; "
           f"load average now {os.getloadavg()[0]:.1f}")
     print(f"peak RSS {peak:.0f} MB (interpreter and imports alone {base_mb:.0f} MB); decoded table "
-          f"{table:.0f} MB; peak above imports = {(peak - base_mb) / max(table, 1e-9):.2f} x the table, "
+          f"{table:.0f} MB ({r['compact']} of {r['cols']} columns compact); peak above imports = {(peak - base_mb) / max(table, 1e-9):.2f} x the table, "
           f"{(peak - base_mb) / (size / 2**20):.3f} x the file")
     if r["issues"]:
         print("reader issues:", *r["issues"], sep="\n  ")

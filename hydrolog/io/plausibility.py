@@ -321,10 +321,18 @@ def _check_pressures(log, rig, findings, bad, implausible, bounds):
     cols = [c for c in log.frame.columns if re.fullmatch(r"p[ab]\d+", c)]
     sup = [c for c in ("ps",) if c in log.frame.columns]
     what = f"the pressure sensors' range [{lo / 1e5:.3g}, {hi / 1e5:.4g}] bar"
-    chambers = [log.frame[c].to_numpy(float) for c in cols]
-    allv = np.concatenate([v[np.isfinite(v)] for v in chambers]) if chambers else np.array([])
+    # every finite chamber value, one column decoded at a time (a compact column gives a fresh
+    # array: docs/reading.md), and the percentile of their magnitudes computed in place
+    allv = np.empty(len(log) * len(cols))
+    k = 0
+    for c in cols:
+        v = log.frame[c].to_numpy(float)
+        v = v[np.isfinite(v)]
+        allv[k:k + len(v)] = v
+        k += len(v)
+    allv = allv[:k]
     if len(allv):
-        p99 = float(np.percentile(np.abs(allv), 99))
+        p99 = float(np.percentile(np.abs(allv), 99, overwrite_input=True))
         bounds["chamber_p99_pa"] = p99
         if p99 < WORKING_SHARE * h.supply_pressure:
             unit = _recognise_pressure(allv, lo, hi, h.supply_pressure)
