@@ -21,7 +21,12 @@ import it.  Every bound is derived from the rig file:
   scale ``pressure_max`` (+2 % + 5 sigma); and a moving arm's chamber pressures must reach
   2 % of the supply pressure: when their 99th percentile does not but it would in bar (kPa,
   MPa, psi, mbar) the unit is named; the supply channel's median between half the relief
-  setting and the relief's full-flow pressure (+10 %) (a doubt about the rig file, not the log).
+  setting and the relief's full-flow pressure (+10 %) (a doubt about the rig file, not the log);
+- a stuck pressure sensor: a chamber channel that repeats one reading, bit for bit, for longer
+  than its noise allows (the rig file's ``pressure_noise`` against its resolution: two noisy
+  readings agree with probability ``p``, a run of ``k`` with ``p^(k-1)``, so ``k`` is the run
+  that one log in a thousand of this length would show by chance) while its joint sweeps a
+  twentieth of its range, away from the sensor's rails (where clipping makes repeats natural).
 
 A channel whose finite samples lie more than half outside its bounds (or whose steps exceed
 the rate more than a fifth of the time) is implausible throughout; fewer bad samples are
@@ -47,6 +52,13 @@ RATE_SHARE = 0.2
 WORKING_SHARE = 0.02
 #: the reader's gap definition (hydrolog.io.align): a step above 1.5 sample periods
 PERIOD_FACTOR = 1.5
+#: a stuck reading: the chance that a log of this length shows one such run from noise alone
+STUCK_FALSE_ALARM = 1e-3
+#: and the joint it belongs to sweeps at least this share of its range while it holds
+STUCK_MOTION_SHARE = 0.05
+#: repeats of a reading are natural (the noise is below the resolution) above this probability:
+#: the check cannot tell a still channel from a stuck one and is not made
+STUCK_MAX_REPEAT = 0.5
 
 _TIME_UNITS = {"ms": 1e-3, "us": 1e-6, "ns": 1e-9}
 _PRESSURE_UNITS = {"kPa": 1e3, "bar": 1e5, "MPa": 1e6, "psi": 6894.757293168361, "mbar": 1e2}
@@ -178,6 +190,7 @@ def check_log(log: Log, rig) -> Plausibility:
                                         f"[{reach[i, 0]:.3f}, {reach[i, 1]:.3f}] rad")
     _check_rates(log, t, q_cols, rig, findings, bad, implausible, bounds)
     _check_pressures(log, rig, findings, bad, implausible, bounds)
+    _check_stuck(log, rig, findings, bad, implausible, bounds)
     if bad.all() and not any(f.level == "unusable" for f in findings):
         findings.append(Finding("samples", "unusable",
                                 "no sample is usable: every one has an implausible channel (above); "
@@ -371,6 +384,103 @@ def _check_supply(c, v, rig, findings, bounds):
                                 f"{c}: the supply reads {med / 1e5:.4g} bar (median) where the rig file's relief "
                                 f"valve opens at {h.supply_pressure / 1e5:g} bar: check that the rig file belongs "
                                 f"to this machine", (c,)))
+
+
+def repeat_probability(sigma: float, lsb: float) -> float:
+    """The chance that two readings of one value agree, bit for bit.
+
+    Two readings ``round((x + n_k) / lsb)``, ``n_k ~ N(0, sigma^2)`` independent and the value's
+    phase against the steps uniform, agree with probability ``E[(1 - |d| / lsb)+]``,
+    ``d = n_1 - n_2 ~ N(0, 2 sigma^2)``:
+    ``2 [(Phi(a) - 1/2) - (phi(0) - phi(a)) / a]`` with ``a = lsb / (sigma sqrt 2)``
+    (``lsb / (2 sqrt(pi) sigma)`` for noise well above a step, 1 for none).
+
+    sigma : Pa (or any unit), 1 sigma; lsb : the resolution step, same unit
+    """
+    if sigma <= 0.0:
+        return 1.0
+    a = lsb / (sigma * math.sqrt(2.0))
+    Phi = 0.5 * (1.0 + math.erf(a / math.sqrt(2.0)))
+    phi0 = 1.0 / math.sqrt(2.0 * math.pi)
+    phi = phi0 * math.exp(-0.5 * a * a)
+    return min(1.0, max(0.0, 2.0 * ((Phi - 0.5) - (phi0 - phi) / a)))
+
+
+def stuck_run_length(p: float, n: int, alarm: float = STUCK_FALSE_ALARM) -> int | None:
+    """The shortest run of equal readings that ``n`` samples show with chance ``alarm`` at most
+    when consecutive readings agree with probability ``p`` (about ``n (1 - p) p^(k-1)`` runs of
+    ``k`` or more), or None when repeats are natural (``p`` above STUCK_MAX_REPEAT)."""
+    if p > STUCK_MAX_REPEAT or n < 2:
+        return None
+    if p <= 0.0:
+        return 2
+    k = 1 + math.log(alarm / (n * (1.0 - p))) / math.log(p)
+    return max(2, int(math.ceil(k)))
+
+
+def _runs(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Starts and lengths of the runs of equal finite values of ``v``."""
+    same = np.zeros(len(v), bool)
+    with np.errstate(invalid="ignore"):
+        same[1:] = v[1:] == v[:-1]  # NaN never equals: a gap ends a run
+    starts = np.flatnonzero(~same)
+    lengths = np.diff(np.append(starts, len(v)))
+    return starts, lengths
+
+
+def _check_stuck(log, rig, findings, bad, implausible, bounds):
+    """Chamber channels that hold one reading while their joint moves (module notes)."""
+    s = rig.sensors
+    N = len(log)
+    lsb = s.pressure_max / 2**s.pressure_bits
+    p = repeat_probability(s.pressure_noise, lsb)
+    k = stuck_run_length(p, N)
+    bounds["pressure_repeat_probability"] = p
+    bounds["stuck_run_samples"] = k
+    if k is None or k > N:
+        return
+    rail = 5.0 * s.pressure_noise + lsb  # clipped at 0 or at full scale: repeats are natural there
+    for c in log.frame.columns:
+        m = re.fullmatch(r"p[ab](\d+)", c)
+        if not m or c in implausible or f"q{m.group(1)}" not in log.frame.columns:
+            continue
+        i = int(m.group(1)) - 1
+        if i >= rig.n:
+            continue
+        j = rig.joints[i]
+        sweep = STUCK_MOTION_SHARE * (j.q_max - j.q_min)
+        v = log.frame[c].to_numpy(float)
+        q = log.frame[f"q{i + 1}"].to_numpy(float)
+        starts, lengths = _runs(v)
+        stuck = np.zeros(N, bool)
+        for a, n in zip(starts[lengths >= k], lengths[lengths >= k]):
+            x = v[a]
+            if not np.isfinite(x) or x <= rail or x >= s.pressure_max - rail:
+                continue
+            qa = q[a:a + n]
+            qa = qa[np.isfinite(qa)]
+            if len(qa) and float(qa.max() - qa.min()) >= sweep:
+                stuck[a:a + n] = True
+        n_stuck = int(stuck.sum())
+        if not n_stuck:
+            continue
+        n_fin = max(int(np.isfinite(v).sum()), 1)
+        share = n_stuck / n_fin
+        held = np.unique(v[stuck])
+        value = f"{held[0] / 1e5:.4g} bar" if len(held) == 1 else f"{len(held)} values"
+        seen = (f"{c}: {n_stuck} of {n_fin} readings ({share:.1%}) hold one reading ({value}) bit for bit "
+                f"for {k} samples or more while joint {j.name} moves {math.degrees(sweep):.3g} deg or more "
+                f"(the rig file's pressure noise makes such a run in one log of a thousand): a stuck sensor or "
+                f"a dead channel")
+        if share > IMPLAUSIBLE_SHARE:
+            implausible.append(c)
+            bad[:] = True
+            findings.append(Finding("stuck", "unusable", f"{seen}; check the sensor, its wiring and the recorder",
+                                    (c,)))
+        else:
+            bad |= stuck
+            findings.append(Finding("stuck", "doubtful", f"{seen}; those samples were left out; check the sensor",
+                                    (c,)))
 
 
 def _recognise_pressure(v, lo, hi, supply):

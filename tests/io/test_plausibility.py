@@ -11,10 +11,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from hydrolog.io import read_log, write_log
 from hydrolog.io.inspect import inspect_log
-from hydrolog.io.plausibility import check_log, joint_reach, max_joint_rate
+from hydrolog.io.plausibility import (STUCK_FALSE_ALARM, check_log, joint_reach, max_joint_rate,
+                                     repeat_probability, stuck_run_length)
 
 REPO = Path(__file__).resolve().parents[2]
 SOURCES = [("p2p_5kg.csv", ".csv"), ("p2p_empty.mcap", ".mcap")]
@@ -147,3 +150,62 @@ def test_random_numbers_scaled_to_the_rig_are_not_ok(originals, rig):
     assert check_log(random_angles, rig).verdict == "unusable"
     res = estimate_log(kept_angles, rig)
     assert res.stats["verdict"] != "ok" and not res.stats["model_fit"]["fits"]
+
+
+def _stuck(fr):
+    fr["pa2"] = fr["pa2"].iloc[len(fr) // 3]
+
+
+@pytest.mark.parametrize("name,suffix", SOURCES)
+def test_a_stuck_pressure_sensor_is_unusable(tmp_path, originals, rig, name, suffix):
+    log = _written(tmp_path, originals[name], suffix, _stuck)
+    p = check_log(log, rig)
+    assert p.verdict == "unusable" and p.bad.all() and "pa2" in p.implausible
+    (f,) = [f for f in p.findings if f.check == "stuck"]
+    assert f.channels == ("pa2",) and "stuck sensor" in f.message and "joint j2" in f.message
+
+
+def test_a_stuck_stretch_is_left_out(originals, rig):
+    """The pressure holds for 5 s of a move: those samples only are left out."""
+    log = originals["p2p_5kg.csv"]
+    fr = log.frame.copy()
+    q2 = fr["q2"].to_numpy()
+    sweep = 0.05 * (rig.joints[1].q_max - rig.joints[1].q_min)
+    a = next(k for k in range(len(fr) - 200) if np.ptp(q2[k:k + 200]) > 2 * sweep)
+    fr.loc[a:a + 199, "pb2"] = fr.loc[a, "pb2"]
+    p = check_log(dataclasses.replace(log, frame=fr), rig)
+    assert p.verdict == "doubtful"
+    assert p.bad[a:a + 200].all() and int(p.bad.sum()) == 200
+    (f,) = [f for f in p.findings if f.check == "stuck"]
+    assert f.channels == ("pb2",) and "left out" in f.message
+
+
+def test_repeats_at_rest_or_below_the_resolution_are_not_stuck(originals, rig):
+    log = originals["p2p_5kg.csv"]
+    fr = log.frame.copy()
+    fr["q2"] = fr["q2"].iloc[0]  # the joint does not move: a held pressure proves nothing
+    fr["pa2"] = fr["pa2"].iloc[0]
+    assert not [f for f in check_log(dataclasses.replace(log, frame=fr), rig).findings if f.check == "stuck"]
+    quiet = dataclasses.replace(rig, sensors=dataclasses.replace(rig.sensors, pressure_noise=1.0))
+    fr = log.frame.copy()
+    _stuck(fr)  # noise far below the 381 Pa step: repeats are natural, the check is not made
+    p = check_log(dataclasses.replace(log, frame=fr), quiet)
+    assert p.bounds["stuck_run_samples"] is None and not [f for f in p.findings if f.check == "stuck"]
+
+
+@settings(max_examples=20, deadline=None)
+@given(ratio=st.floats(0.05, 5.0))
+def test_repeat_probability_is_what_noisy_readings_show(ratio):
+    """Against quantized noisy readings of values of random phase (200 000 pairs)."""
+    rng = np.random.default_rng(int(ratio * 1e6))
+    lsb, sigma, n = 1.0, ratio, 200_000
+    x = rng.uniform(0, 1000, n)
+    r1 = np.round(x + sigma * rng.standard_normal(n))
+    r2 = np.round(x + sigma * rng.standard_normal(n))
+    seen = float(np.mean(r1 == r2))
+    p = repeat_probability(sigma, lsb)
+    assert abs(seen - p) < 4 * np.sqrt(p * (1 - p) / n) + 1e-4
+    k = stuck_run_length(p, 10_000)
+    if k is not None:  # n (1 - p) p^(k-1) runs of k or more: at most the alarm rate, k - 1 not
+        assert 10_000 * (1 - p) * p ** (k - 1) <= STUCK_FALSE_ALARM * (1 + 1e-9)
+        assert k == 2 or 10_000 * (1 - p) * p ** (k - 2) > STUCK_FALSE_ALARM
