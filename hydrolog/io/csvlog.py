@@ -17,6 +17,7 @@ from hydrolog.io.channelmap import resolve_map
 from hydrolog.io.log import Log, LogMeta, canonical_order
 from hydrolog.io.matlog import log_from_rows
 from hydrolog.io.rosmsg import TopicInfo
+from hydrolog.io.scaled import is_float_column
 
 
 def meta_path(path: Path) -> Path:
@@ -57,8 +58,9 @@ _ROWS = 8192  # rows formatted per write (bounded memory on long logs)
 
 def write_csv_table(frame: pd.DataFrame, path) -> None:
     """``frame.to_csv(path, index=False, float_format=FLOAT_FORMAT)``, byte for byte
-    (:func:`write_csv_rows`); a frame with a column that is not float64 goes to pandas itself."""
-    if not all(dt == np.float64 for dt in frame.dtypes):
+    (:func:`write_csv_rows`); a frame with a column that is not float64 (nor a compact float64
+    column, hydrolog/io/scaled.py) goes to pandas itself."""
+    if not all(is_float_column(dt) for dt in frame.dtypes):
         frame.to_csv(path, index=False, float_format=FLOAT_FORMAT)
         return
     write_csv_rows(list(frame.columns), [frame.to_numpy(float)], path)
