@@ -9,25 +9,9 @@ from pathlib import Path
 import click
 
 from hydrolog.cli.common import echo_json, rig_option_value
-from hydrolog.errors import HydrologError
 from hydrolog.cli.options import (Finite, bus_options, check_output, check_payload, controller_option, duration_option,
                                   gains_controller_options, gains_options, json_option, load_options, map_option,
                                   output_option, rig_option, rig_seed_option, seed_option)
-
-
-def _kept(spill: Path, output: Path | None) -> str:
-    """After an error: where the record so far is (the spill, kept when it holds a row and an
-    output was asked for), or "" (the spill removed)."""
-    from hydrolog.io.spill import spill_info
-
-    try:
-        rows = spill_info(spill).rows if output is not None else 0
-    except HydrologError:  # empty: the run never started
-        rows = 0
-    if not rows:
-        spill.unlink(missing_ok=True)
-        return ""
-    return f"the record so far ({rows} samples) is in {spill}: hydrolog convert {spill} -o {output}"
 
 
 def _output_path(output: str) -> Path:
@@ -71,10 +55,10 @@ def live(use_can, interface, channel, bitrate, dbc, channel_map, controller, gai
     0 V, the record written complete)."""
     from hydrolog.control import make_controller
     from hydrolog.errors import LiveError
-    from hydrolog.io.spill import spill_path_for
     from hydrolog.live.config import load_live_config, validate_config
     from hydrolog.live.loop import format_status
-    from hydrolog.live.session import make_codec, open_bus, run_emulated, run_live, stop_on_sigterm
+    from hydrolog.live.session import (check_record_room, make_codec, open_bus, run_emulated, run_live,
+                                       spilled_record, stop_on_sigterm)
 
     if not use_can:
         raise click.UsageError("live mode needs --can (the rig's CAN bus is the one transport)")
@@ -99,14 +83,8 @@ def live(use_can, interface, channel, bitrate, dbc, channel_map, controller, gai
     config = validate_config(config, "--rate-limit")
     codec = make_codec(rig, config, dbc=dbc, channel_map=channel_map)
     run_s = sc.duration if scenario is not None and duration is None else duration
-    if run_s is not None:  # the record is on disk: a spill, then the log beside it
-        import tempfile
-
-        from hydrolog.live.loop import record_row_bytes
-        from hydrolog.sim.budget import check_disk
-
-        check_disk(run_s, rig.sample_time, record_row_bytes(codec, rig.n),
-                   out.parent if out else Path(tempfile.gettempdir()), with_log=out is not None)
+    if run_s is not None:
+        check_record_room(run_s, rig, codec, out)
     ctrl = None if observe_only else make_controller(controller, rig, **options)
 
     status = None
@@ -116,10 +94,9 @@ def live(use_can, interface, channel, bitrate, dbc, channel_map, controller, gai
 
     # the record goes to a spill file as the run goes (beside the output, or in the temporary
     # folder without one) and becomes the output at the end (docs/live.md, "The record")
-    spill = spill_path_for(out)
     meta = {"bus": "virtual" if scenario is not None else f"{interface}:{channel}", "dbc": codec.source,
             "controller": getattr(ctrl, "name", None), "emulated": {"scenario": scenario} if scenario else None}
-    try:
+    with spilled_record(out) as spill:
         with stop_on_sigterm():  # kill / systemd stop ends like Ctrl-C: valves to 0 V, record written
             if scenario is not None:
                 run = run_emulated(rig, sc, ctrl, config, codec, duration=duration,
@@ -149,17 +126,6 @@ def live(use_can, interface, channel, bitrate, dbc, channel_map, controller, gai
         written = None
         if out and st["samples"]:
             written = write(out, {**extra, "bus": bus_name, "dbc": codec.source, "controller": st["controller"]})
-    except HydrologError as err:  # the record could not be written, or the run could not end
-        where = _kept(spill, out)
-        if where:
-            raise type(err)(f"{err}; {where}") from err
-        raise
-    except BaseException:  # Ctrl-C while writing, or hydrolog's bug: the main prints it
-        where = _kept(spill, out)
-        if where:
-            click.echo(f"Warning: {where}", err=True)
-        raise
-    spill.unlink(missing_ok=True)
     if st["fault"]:
         where = f"; record in {written}" if written else ""
         valves = {True: "; valves set to 0 V", None: "; no command was ever sent"}.get(st["valves_zeroed"], "")

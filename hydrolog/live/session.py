@@ -13,9 +13,10 @@ import contextlib
 import threading
 import uuid
 from dataclasses import dataclass
-from typing import Any, Callable
+from pathlib import Path
+from typing import Any, Callable, Iterator
 
-from hydrolog.errors import LiveError
+from hydrolog.errors import HydrologError, LiveError
 from hydrolog.io.channelmap import load_channel_map
 from hydrolog.live.adapter import CanCodec
 from hydrolog.live.config import LiveConfig, dbc_path
@@ -42,6 +43,53 @@ def stop_on_sigterm():
         yield
     finally:
         signal.signal(signal.SIGTERM, old)
+
+
+def check_record_room(duration: float, rig, codec: CanCodec, output: Path | None) -> None:
+    """Refuse a run of ``duration`` s whose record would not fit on the disk it goes to: the spill
+    beside ``output`` (or in the temporary folder without one) and the log beside it
+    (:func:`hydrolog.sim.budget.check_disk`)."""
+    import tempfile
+
+    from hydrolog.live.loop import record_row_bytes
+    from hydrolog.sim.budget import check_disk
+
+    check_disk(duration, rig.sample_time, record_row_bytes(codec, rig.n),
+               output.parent if output else Path(tempfile.gettempdir()), with_log=output is not None)
+
+
+@contextlib.contextmanager
+def spilled_record(output: Path | None) -> Iterator[Path]:
+    """The spill file of a run's record (:func:`hydrolog.io.spill.spill_path_for`, beside
+    ``output``), for a block that runs the loop and writes the log (docs/live.md, "The record").
+
+    A block that ends cleanly has written the log (or wanted none): the spill is removed.  One
+    that ends in an error keeps the spill when it holds a row and an output was asked for, and
+    says where (``the record so far (N samples) is in SPILL: hydrolog convert SPILL -o LOG``): in
+    a HydrologError's text, as a LiveError after Ctrl-C, as a note on any other exception
+    (hydrolog's bug); else the spill is removed.
+    """
+    from hydrolog.io.spill import spill_info, spill_path_for
+
+    spill = spill_path_for(output)
+    try:
+        yield spill
+    except BaseException as err:
+        try:
+            rows = spill_info(spill).rows if output is not None else 0
+        except HydrologError:  # empty: the run never started
+            rows = 0
+        if not rows:
+            spill.unlink(missing_ok=True)
+            raise
+        where = f"the record so far ({rows} samples) is in {spill}: hydrolog convert {spill} -o {output}"
+        if isinstance(err, HydrologError):
+            raise type(err)(f"{err}; {where}") from err
+        if isinstance(err, KeyboardInterrupt):
+            raise LiveError(f"interrupted; {where}") from err
+        err.add_note(where)
+        raise
+    spill.unlink(missing_ok=True)
 
 
 def open_bus(interface: str, channel, **kwargs):

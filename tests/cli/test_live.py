@@ -206,6 +206,34 @@ def test_emulate_human_summary_lists_segments(scenario_file, tmp_path):
     assert f"record: {tmp_path / 'x.csv'}" in res.output
 
 
+@pytest.mark.parametrize("failure, said", [
+    ("write", "Error: {out}: No space left on device; the record so far (40 samples) is in "),
+    ("ctrl-c", "Error: interrupted; the record so far (40 samples) is in "),
+])
+def test_a_record_that_cannot_be_written_keeps_its_spill_and_names_it(scenario_file, tmp_path, monkeypatch,
+                                                                      failure, said):
+    from hydrolog.errors import LogWriteError
+    from hydrolog.io import read_log
+    from hydrolog.live.session import EmulatedRun
+
+    out = tmp_path / "x.csv"
+
+    def write(self, path, meta_extra=None):
+        if failure == "ctrl-c":
+            raise KeyboardInterrupt
+        raise LogWriteError(f"{path}: No space left on device")
+
+    monkeypatch.setattr(EmulatedRun, "write", write)
+    res = _invoke(["live", "--can", "--emulate", str(scenario_file), "--duration", "1.0", "-o", str(out)])
+    assert res.exit_code == 1
+    (spill,) = tmp_path.glob("x.csv.*.spill")
+    assert res.stderr.strip().splitlines() == [said.format(out=out) + f"{spill}: hydrolog convert {spill} -o {out}"]
+    assert not out.exists()
+    monkeypatch.undo()
+    assert _invoke(["convert", str(spill), "-o", str(out)]).exit_code == 0
+    assert len(read_log(out)) == 40
+
+
 def _sim_rig_against_a_live_loop(rig, codec, channel, scenario_file, max_samples):
     """``sim-rig --lockstep`` for 1 s against a PID live loop (in a thread) that stops after
     ``max_samples`` periods; returns (CLI result, the loop's result)."""
