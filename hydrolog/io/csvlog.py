@@ -53,7 +53,7 @@ def _meta_text(meta: LogMeta) -> str:
 
 #: the text of a float in hydrolog's CSV: 17 significant digits (every float64 reads back exactly)
 FLOAT_FORMAT = "%.17g"
-_ROWS = 8192  # rows formatted per write (bounded memory on long logs)
+_ROWS = 2048  # rows formatted per write (bounded memory on long logs: about 5 MB of text and floats at 31 columns)
 
 
 def write_csv_table(frame: pd.DataFrame, path) -> None:

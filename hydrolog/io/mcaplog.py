@@ -24,8 +24,8 @@ import numpy as np
 
 from hydrolog.errors import HydrologError, LogReadError
 from hydrolog.io.channelmap import resolve_map
-from hydrolog.io.log import Log
-from hydrolog.io.rosmsg import (TopicInfo, log_from_sinks, make_sinks, messages_from_log, meta_for_file,
+from hydrolog.io.log import Log, LogMeta
+from hydrolog.io.rosmsg import (TopicInfo, log_from_sinks, make_sinks, messages_from_frames, meta_json,
                                 wanted_topics)
 from hydrolog.io.atomic import atomic_file
 
@@ -359,6 +359,13 @@ def _safe(decode, path: Path, topic: str):
 
 def write_mcap_log(log: Log, path, channel_map=None) -> None:
     """Write ``log`` as MCAP with ROS 2 messages per the default map (atomically)."""
+    write_mcap_frames([log.frame], log.meta, path, channel_map)
+
+
+def write_mcap_frames(frames, meta: LogMeta, path, channel_map=None) -> None:
+    """:func:`write_mcap_log` of the log whose rows are ``frames`` (DataFrames with the same
+    columns) one after the other, with ``meta``: the same bytes, one frame in memory at a time
+    (the MCAP writer keeps one compressed chunk)."""
     from mcap.well_known import MessageEncoding, SchemaEncoding
     from mcap.writer import CompressionType, Writer
     from rosbags.typesys import Stores, get_typestore
@@ -371,7 +378,7 @@ def write_mcap_log(log: Log, path, channel_map=None) -> None:
         w.start(profile="ros2", library="hydrolog")
         schema_ids: dict[str, int] = {}
         channel_ids: dict[str, int] = {}
-        for topic, typ, stamp, msg in messages_from_log(log, cmap, ts):
+        for topic, typ, stamp, msg in messages_from_frames(frames, meta, cmap, ts):
             if topic not in channel_ids:
                 if typ not in schema_ids:
                     text, _ = ts.generate_msgdef(typ, ros_version=2)
@@ -379,5 +386,5 @@ def write_mcap_log(log: Log, path, channel_map=None) -> None:
                 channel_ids[topic] = w.register_channel(topic, MessageEncoding.CDR, schema_ids[typ])
             w.add_message(channel_ids[topic], log_time=stamp, data=bytes(ts.serialize_cdr(msg, typ)),
                           publish_time=stamp)
-        w.add_metadata(META_RECORD, {"meta": meta_for_file(log)})
+        w.add_metadata(META_RECORD, {"meta": meta_json(meta)})
         w.finish()

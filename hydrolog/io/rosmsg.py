@@ -234,16 +234,14 @@ def _groups(cmap: ChannelMap, columns) -> dict[str, list[ChannelSpec]]:
 
 
 def meta_for_file(log: Log) -> str:
-    d = log.meta.to_dict()
+    return meta_json(log.meta)
+
+
+def meta_json(meta: LogMeta) -> str:
+    """The LogMeta a ROS file carries (the MCAP metadata record, the bag's meta topic)."""
+    d = meta.to_dict()
     d["extra"] = {k: v for k, v in d["extra"].items() if k not in TRANSIENT_EXTRA}
     return json.dumps(d, default=str)
-
-
-def stamps_ns(log: Log) -> tuple[np.ndarray, int]:
-    """Absolute ns stamps of the rows (start_time + t) and the start in ns."""
-    start = int(round(log.meta.start_time * 1e9)) if log.meta.start_time is not None else 0
-    t = log.t
-    return start + np.round(t * 1e9).astype(np.int64), start
 
 
 def messages_from_log(log: Log, cmap: ChannelMap, typestore):
@@ -255,55 +253,76 @@ def messages_from_log(log: Log, cmap: ChannelMap, typestore):
     trace's events are std_msgs/String JSON on ``<prefix>/events`` at their own time
     (hydrolog/io/tracetopics.py).  Stamps are the log's own time base, ``start_time + t``.
     """
+    return messages_from_frames([log.frame], log.meta, cmap, typestore)
+
+
+def messages_from_frames(frames: Iterable, meta: LogMeta, cmap: ChannelMap, typestore):
+    """:func:`messages_from_log` of the log whose rows are ``frames`` (DataFrames with the same
+    columns) one after the other: the same messages, whatever the frames' sizes (a live record
+    is written from its spill a block at a time this way, docs/live.md)."""
     T = typestore.types
-    frame = log.frame
-    groups = _groups(cmap, frame.columns)
-    placed = {s.channel for g in groups.values() for s in g}
-    prefix = cmap.column_topics
-    extra_cols = ["t"] + [c for c in frame.columns if c not in placed and c != "t"] if prefix else []
-    try:
-        col_topics = [topic_of(c, prefix) for c in extra_cols]
-    except ValueError as err:
-        raise LogWriteError(f"map {cmap.name}: {err}") from err
-    ns, start = stamps_ns(log)
     Header, Time = T["std_msgs/msg/Header"], T["builtin_interfaces/msg/Time"]
     ros1 = "seq" in Header.__dataclass_fields__
-    plans = []
-    for topic, specs in groups.items():
-        kinds = {TYPE_OF_FIELD.get(s.field or "") for s in specs}
-        if len(kinds) != 1 or None in kinds:
-            raise LogReadError(f"map {cmap.name}: topic {topic} mixes fields the writer cannot build")
-        kind = kinds.pop()
-        vals = np.column_stack([s.from_si(frame[s.channel].to_numpy(float)) for s in specs])
-        plans.append((topic, kind, specs, vals))
-    xvals = frame[extra_cols].to_numpy(float) if extra_cols else None
-    events = sorted((e for e in (log.meta.extra.get("events") or []) if isinstance(e, dict) and "t" in e),
+    prefix = cmap.column_topics
+    start = int(round(meta.start_time * 1e9)) if meta.start_time is not None else 0
+    events = sorted((e for e in (meta.extra.get("events") or []) if isinstance(e, dict) and "t" in e),
                     key=lambda e: float(e["t"])) if prefix else []
     ev_topic = events_topic(prefix) if prefix else None
     ev_ns = [start + int(round(float(e["t"]) * 1e9)) for e in events]   # as the rows': start + t
     next_ev = 0
     empty = np.empty(0, float)
-    for k in range(len(frame)):
-        st = int(ns[k])
-        while next_ev < len(events) and ev_ns[next_ev] <= st:
-            yield ev_topic, STRING, ev_ns[next_ev], T[STRING](data=json.dumps(events[next_ev], default=str))
-            next_ev += 1
-        hkw = {"stamp": Time(sec=st // 1_000_000_000, nanosec=st % 1_000_000_000), "frame_id": ""}
-        if ros1:
-            hkw["seq"] = k
-        header = Header(**hkw)
-        for topic, kind, specs, vals in plans:
-            if kind == JOINT_STATE:
-                msg = T[JOINT_STATE](header=header, name=[str(s.select) for s in specs],
-                                     position=vals[k].copy(), velocity=empty, effort=empty)
-            elif kind == FLUID_PRESSURE:
-                msg = T[FLUID_PRESSURE](header=header, fluid_pressure=float(vals[k, 0]), variance=0.0)
-            else:
-                msg = T[FLOAT64_ARRAY](layout=T["std_msgs/msg/MultiArrayLayout"](dim=[], data_offset=0),
-                                       data=vals[k].copy())
-            yield topic, kind, st, msg
-        if xvals is not None:
-            for c, topic in enumerate(col_topics):
-                yield topic, FLOAT64, st, T[FLOAT64](data=float(xvals[k, c]))
+    k0 = 0
+    plan = None
+    for frame in frames:
+        if plan is None:
+            plan = _plan(frame.columns, cmap)
+        kinds, extra_cols, col_topics = plan
+        plans = [(topic, kind, specs, np.column_stack([s.from_si(frame[s.channel].to_numpy(float)) for s in specs]))
+                 for topic, kind, specs in kinds]
+        xvals = frame[extra_cols].to_numpy(float) if extra_cols else None
+        ns = start + np.round(frame["t"].to_numpy(float) * 1e9).astype(np.int64)
+        for k in range(len(frame)):
+            st = int(ns[k])
+            while next_ev < len(events) and ev_ns[next_ev] <= st:
+                yield ev_topic, STRING, ev_ns[next_ev], T[STRING](data=json.dumps(events[next_ev], default=str))
+                next_ev += 1
+            hkw = {"stamp": Time(sec=st // 1_000_000_000, nanosec=st % 1_000_000_000), "frame_id": ""}
+            if ros1:
+                hkw["seq"] = k0 + k
+            header = Header(**hkw)
+            for topic, kind, specs, vals in plans:
+                if kind == JOINT_STATE:
+                    msg = T[JOINT_STATE](header=header, name=[str(s.select) for s in specs],
+                                         position=vals[k].copy(), velocity=empty, effort=empty)
+                elif kind == FLUID_PRESSURE:
+                    msg = T[FLUID_PRESSURE](header=header, fluid_pressure=float(vals[k, 0]), variance=0.0)
+                else:
+                    msg = T[FLOAT64_ARRAY](layout=T["std_msgs/msg/MultiArrayLayout"](dim=[], data_offset=0),
+                                           data=vals[k].copy())
+                yield topic, kind, st, msg
+            if xvals is not None:
+                for c, topic in enumerate(col_topics):
+                    yield topic, FLOAT64, st, T[FLOAT64](data=float(xvals[k, c]))
+        k0 += len(frame)
     for e, at in zip(events[next_ev:], ev_ns[next_ev:]):
         yield ev_topic, STRING, at, T[STRING](data=json.dumps(e, default=str))
+
+
+def _plan(columns, cmap: ChannelMap):
+    """What :func:`messages_from_frames` builds of ``columns``: (topic, kind, specs) per topic
+    of the map, the columns the map does not place (``t`` first), and their topics."""
+    groups = _groups(cmap, columns)
+    placed = {s.channel for g in groups.values() for s in g}
+    prefix = cmap.column_topics
+    extra_cols = ["t"] + [c for c in columns if c not in placed and c != "t"] if prefix else []
+    try:
+        col_topics = [topic_of(c, prefix) for c in extra_cols]
+    except ValueError as err:
+        raise LogWriteError(f"map {cmap.name}: {err}") from err
+    kinds = []
+    for topic, specs in groups.items():
+        kind = {TYPE_OF_FIELD.get(s.field or "") for s in specs}
+        if len(kind) != 1 or None in kind:
+            raise LogReadError(f"map {cmap.name}: topic {topic} mixes fields the writer cannot build")
+        kinds.append((topic, kind.pop(), specs))
+    return kinds, extra_cols, col_topics

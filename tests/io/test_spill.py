@@ -77,13 +77,13 @@ def test_a_damaged_spill_is_one_error_naming_it(tmp_path, content, why):
 
 @pytest.mark.parametrize("suffix", [".csv", ".mcap"])
 def test_the_log_from_a_spill_is_the_log_from_memory_byte_for_byte(tmp_path, monkeypatch, suffix):
-    monkeypatch.setattr(spill_mod, "BLOCK_ROWS", 9)  # many blocks: the CSV is written in pieces
+    monkeypatch.setattr(spill_mod, "BLOCK_ROWS", 9)  # many blocks: written in pieces (MCAP: events between them)
     a = _rows(40)
     sp = Spill(tmp_path / "r.spill", COLUMNS, HEADER, sync_s=None)
     sp.append(a)
     sp.close()
     meta = LogMeta(start_time=1.7e9, source="live", format="live", rig="lab4dof", sample_period=0.025,
-                   extra={"kind": "live", "events": []})
+                   extra={"kind": "live", "events": [{"t": t, "kind": "load_change"} for t in (0.5, 0.1, 0.225, 5.0)]})
     m_true = np.linspace(0, 5, 40)
     frame = record_frame(a, COLUMNS)
     frame["m_true"] = m_true
