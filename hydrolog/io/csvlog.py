@@ -53,11 +53,10 @@ def write_csv_table(frame: pd.DataFrame, path) -> None:
         return
     eol = os.linesep
     row_fmt = ",".join([FLOAT_FORMAT] * frame.shape[1])
-    A = frame.to_numpy(float)
     with open(path, "w", newline="") as f:
         f.write(frame.iloc[:0].to_csv(index=False, lineterminator=eol))
-        for k in range(0, len(A), _ROWS):
-            piece = A[k:k + _ROWS]
+        for k in range(0, len(frame), _ROWS):
+            piece = frame.iloc[k:k + _ROWS].to_numpy(float)   # compact columns decoded a piece at a time
             nan_rows = np.isnan(piece).any(1)
             lines = [(row_fmt % tuple(r)) if not bad else
                      (",".join("" if v != v else FLOAT_FORMAT % v for v in r) or '""')
