@@ -63,7 +63,9 @@ def write_csv_table(frame: pd.DataFrame, path) -> None:
     if not all(is_float_column(dt) for dt in frame.dtypes):
         frame.to_csv(path, index=False, float_format=FLOAT_FORMAT)
         return
-    write_csv_rows(list(frame.columns), [frame.to_numpy(float)], path)
+    # pieces of rows: a compact column (hydrolog/io/scaled.py) is decoded a piece at a time
+    write_csv_rows(list(frame.columns), (frame.iloc[k:k + _ROWS].to_numpy(float)
+                                         for k in range(0, len(frame), _ROWS)), path)
 
 
 def write_csv_rows(columns: Sequence[str], blocks: Iterable[np.ndarray], path) -> None:
