@@ -115,6 +115,10 @@ def container_topics(path, fmt: str, channel_map=None) -> list[TopicInfo]:
         from hydrolog.io.canlog import can_topics
 
         return can_topics(path, channel_map)
+    if fmt == "spill":
+        from hydrolog.io.spill import spill_topics
+
+        return spill_topics(path)
     return _csv_columns(path)
 
 

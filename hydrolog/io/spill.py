@@ -243,6 +243,17 @@ def kept_columns(info: SpillInfo) -> list[str]:
     return [c for c, s in zip(info.columns, seen) if s]
 
 
+def spill_topics(path) -> list:
+    """The spill's columns with their counts of values (not NaN), for ``hydrolog inspect``."""
+    from hydrolog.io.rosmsg import TopicInfo
+
+    info = spill_info(path)
+    counts = np.zeros(len(info.columns), int)
+    for block in iter_spill(info):
+        counts += (~np.isnan(block)).sum(0)
+    return [TopicInfo(c, "column", int(k)) for c, k in zip(info.columns, counts)]
+
+
 def read_spill_log(path, channel_map=None) -> Log:
     """A spill as a log (``hydrolog convert RUN.csv.XXXXXXXX.spill -o RUN.csv``, the way back
     from a run that died hard): the rows written, the header's rig, period, start time and

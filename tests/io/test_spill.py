@@ -124,3 +124,15 @@ def test_spill_paths_are_fresh_beside_the_output(tmp_path):
     a, b = spill_path_for(tmp_path / "run.csv"), spill_path_for(tmp_path / "run.csv")
     assert a != b and a.parent == tmp_path and a.name.startswith("run.csv.") and a.suffix == ".spill"
     assert a.exists() and a.stat().st_size == 0  # taken: no other run gets the same name
+
+
+def test_inspect_lists_a_spills_columns_with_their_counts(tmp_path):
+    from hydrolog.io.inspect import inspect_log
+
+    sp = Spill(tmp_path / "r.spill", COLUMNS, HEADER, sync_s=None)
+    sp.append(_rows(14))
+    sp.close()
+    res = inspect_log(tmp_path / "r.spill")
+    counts = {t.name: t.count for t in res.topics}
+    assert res.format == "spill" and res.stats["rows"] == 14 and res.stats["rig"] == "lab4dof"
+    assert counts == {"t": 14, "q1": 14, "q2": 14, "usent1": 0, "usent2": 0, "m_hat": 12, "loop_ms": 14}
