@@ -17,7 +17,10 @@ each well below the hydraulic resonance), written per joint:
                                                                        velocity response, filters.py)
     k3      = beta_min_ratio omega_3                                   eq. 21 (k3 as a rate, see diarc.py)
     gamma1  = omega_2^2 M_max                                          eq. 25: M s^2 + k2 s + gamma1, heaviest pose
-    gamma2  = k3 theta2max min(omega_3 / 10, omega_1 / 2)              eq. 25: PI zero of d2 below omega_3 and omega_1
+    gamma2  = k3 theta2max omega_z2                                    eq. 25: d2_hat's PI zero omega_z2 =
+              min(omega_3 / 10, omega_1 / 2)                           below omega_3 and omega_1, but on a joint
+              min(omega_3 / 4, omega_2) if G = 0 and omega_1 < omega_3 / 4    no gravity loads whose position loop
+                                                                       is slower than that: above it
     d1_max  = Fc + tol_m max_q |G_links(q)|                            eq. 23, 25: friction + link-gravity error
                                                                        (tol_m: the file's tolerances.link_mass)
     d2_max  = r_2 Q_L,full                                             eq. 23, 25: a small share of the valve's load flow
@@ -72,6 +75,17 @@ N_GAMMA2 = 10.0
 #: and this many times below the position loop omega_1 (d2_hat is a slow flow bias: its integral must
 #: not compete with the motion loops it serves; at 10 ms sampling omega_3 / 10 reaches omega_1)
 N_GAMMA2_POSITION = 2.0
+#: but on a joint that no gravity loads (G(q, m) = 0 over the workspace and payload range: a slew about
+#: a vertical axis) whose position loop is slower than omega_3 / N_GAMMA2_FREE, d2_hat's zero goes to
+#: min(omega_3 / N_GAMMA2_FREE, omega_2): above the position loop, which otherwise carries the flow
+#: error d2_hat exists for (eq. 23: the valves' flow-gain spread, the overlap the inverse misses) as
+#: about spread x qd / k1, and a PI margin below the force loop (atan(1/4) = 14 deg of its phase).  A
+#: gravity-loaded joint keeps the slow zero: its force loop sees the static torque error (payload
+#: and link gravity, eq. 23's d1) as a force error Z3 until d1_hat takes it up, and a d2_hat as fast as
+#: d1_hat winds up on it (docs/tuning.md, "d2_hat's integral on a soft slew")
+N_GAMMA2_FREE = 4.0
+#: |G| below this (N m) over the scan: the joint carries no gravity
+G_FREE = 1e-9
 #: d2_max: share of each valve's full load flow (u_max, mid-stroke, half the supply drop per land)
 D2_SHARE = 0.015
 #: the velocity tracker's bandwidth times Ts (its poles at exp(-0.625) per sample: the lab set's 25 rad/s
@@ -104,6 +118,7 @@ class JointScan:
     M_grid, omega_h_grid : shape (P, 4), the same at each of the P = 2 grid^4 (pose, payload) points
     mu_min, mu_max : m/rad;  G_links_max : N m (gravity of the links alone, no payload)
     omega_v : rad/s, 1/tau_v;  Q_L_full : m^2/s, the valve's load flow at u_max, mid-stroke
+    G_max : N m, max |G(q, m)| with the payload 0 .. payload_max (0 on a slew about a vertical axis)
     """
 
     M_min: np.ndarray
@@ -117,6 +132,7 @@ class JointScan:
     Q_L_full: np.ndarray
     M_grid: np.ndarray
     omega_h_grid: np.ndarray
+    G_max: np.ndarray
 
 
 def scan_joints(rig, grid: int = GRID) -> JointScan:
@@ -133,6 +149,7 @@ def scan_joints(rig, grid: int = GRID) -> JointScan:
     mu_min = np.full(4, np.inf)
     mu_max = np.zeros(4)
     g_max = np.zeros(4)
+    gm_max = np.zeros(4)
     Ms, ws = [], []
     for q in itertools.product(*axes):
         q = np.array(q)
@@ -141,6 +158,7 @@ def scan_joints(rig, grid: int = GRID) -> JointScan:
         mu = acts.mu(q)
         mu_min, mu_max = np.minimum(mu_min, mu), np.maximum(mu_max, mu)
         g_max = np.maximum(g_max, np.abs(arm.gravity(q, 0.0)))
+        gm_max = np.maximum(gm_max, np.abs(arm.gravity(q, rig.payload_max)))  # G is affine in m_t (eq. 3)
         for m in (0.0, rig.payload_max):
             M = np.diag(arm.mass_matrix(q, m))
             Ms.append(M)
@@ -154,7 +172,7 @@ def scan_joints(rig, grid: int = GRID) -> JointScan:
     u_max = np.array([j.valve.u_max for j in rig.joints])
     q_full = (acts.area_a / Va + acts.area_b / Vb) * kq * u_max * np.sqrt((h.supply_pressure - h.tank_pressure) / 2)
     return JointScan(M_grid.min(0), M_grid.max(0), w_grid.min(0), w_grid.max(0), mu_min, mu_max, g_max, omega_v,
-                     q_full, M_grid, w_grid)
+                     q_full, M_grid, w_grid, np.maximum(g_max, gm_max))
 
 
 @dataclass(frozen=True)
@@ -228,6 +246,10 @@ def derive_diarc(rig, beta_min_ratio: float = 0.7) -> TunedDiarc:
     gamma1 = np.array([_sig(x) for x in w2**2 * s.M_max])  # eq. 25: d1_hat' = gamma1 Z2
     k3_si = k3 * theta2max  # the flow per newton of Q_Lds1 (diarc.py: k3 / theta2max with k3 = rate theta2max^2)
     wz2 = np.minimum(w3 / N_GAMMA2, w1 / N_GAMMA2_POSITION)  # d2_hat's integral zero, 1/s
+    # a joint no gravity loads, whose position loop is slower than omega_3 / N_GAMMA2_FREE: the zero above
+    # the position loop, at the velocity loop's omega_2, a PI margin below the force loop
+    free = (s.G_max < G_FREE) & (w1 < w3 / N_GAMMA2_FREE)
+    wz2 = np.where(free, np.maximum(wz2, np.minimum(w3 / N_GAMMA2_FREE, w2)), wz2)
     gamma2 = np.array([_sig(x) for x in k3_si * wz2])  # eq. 25: PI zero gamma2 / k3_si = wz2
     Fc = np.array([j.friction.coulomb for j in rig.joints])
     # eq. 23: |d1| <= Fc + |G~|: seal friction beyond the model's (breakaway, Stribeck) and the link
@@ -253,9 +275,15 @@ def derive_diarc(rig, beta_min_ratio: float = 0.7) -> TunedDiarc:
                          f"rate omega_3 = {w3[i]:.3g} 1/s")
         why["gamma1"].append(f"omega_2^2 M_max = {w2[i]:.3g}^2 x {s.M_max[i]:.3g} (the velocity loop's "
                              f"integral, natural frequency omega_2, damping {ZETA_2:g} in the heaviest pose)")
-        why["gamma2"].append(f"k3 theta2max min(omega_3/{N_GAMMA2:g}, omega_1/{N_GAMMA2_POSITION:g}) = {k3_si[i]:.3g} x "
-                             f"{wz2[i]:.3g} (d2_hat's integral zero a decade below the force loop and below the "
-                             "position loop)")
+        if free[i]:
+            why["gamma2"].append(f"k3 theta2max min(omega_3/{N_GAMMA2_FREE:g}, omega_2) = {k3_si[i]:.3g} x {wz2[i]:.3g} "
+                                 "(no gravity on this joint and its position loop below omega_3/"
+                                 f"{N_GAMMA2_FREE:g}: d2_hat's integral zero above the position loop, at the "
+                                 "velocity loop, a PI margin below the force loop)")
+        else:
+            why["gamma2"].append(f"k3 theta2max min(omega_3/{N_GAMMA2:g}, omega_1/{N_GAMMA2_POSITION:g}) = "
+                                 f"{k3_si[i]:.3g} x {wz2[i]:.3g} (d2_hat's integral zero a decade below the force "
+                                 "loop and below the position loop)")
         why["d1_max"].append(f"Fc + tolerances.link_mass max|G_links| = {Fc[i]:.3g} + {tol_m:g} x "
                              f"{s.G_links_max[i]:.3g} N m (seal friction the model lacks, link gravity error)")
         why["d2_max"].append(f"{D2_SHARE:g} x full load flow {s.Q_L_full[i]:.3g} m^2/s (u_max, mid-stroke)")

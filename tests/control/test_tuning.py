@@ -120,6 +120,12 @@ def test_c3_estimator_setting_is_checked(tmp_path):
         load_diarc_config(p)
 
 
+def _d2_zero(rig, g):
+    """d2_hat's integral zero gamma2 / k3_si (1/s) of a derived set, shape (4,)."""
+    theta2max = 1 / (0.7 * rig.hydraulics.bulk_modulus)
+    return np.array(g.gains.gamma2) / (np.array(g.gains.k3) * theta2max)
+
+
 def test_d1_bound_follows_the_files_tolerance_and_d2s_integral_stays_below_the_position_loop():
     rig = load_rig("bench4dof")  # 10 ms sampling: omega_3 / 10 would reach omega_1 on joint 1
     g = derive_diarc(rig)
@@ -128,9 +134,34 @@ def test_d1_bound_follows_the_files_tolerance_and_d2s_integral_stays_below_the_p
     assert_allclose(g.d1_max, Fc + rig.tolerances.link_mass * s.G_links_max, rtol=5e-3)
     loose = derive_diarc(rig.replace(tolerances=dataclasses.replace(rig.tolerances, link_mass=0.3)))
     assert_allclose(np.array(loose.d1_max) - g.d1_max, 0.2 * s.G_links_max, rtol=2e-2, atol=0.06)
-    theta2max = 1 / (0.7 * rig.hydraulics.bulk_modulus)
-    zero = np.array(g.gains.gamma2) / (np.array(g.gains.k3) * theta2max)  # gamma2 / k3_si, 1/s
-    assert np.all(zero <= np.array(g.gains.k1) / 2 * 1.01) and zero[0] < zero[3]
+    zero, k1 = _d2_zero(rig, g), np.array(g.gains.k1)
+    loaded = s.G_max > 0  # the pitch joints: their zero stays below the position loop
+    assert np.all(loaded[1:]) and np.all(zero[loaded] <= k1[loaded] / 2 * 1.01)
+
+
+@pytest.mark.parametrize("name", RIGS)
+def test_d2s_integral_sits_above_a_slow_position_loop_only_on_a_joint_no_gravity_loads(name, monkeypatch):
+    from hydrolog.control.tuning import N_GAMMA2, N_GAMMA2_FREE, N_GAMMA2_POSITION
+
+    rig = load_rig(name)
+    g = derive_diarc(rig)
+    s = scan_joints(rig)
+    zero, k1 = _d2_zero(rig, g), np.array(g.gains.k1)
+    w3 = np.minimum(1 / rig.sample_time, s.omega_v)
+    assert s.G_max[0] == 0 and np.all(s.G_max[1:] > 0)  # the slew turns about a vertical axis
+    free = (s.G_max == 0) & (k1 < w3 / N_GAMMA2_FREE)
+    slow = np.minimum(w3 / N_GAMMA2, k1 / N_GAMMA2_POSITION)
+    fast = np.minimum(w3 / N_GAMMA2_FREE, 2 * k1)  # omega_2 = 2 omega_1
+    assert_allclose(zero, np.where(free, fast, slow), rtol=1e-2)
+    assert np.all(zero <= w3 / N_GAMMA2_FREE * 1.01)  # a PI margin below the force loop everywhere
+    assert np.all(zero[free] > k1[free])  # above the position loop where it is raised
+    # the same joint with a gravity torque on it (a scan whose G_max is not 0) keeps the slow zero
+    if free[0]:
+        from hydrolog.control import tuning
+
+        monkeypatch.setattr(tuning, "scan_joints", lambda rig, grid=tuning.GRID: dataclasses.replace(s, G_max=np.ones(4)))
+        g2 = derive_diarc(rig)
+        assert_allclose(_d2_zero(rig, g2)[0], slow[0], rtol=1e-2)
 
 
 def test_deadband_comp_is_the_stated_overlap_or_the_configs_when_none_is_stated():
