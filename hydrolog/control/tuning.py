@@ -17,10 +17,10 @@ each well below the hydraulic resonance), written per joint:
                                                                        velocity response, filters.py)
     k3      = beta_min_ratio omega_3                                   eq. 21 (k3 as a rate, see diarc.py)
     gamma1  = omega_2^2 M_max                                          eq. 25: M s^2 + k2 s + gamma1, heaviest pose
-    gamma2  = k3 theta2max omega_z2                                    eq. 25: d2_hat's PI zero omega_z2 =
-              min(omega_3 / 10, omega_1 / 2)                           below omega_3 and omega_1, but on a joint
-              min(omega_3 / 4, omega_2) if G = 0 and omega_1 < omega_3 / 4    no gravity loads whose position loop
-                                                                       is slower than that: above it
+    gamma2  = k3 theta2max omega_z2                                    eq. 25: d2_hat's PI zero omega_z2,
+      omega_z2 = min(omega_3 / 10, omega_1 / 2)                        below omega_3 and omega_1;
+      omega_z2 = min(omega_3 / 4, omega_2)                             on a joint no gravity loads (G = 0) whose
+                                                                       omega_1 < omega_3 / 4: above the position loop
     d1_max  = Fc + tol_m max_q |G_links(q)|                            eq. 23, 25: friction + link-gravity error
                                                                        (tol_m: the file's tolerances.link_mass)
     d2_max  = r_2 Q_L,full                                             eq. 23, 25: a small share of the valve's load flow
@@ -60,9 +60,9 @@ N_HYDRAULIC = 4.0
 #: and this far below the valve's spool bandwidth 1/tau_v (the spool lag costs the position loop
 #: atan(1 / 3.5) = 16 deg of phase, the velocity loop 30 deg).  The valves' flow-gain spread
 #: (tolerances.valve_flow, +-10 %) leaves a tracking error of about spread x qd / k1 that no model
-#: term removes (d2_hat's integral is slower than the motion), so a valve-bound k1 pays for every
-#: octave of margin in degrees: 5 left valve-bound joints at 0.22-0.27 deg (docs/tuning.md,
-#: "The valves' flow-gain spread and k1")
+#: term removes (d2_hat's integral is slower than the motion, but on a slow slew: N_GAMMA2_FREE), so a
+#: valve-bound k1 pays for every octave of margin in degrees: 5 left valve-bound joints at 0.22-0.27 deg
+#: (docs/tuning.md, "The valves' flow-gain spread and k1")
 N_VALVE = 3.5
 #: velocity loop (Z2 with d1_hat's integral): natural frequency N_VELOCITY omega_1, damping ZETA_2
 N_VELOCITY = 2.0
