@@ -10,7 +10,7 @@ the valve overlap's inverse at the plant's own overlap (what the controller cann
 the band), no Stribeck breakaway (``plant.stribeck_ratio`` 1), every other tolerance 0, and the three
 first together.  It prints the joint's max error (deg) for each, then, for the run as drawn, the
 largest error events with the law's quantities there (Z2, Z3 of eq. 11, 16; d1_hat, d2_hat of eq. 25
-against their bounds d1_max, d2_max): docs/tuning.md, "d2_hat's integral on a soft slew".
+against their bounds d1_max, d2_max): docs/drawn-rigs.md, "d2_hat's integral on a soft slew".
 """
 
 from __future__ import annotations

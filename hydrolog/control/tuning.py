@@ -62,7 +62,7 @@ N_HYDRAULIC = 4.0
 #: (tolerances.valve_flow, +-10 %) leaves a tracking error of about spread x qd / k1 that no model
 #: term removes (d2_hat's integral is slower than the motion, but on a slow slew: N_GAMMA2_FREE), so a
 #: valve-bound k1 pays for every octave of margin in degrees: 5 left valve-bound joints at 0.22-0.27 deg
-#: (docs/tuning.md, "The valves' flow-gain spread and k1")
+#: (docs/drawn-rigs.md, "The valves' flow-gain spread and k1")
 N_VALVE = 3.5
 #: velocity loop (Z2 with d1_hat's integral): natural frequency N_VELOCITY omega_1, damping ZETA_2
 N_VELOCITY = 2.0
@@ -82,7 +82,7 @@ N_GAMMA2_POSITION = 2.0
 #: about spread x qd / k1, and a PI margin below the force loop (atan(1/4) = 14 deg of its phase).  A
 #: gravity-loaded joint keeps the slow zero: its force loop sees the static torque error (payload
 #: and link gravity, eq. 23's d1) as a force error Z3 until d1_hat takes it up, and a d2_hat as fast as
-#: d1_hat winds up on it (docs/tuning.md, "d2_hat's integral on a soft slew")
+#: d1_hat winds up on it (docs/drawn-rigs.md, "d2_hat's integral on a soft slew")
 N_GAMMA2_FREE = 4.0
 #: |G| below this (N m) over the scan: the joint carries no gravity
 G_FREE = 1e-9

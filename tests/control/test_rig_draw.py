@@ -1,5 +1,5 @@
 """benchmarks/rig_draw.py: the drawn arms are valid rig files the scenarios fit, built unlike the
-shipped rigs, and the rule derives finite gains for each (docs/tuning.md, "Rigs nobody tuned for")."""
+shipped rigs, and the rule derives finite gains for each (docs/drawn-rigs.md)."""
 
 import dataclasses
 import importlib.util
