@@ -8,6 +8,7 @@ nothing else reads the TOML file.  Units are SI throughout.
 from __future__ import annotations
 
 import dataclasses
+import math
 import types
 import typing
 from dataclasses import dataclass
@@ -121,6 +122,16 @@ class Sensors:
     pressure_max: float  # Pa, full scale
     pressure_bits: int  # ADC bits over full scale
     pressure_noise: float  # Pa, 1 sigma
+
+    @property
+    def angle_step(self) -> float:
+        """rad, one step of the angle sensor: a turn over 2^angle_bits."""
+        return 2.0 * math.pi / 2**self.angle_bits
+
+    @property
+    def pressure_step(self) -> float:
+        """Pa, one step of the pressure ADC: full scale over 2^pressure_bits."""
+        return self.pressure_max / 2**self.pressure_bits
 
 
 @dataclass(frozen=True)

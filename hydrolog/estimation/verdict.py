@@ -55,8 +55,7 @@ def fit_allowance(est, q=None, *, mu_ms=None, tol_ms=None) -> np.ndarray:
     rig = est.rig
     s = rig.sensors
     acts = est.acts
-    lsb = s.pressure_max / 2.0**s.pressure_bits
-    sig_p = math.sqrt(s.pressure_noise**2 + lsb**2 / 12.0)
+    sig_p = math.sqrt(s.pressure_noise**2 + s.pressure_step**2 / 12.0)
     if mu_ms is None:
         mu_ms = np.mean(acts.mu(q) ** 2, axis=0)  # (K, 4), elementwise over the leading axis
     arm = np.sqrt(mu_ms) * np.sqrt(acts.area_a**2 + acts.area_b**2)

@@ -132,7 +132,7 @@ def joint_reach(rig) -> np.ndarray:
             k_hi += 1
         out[i] = (min(grid[k_lo], j.q_min), max(grid[k_hi], j.q_max))
     s = rig.sensors
-    margin = 5.0 * s.angle_noise + 2.0 * math.pi / 2**s.angle_bits
+    margin = 5.0 * s.angle_noise + s.angle_step
     return out + np.array([-margin, margin])
 
 
@@ -305,7 +305,7 @@ def _check_rates(log, t, q_cols, rig, findings, bad, implausible, bounds):
             i = int(c[1:]) - 1
             v = log.frame[c].to_numpy(float)
             dq = np.abs(np.diff(v))
-            noise = (5.0 * math.sqrt(2.0) * s.angle_noise + 2.0 * math.pi / 2**s.angle_bits) / dt
+            noise = (5.0 * math.sqrt(2.0) * s.angle_noise + s.angle_step) / dt
             fast = ok_dt & np.isfinite(dq) & (dq > 2.0 * vmax[i] * dt + noise * dt)
             steps = int(np.sum(ok_dt & np.isfinite(dq)))
             n_fast = int(fast.sum())
@@ -440,7 +440,7 @@ def _check_stuck(log, rig, findings, bad, implausible, bounds):
     """Chamber channels that hold one reading while their joint moves (module notes)."""
     s = rig.sensors
     N = len(log)
-    lsb = s.pressure_max / 2**s.pressure_bits
+    lsb = s.pressure_step
     p = repeat_probability(s.pressure_noise, lsb)
     k = stuck_run_length(p, N)
     bounds["pressure_repeat_probability"] = p

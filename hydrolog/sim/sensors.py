@@ -37,7 +37,7 @@ def noise_width(n: int) -> int:
 def sensor_constants(sensors) -> tuple[float, float, float, float, float]:
     """(angle step rad, pressure step Pa, pressure range Pa, angle sigma rad, pressure sigma Pa)
     of a :class:`hydrolog.rig.Sensors`, as :func:`read_sensors` takes them."""
-    return (2.0 * np.pi / 2**sensors.angle_bits, sensors.pressure_max / 2**sensors.pressure_bits,
+    return (sensors.angle_step, sensors.pressure_step,
             float(sensors.pressure_max), float(sensors.angle_noise), float(sensors.pressure_noise))
 
 
