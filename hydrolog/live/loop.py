@@ -169,11 +169,6 @@ class LiveResult:
             frame[c] = v
         return write_log(Log(frame, meta), path)
 
-    def discard(self) -> None:
-        """Remove the spill file (once the record is written, or when none is wanted)."""
-        if self.spill is not None:
-            self.spill.unlink(missing_ok=True)
-
 
 # ====================================================================== the loop
 
