@@ -20,7 +20,7 @@ from hydrolog.io.atomic import atomic_file, atomic_folder
 from hydrolog.io.channelmap import resolve_map
 from hydrolog.io.log import Log
 from hydrolog.io.rosmsg import (STRING, TopicInfo, log_from_sinks, make_sinks, messages_from_log,
-                                meta_for_file, wanted_topics)
+                                meta_json, wanted_topics)
 
 
 def _kind(path: Path) -> str:
@@ -255,7 +255,7 @@ def _write(log: Log, path: Path, make_writer, typestore, channel_map=None):
                 w.write(conns[topic], stamp, _serialize(typestore, msg, typ, path))
             if cmap.meta_topic:
                 c = w.add_connection(cmap.meta_topic, STRING, typestore=typestore)
-                meta = typestore.types[STRING](data=meta_for_file(log))
+                meta = typestore.types[STRING](data=meta_json(log.meta))
                 w.write(c, ns_first or 0, _serialize(typestore, meta, STRING, path))
     except HydrologError:
         raise

@@ -233,10 +233,6 @@ def _groups(cmap: ChannelMap, columns) -> dict[str, list[ChannelSpec]]:
     return out
 
 
-def meta_for_file(log: Log) -> str:
-    return meta_json(log.meta)
-
-
 def meta_json(meta: LogMeta) -> str:
     """The LogMeta a ROS file carries (the MCAP metadata record, the bag's meta topic)."""
     d = meta.to_dict()
