@@ -233,14 +233,20 @@ def record_frame(table: np.ndarray, columns: Sequence[str]) -> pd.DataFrame:
     return frame.dropna(axis=1, how="all") if len(frame) else frame
 
 
+def value_counts(info: SpillInfo) -> np.ndarray:
+    """Each column's count of values (not NaN) over the spill's rows, shape (len(columns),)
+    (one pass over the file)."""
+    counts = np.zeros(len(info.columns), int)
+    for block in iter_spill(info):
+        counts += (~np.isnan(block)).sum(0)
+    return counts
+
+
 def kept_columns(info: SpillInfo) -> list[str]:
     """The columns :func:`record_frame` keeps of the spill's rows (one pass over the file)."""
     if not info.rows:
         return list(info.columns)
-    seen = np.zeros(len(info.columns), bool)
-    for block in iter_spill(info):
-        seen |= ~np.isnan(block).all(0)
-    return [c for c, s in zip(info.columns, seen) if s]
+    return [c for c, k in zip(info.columns, value_counts(info)) if k]
 
 
 def spill_topics(path) -> list:
@@ -248,10 +254,7 @@ def spill_topics(path) -> list:
     from hydrolog.io.rosmsg import TopicInfo
 
     info = spill_info(path)
-    counts = np.zeros(len(info.columns), int)
-    for block in iter_spill(info):
-        counts += (~np.isnan(block)).sum(0)
-    return [TopicInfo(c, "column", int(k)) for c, k in zip(info.columns, counts)]
+    return [TopicInfo(c, "column", int(k)) for c, k in zip(info.columns, value_counts(info))]
 
 
 def read_spill_log(path, channel_map=None) -> Log:
