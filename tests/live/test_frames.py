@@ -87,13 +87,18 @@ def test_the_path_takes_every_integer_layout_and_declines_floats_and_multiplexin
         assert (lay is None) == declined, m.name
 
 
+def _laid_out(messages):
+    """(message, its FrameLayout) for every message the fast path takes."""
+    for m in messages:
+        lay = FrameLayout.of(m)
+        if lay is not None:
+            yield m, lay
+
+
 @settings(max_examples=60, deadline=None)
 @given(st.data())
 def test_decode_equals_cantools_on_random_frames(messages, data):
-    for m in messages:
-        lay = FrameLayout.of(m)
-        if lay is None:
-            continue
+    for m, lay in _laid_out(messages):
         frame = data.draw(st.binary(min_size=m.length, max_size=m.length))
         want = m.decode(frame, decode_choices=True, scaling=True)
         got = lay.decode(frame)
@@ -128,10 +133,7 @@ def _cantools_encode(m, values, strict):
 @settings(max_examples=50, deadline=None)
 @given(st.data())
 def test_encode_equals_cantools_or_steps_aside(messages, data):
-    for m in messages:
-        lay = FrameLayout.of(m)
-        if lay is None:
-            continue
+    for m, lay in _laid_out(messages):
         values = [_value(data, s) for s in m.signals]
         for strict in (True, False):
             want = _cantools_encode(m, values, strict)
