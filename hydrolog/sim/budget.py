@@ -74,9 +74,7 @@ def check_fits(duration: float, sample_time: float, what: str = "--duration",
         The run needs more than SHARE of the available memory; the message gives both figures
         and the longest duration that fits.
     """
-    if not (math.isfinite(duration) and duration > 0):
-        raise ConfigError(f"{what} must be a finite duration > 0 s, got {duration}")
-    n = int(duration / sample_time) + 1
+    n = _samples(duration, sample_time, what)
     need = n * bytes_per_sample
     avail = available_memory() if available is None else available
     if avail is None:
@@ -107,9 +105,7 @@ def check_disk(duration: float, sample_time: float, row_bytes: int, folder, what
     """
     import shutil
 
-    if not (math.isfinite(duration) and duration > 0):
-        raise ConfigError(f"{what} must be a finite duration > 0 s, got {duration}")
-    n = int(duration / sample_time) + 1
+    n = _samples(duration, sample_time, what)
     per_sample = row_bytes * (1 + (LOG_PER_SPILL if with_log else 0))
     if free is None:
         try:
@@ -124,6 +120,14 @@ def check_disk(duration: float, sample_time: float, row_bytes: int, folder, what
                           f"(the spill{log}) takes about {_size(need)}, {folder} has {_size(free)} free: the longest "
                           f"run that fits is about {longest:.0f} s")
     return n
+
+
+def _samples(duration: float, sample_time: float, what: str) -> int:
+    """Samples of a run of ``duration`` s sampled every ``sample_time`` s (ConfigError unless
+    ``duration`` is finite and > 0)."""
+    if not (math.isfinite(duration) and duration > 0):
+        raise ConfigError(f"{what} must be a finite duration > 0 s, got {duration}")
+    return int(duration / sample_time) + 1
 
 
 def _size(b: float) -> str:
