@@ -39,7 +39,10 @@ def summary(data: dict) -> str:
             lines.append(f"{name} {float(m):g} kg  C1 {f('C1')}  C2 {f('C2')}  C3 {f('C3')}  "
                          f"C2 vs C3 {'/'.join(f'{x:.0f}' for x in a['reduction_vs_c3_pct'])} %  sat {100 * sat:.1f} %  "
                          f"<=0.2 {'y' if a['c2_le_0.2deg'] else 'N'} <C1 {'y' if a['c2_lt_c1'] else 'N'} "
-                         f"25% {'y' if a['c2_cuts_c3_25pct_j2_4'] else 'N'} sat {'y' if a['saturation_le_5pct'] else 'N'}")
+                         f"25% {'y' if a['c2_cuts_c3_25pct_j2_4'] else 'N'} sat {'y' if a['saturation_le_5pct'] else 'N'}"
+                         + ("  C3 carries the payload in d1_hat on j" + ",".join(
+                             str(j + 1) for j in range(1, 4) if v.get("c3_carries_payload", [False] * 4)[j])
+                            if any(v.get("c3_carries_payload", [False] * 4)[1:]) else ""))
         if "joint1" in e:
             j = e["joint1"]["max_error_deg"]
             lines.append(f"{name} slew_heavy j1: C1 {j['C1'][0]:.3f} C2 {j['C2'][0]:.3f} C3 {j['C3'][0]:.3f}  "

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from hydrolog.control.diarc import load_diarc_config
+from hydrolog.control.tuning import derive_diarc
 from hydrolog.errors import ConfigError
 from hydrolog.estimation import estimate_log, load_estimator_config
 from hydrolog.estimation.calibrate import calibrate
@@ -114,6 +115,12 @@ def run_job(job: dict) -> dict:
     # unusable: the loop rings (> 1 deg) or the valves sit at their limits (> 20 % of the time)
     out["diverged"] = bool(not np.all(np.isfinite(q[np.isfinite(q).any(1)]))
                            or max(out["whole"]["max_error_deg"]) > 1.0 or out["u_sat_fraction"] > 0.2)
+    if job.get("payload_torque"):
+        # the payload's own gravity torque per joint over the run's poses (G is affine in m_t, eq. 3),
+        # N m: set beside the robust bound d1_max that C3's d1_hat may reach (eq. 25)
+        qv = q[np.isfinite(q).all(1)]
+        g = rig.arm.gravity(qv, float(job["mass"])) - rig.arm.gravity(qv, 0.0)
+        out["payload_torque_nm"] = np.abs(g).max(0).tolist() if len(qv) else [float("nan")] * q.shape[1]
     if job["controller"].startswith("diarc") and job.get("estimate", True):
         # the closed-loop estimate: replaying the log through the same estimator gives exactly
         # what DIARC's indirect part had (tests/test_replay.py)
@@ -371,6 +378,18 @@ def rigs_acceptance(table: dict, sat: dict) -> dict:
             "worst_saturation": sat}
 
 
+def c3_carries_payload(torque, d1_max) -> list[bool]:
+    """Per joint: does the payload's gravity torque fit under the robust bound d1_max?
+
+    C3 has no payload in its model (theta_1 = 0), but its d1_hat integrates any torque the model
+    misses up to d1_max (eq. 25), so where the payload's torque fits under that bound C3 carries it
+    after d1_hat has wound up, and C2's lead over C3 there is not payload compensation.
+
+    torque : shape (4,), N m, max |G(q, m_t) - G(q, 0)| over the run;  d1_max : shape (4,), N m
+    """
+    return [bool(a <= b) for a, b in zip(torque, d1_max)]
+
+
 def _rig_name(rig) -> str:
     from hydrolog.rig import load_rig
 
@@ -414,7 +433,7 @@ def run_controllers_rigs(recipe: dict, out: Path, jobs: int = 2, on_run=None) ->
                                options={"gains": "derived"}, estimate=False))
                 for c in ("diarc", "diarc-noload"):
                     jl.append(dict(base, controller=c, seed=s, mass=m, schedule=f"0:{m}", options=diarc_opts(r),
-                                   keep_series=keep, estimate=False))
+                                   keep_series=keep, estimate=False, payload_torque=c == "diarc-noload"))
                 if r == ref:
                     jl.append(dict(base, controller="diarc", seed=s, mass=m, schedule=f"0:{m}", label="hand",
                                    options={"gains": "retuned", **models[r]}, estimate=False))
@@ -424,6 +443,8 @@ def run_controllers_rigs(recipe: dict, out: Path, jobs: int = 2, on_run=None) ->
                                options=diarc_opts(r) if c != "pid" else {"gains": "derived"}, keep_series=True,
                                estimate=False))
     results = run_all(run_job, jl, jobs, on_run)
+    # the bound d1_max C2 and C3 run with on each rig (derived from the file their model is built on)
+    d1_max = {r: derive_diarc(load_rig(models[r].get("model_rig", r))).d1_max for r in rigs}
 
     from hydrolog.report.render import Section
 
@@ -439,7 +460,10 @@ def run_controllers_rigs(recipe: dict, out: Path, jobs: int = 2, on_run=None) ->
             sat = {LABELS[c]: float(max(max(x["plant"]["saturation_fraction"]) for x in runs if x["controller"] == c))
                    for c in LABELS}
             acc = rigs_acceptance(table, sat)
-            entry["masses"][str(m)] = {"table2": table, "acceptance": acc}
+            torque = np.max([x["payload_torque_nm"] for x in runs if x["controller"] == "diarc-noload"], 0)
+            carried = c3_carries_payload(torque, d1_max[r])
+            entry["masses"][str(m)] = {"table2": table, "acceptance": acc, "payload_torque_nm": torque.tolist(),
+                                       "d1_max_nm": list(d1_max[r]), "c3_carries_payload": carried}
             for lab in ("C1", "C2", "C3"):
                 d = table[lab]
                 for j in range(4):
@@ -452,6 +476,13 @@ def run_controllers_rigs(recipe: dict, out: Path, jobs: int = 2, on_run=None) ->
                        f"{'yes' if acc['c2_cuts_c3_25pct_j2_4'] else 'NO'}; valves at +-u_max <= 5 % "
                        f"{'yes' if acc['saturation_le_5pct'] else 'NO'} (worst "
                        + ", ".join(f"{k} {100 * v:.1f} %" for k, v in sat.items()) + ")")
+            short = [j for j in (1, 2, 3) if acc["reduction_vs_c3_pct"][j] < 25.0 and carried[j]]
+            if short:
+                verdict += ("; where the cut falls short (" + ", ".join(
+                    f"joint {j + 1}: payload torque at most {_f(torque[j], '.1f')} N m, d1_max {_f(d1_max[r][j], '.1f')} N m"
+                    for j in short) + ") the payload's gravity torque fits under d1_max, so C3's robust integral "
+                    "d1_hat (eq. 25) carries the payload there and the cut measures the rest (friction, valves), "
+                    "not the payload compensation")
             entry["masses"][str(m)]["verdict"] = verdict
         texts = [entry["masses"][str(m)]["verdict"] for m in masses]
         tables = [_table(f"{name}: tracking per joint on {scenario} (Table 2's form), derived gains",

@@ -7,7 +7,8 @@ import pytest
 
 from hydrolog.errors import ConfigError
 from hydrolog.studies import run_study
-from hydrolog.studies.controllers import controllers_acceptance, handling_acceptance, rigs_acceptance
+from hydrolog.studies.controllers import (c3_carries_payload, controllers_acceptance, handling_acceptance,
+                                         rigs_acceptance, run_job)
 
 
 def _table(c1, c2, c3):
@@ -81,6 +82,27 @@ def test_rigs_acceptance_checks_each_figure():
     assert not rigs_acceptance(t3, {"C1": 0.0})["c2_cuts_c3_25pct_j2_4"]
 
 
+def test_c3_carries_the_payload_where_its_torque_fits_under_d1_max():
+    assert c3_carries_payload([0.0, 80.0, 12.0, 16.2], [10.0, 30.0, 20.0, 16.2]) == [True, False, True, True]
+
+
+def test_run_job_gives_the_payload_torque_over_the_run():
+    """|G(q, m) - G(q, 0)| per joint, the worst over the run's poses: the payload's own gravity
+    torque, which C3's d1_hat may carry where it fits under d1_max."""
+    job = {"scenario": "paper_sim", "rig": "lab4dof", "controller": "diarc-noload", "seed": 0, "mass": 5.0,
+           "schedule": "0:5.0", "duration": 1.0, "estimate": False, "payload_torque": True}
+    out = run_job(job)
+    from hydrolog.rig import load_rig
+    from hydrolog.sim import simulate
+
+    rig = load_rig("lab4dof")
+    q = simulate("paper_sim", rig=rig, controller="diarc-noload", load_schedule="0:5.0", duration=1.0).block("q")
+    want = np.abs(rig.arm.gravity(q, 5.0) - rig.arm.gravity(q, 0.0)).max(0)
+    np.testing.assert_allclose(out["payload_torque_nm"], want)
+    assert out["payload_torque_nm"][0] == pytest.approx(0.0, abs=1e-9)  # the slew: no gravity
+    assert out["payload_torque_nm"][1] > 40.0  # 5 kg at ~1 m on the boom
+
+
 def test_short_study_over_rigs(tmp_path):
     rec = tmp_path / "r.toml"
     rec.write_text('kind = "controllers_rigs"\nrigs = ["lab4dof", "bench4dof"]\nload_masses = [5.0]\n'
@@ -98,6 +120,9 @@ def test_short_study_over_rigs(tmp_path):
     assert sum(r.get("label") == "hand" for r in runs) == 1
     assert (tmp_path / "out" / "joint1_bench4dof.png").exists()
     assert data["rig_seed"] is None and all(r.get("rig_seed") is None for r in runs)
+    five = data["rigs"]["bench4dof"]["masses"]["5.0"]
+    assert len(five["payload_torque_nm"]) == 4 and len(five["d1_max_nm"]) == 4
+    assert five["c3_carries_payload"] == [a <= b for a, b in zip(five["payload_torque_nm"], five["d1_max_nm"])]
 
 
 def test_study_over_rigs_runs_the_machine_of_its_rig_seed(tmp_path):
