@@ -1,7 +1,7 @@
 """C1 / C2 / C3 with derived gains on drawn rigs (benchmarks/rig_draw.py): issue-style acceptance per rig.
 
     python benchmarks/heldout_rigs.py OUT_DIR --seeds 1-8 [--duration 60] [--joint1-duration 26.4]
-        [--calibration-duration S] [--rig-seed N] [-j 2]
+        [--calibration-duration S] [--rig-seed N] [--verify] [-j 2]
 
 Draws one rig file per seed into OUT_DIR/rigs, writes a ``controllers_rigs`` study recipe over them
 (paper_sim with 5 and 10 kg, slew_heavy for joint 1, each rig file calibrated from an empty-arm C1
@@ -11,7 +11,9 @@ C3 (%), the worst valve saturation (%) and each check (C2 <= 0.2 deg, C2 < C1, C
 on joints 2-4, saturation <= 5 %), and the joint-1 scenario's C2 against C3.  The study's own
 report (controllers_rigs.md / .json) is in OUT_DIR/study.  ``--rig-seed N`` runs the machine drawn
 from each rig file by rig seed N (its valves' flow spread, masses, friction, overlap; default: the
-lab's rig seed, whose valve spread gives joint 4 the largest flow deficit on every rig).  Slow: 9 runs per rig (about 3 min of
+lab's rig seed, whose valve spread gives joint 4 the largest flow deficit on every rig).  ``--verify``
+gives each rig the set ``hydrolog tune --verify`` writes for its calibrated file (the rule's raised
+d2_hat zero on a slew checked on that file's own simulated machines, hydrolog.sim.verify).  Slow: 9 runs per rig (about 3 min of
 CPU per rig with 60 s runs at 10 ms sampling on the machine named in README).
 """
 
@@ -43,6 +45,10 @@ def summary(data: dict) -> str:
                          + ("  C3 carries the payload in d1_hat on j" + ",".join(
                              str(j + 1) for j in range(1, 4) if v.get("c3_carries_payload", [False] * 4)[j])
                             if any(v.get("c3_carries_payload", [False] * 4)[1:]) else ""))
+        if "gain_check" in e and e["gain_check"]["joints"]:
+            c = e["gain_check"]
+            lines.append(f"{name} tune --verify: zero {'raised' if c['raise_free_zero'] else 'kept slow'} "
+                         f"(worst j1 {c['raised_deg'][0]:.3f} raised, {c['slow_deg'][0]:.3f} slow)")
         if "joint1" in e:
             j = e["joint1"]["max_error_deg"]
             lines.append(f"{name} slew_heavy j1: C1 {j['C1'][0]:.3f} C2 {j['C2'][0]:.3f} C3 {j['C3'][0]:.3f}  "
@@ -64,6 +70,8 @@ def main(argv=None):
                     help="s of the empty-arm C1 run each rig file is calibrated on (default: paper_p2p's 120 s)")
     ap.add_argument("--rig-seed", type=int, default=None, help="physical machine drawn from each file (default: the lab's)")
     ap.add_argument("--no-joint1", action="store_true")
+    ap.add_argument("--verify", action="store_true",
+                    help="each rig's set as `hydrolog tune --verify` writes it (the study's verify_gains)")
     ap.add_argument("-j", "--jobs", type=int, default=2)
     a = ap.parse_args(argv)
     from hydrolog.studies import run_study
@@ -77,6 +85,8 @@ def main(argv=None):
         lines.append(f"calibration_duration = {a.calibration_duration}")
     if a.rig_seed is not None:
         lines.append(f"rig_seed = {a.rig_seed}")
+    if a.verify:
+        lines.append("verify_gains = true")
     if not a.no_joint1:
         lines += ['joint1_scenario = "slew_heavy"', f"joint1_duration = {a.joint1_duration}"]
     rec.write_text("\n".join(lines) + "\n")

@@ -12,7 +12,12 @@ from hydrolog.cli.options import json_option, output_option
 @output_option("Write the controller config (a diarc.toml) here instead of stdout.", kind="file",
                metavar="FILE")
 @json_option("Print the derived gains and how each was found as one JSON object.")
-def tune(rig_file, output, as_json):
+@click.option("--verify", is_flag=True,
+              help="Check the rule's one open choice (d2_hat's raised integral zero on a slew) on RIG's own "
+                   "simulated machines, drawn within its tolerances, and keep the zero that runs better "
+                   "(C2 on paper_p2p, half and full payload_max, 3 draws x 2 zeros x 2 payloads x 60 s: "
+                   "seconds to a minute).")
+def tune(rig_file, output, as_json, verify):
     """Derive DIARC's k1, k2, k3, gamma1, gamma2, d1_max, d2_max and deadband_comp (and C1's PID gains, as
     comments) for RIG (a rig file or a name in recipes/rigs) from its sample time, valves, and
     each joint's inertia and hydraulic natural frequency over its workspace and payload range
@@ -28,7 +33,16 @@ def tune(rig_file, output, as_json):
     rig = rig_option_value(rig_file)
     check_output(output, [p for p in (rig.source, DEFAULT_CONFIG) if p], kind="file")
     common, _ = read_toml(DEFAULT_CONFIG, "controllers", "controller config")
-    text = tuned_config_toml(rig, dict(common.get("common", {})))
+    check = None
+    if verify:
+        from hydrolog.sim.verify import verify_free_zero
+
+        check = verify_free_zero(rig)
+        for line in check.notes():
+            click.echo(line, err=True)
+    raise_zero = True if check is None else check.raise_free_zero
+    text = tuned_config_toml(rig, dict(common.get("common", {})), raise_free_zero=raise_zero,
+                             notes=check.notes() if check is not None else ())
     db, why = derive_deadband_comp(rig)
     if db is None:
         click.echo(f"Warning: {rig.source or rig.name}: {why} "
@@ -39,13 +53,16 @@ def tune(rig_file, output, as_json):
 
         write_text_atomic(output, text)
     if as_json:
-        g, p = derive_diarc(rig), derive_pid(rig)
+        g, p = derive_diarc(rig, raise_free_zero=raise_zero), derive_pid(rig)
         echo_json({"rig": rig.name, "output": output,
                    "diarc": {**{k: list(v) for k, v in dataclasses.asdict(g.gains).items()},
                              "d1_max": list(g.d1_max), "d2_max": list(g.d2_max),
                              "velocity_bandwidth": g.velocity_bandwidth, "deadband_comp": g.deadband_comp},
                    "pid": {k: list(getattr(p.gains, k)) for k in ("kp", "ki", "kd", "kff", "i_max")},
-                   "why": {**g.why, **{f"pid.{k}": v for k, v in p.why.items()}}})
+                   "why": {**g.why, **{f"pid.{k}": v for k, v in p.why.items()}},
+                   "verify": None if check is None else {
+                       "joints": [j + 1 for j in check.joints], "raised_deg": list(check.raised_deg),
+                       "slow_deg": list(check.slow_deg), "raise_free_zero": check.raise_free_zero}})
     elif output:
         click.echo(f"{output}: DIARC gains for rig {rig.name} (docs/tuning.md)")
     else:

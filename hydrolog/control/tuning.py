@@ -190,6 +190,10 @@ class TunedDiarc:
     #: V, the valve-deadband inverse (control/law.py valve_command); None: the rig file states no
     #: overlap (``hydraulics.valve_deadband``) and the controller keeps its config's figure
     deadband_comp: float | None = None
+    #: per joint: in the class whose d2_hat zero the rule raises (no gravity, omega_1 < omega_3 / N_GAMMA2_FREE)
+    free: tuple[bool, ...] = (False,) * 4
+    #: whether the zero was raised on those joints (derive_diarc's ``raise_free_zero``)
+    free_zero_raised: bool = True
 
 
 def _t(x) -> tuple[float, ...]:
@@ -202,7 +206,7 @@ def _sig(x, n: int = 3) -> float:
     return 0.0 if x == 0 else float(f"{x:.{n}g}")
 
 
-def derive_diarc(rig, beta_min_ratio: float = 0.7) -> TunedDiarc:
+def derive_diarc(rig, beta_min_ratio: float = 0.7, raise_free_zero: bool = True) -> TunedDiarc:
     """DIARC (C2 / C3) gains for ``rig`` by the rule of docs/tuning.md.
 
     Parameters
@@ -210,6 +214,10 @@ def derive_diarc(rig, beta_min_ratio: float = 0.7) -> TunedDiarc:
     rig : hydrolog.rig.Rig
     beta_min_ratio : the bulk modulus's lower bound / nominal (DiarcConfig.beta_min_ratio):
         theta2max = 1 / (beta_min_ratio beta), eq. 21
+    raise_free_zero : on a joint no gravity loads whose position loop is below omega_3 /
+        N_GAMMA2_FREE (``TunedDiarc.free``), d2_hat's integral zero goes up to min(omega_3 /
+        N_GAMMA2_FREE, omega_2) (the rule); False keeps every joint's slow zero (what
+        ``hydrolog tune --verify`` may choose for a rig, :mod:`hydrolog.sim.verify`)
 
     Returns
     -------
@@ -249,7 +257,8 @@ def derive_diarc(rig, beta_min_ratio: float = 0.7) -> TunedDiarc:
     # a joint no gravity loads, whose position loop is slower than omega_3 / N_GAMMA2_FREE: the zero above
     # the position loop, at the velocity loop's omega_2, a PI margin below the force loop
     free = (s.G_max < G_FREE) & (w1 < w3 / N_GAMMA2_FREE)
-    wz2 = np.where(free, np.maximum(wz2, np.minimum(w3 / N_GAMMA2_FREE, w2)), wz2)
+    raised = free & bool(raise_free_zero)
+    wz2 = np.where(raised, np.maximum(wz2, np.minimum(w3 / N_GAMMA2_FREE, w2)), wz2)
     gamma2 = np.array([_sig(x) for x in k3_si * wz2])  # eq. 25: PI zero gamma2 / k3_si = wz2
     Fc = np.array([j.friction.coulomb for j in rig.joints])
     # eq. 23: |d1| <= Fc + |G~|: seal friction beyond the model's (breakaway, Stribeck) and the link
@@ -275,7 +284,7 @@ def derive_diarc(rig, beta_min_ratio: float = 0.7) -> TunedDiarc:
                          f"rate omega_3 = {w3[i]:.3g} 1/s")
         why["gamma1"].append(f"omega_2^2 M_max = {w2[i]:.3g}^2 x {s.M_max[i]:.3g} (the velocity loop's "
                              f"integral, natural frequency omega_2, damping {ZETA_2:g} in the heaviest pose)")
-        if free[i]:
+        if raised[i]:
             why["gamma2"].append(f"k3 theta2max min(omega_3/{N_GAMMA2_FREE:g}, omega_2) = {k3_si[i]:.3g} x {wz2[i]:.3g} "
                                  "(no gravity on this joint and its position loop below omega_3/"
                                  f"{N_GAMMA2_FREE:g}: d2_hat's integral zero above the position loop, at the "
@@ -283,7 +292,10 @@ def derive_diarc(rig, beta_min_ratio: float = 0.7) -> TunedDiarc:
         else:
             why["gamma2"].append(f"k3 theta2max min(omega_3/{N_GAMMA2:g}, omega_1/{N_GAMMA2_POSITION:g}) = "
                                  f"{k3_si[i]:.3g} x {wz2[i]:.3g} (d2_hat's integral zero a decade below the force "
-                                 "loop and below the position loop)")
+                                 "loop and below the position loop"
+                                 + (f"; kept so on this slew, where the rule would raise it to min(omega_3/"
+                                    f"{N_GAMMA2_FREE:g}, omega_2), since the rig's own simulation ran it better "
+                                    "(hydrolog tune --verify)" if free[i] else "") + ")")
         why["d1_max"].append(f"Fc + tolerances.link_mass max|G_links| = {Fc[i]:.3g} + {tol_m:g} x "
                              f"{s.G_links_max[i]:.3g} N m (seal friction the model lacks, link gravity error)")
         why["d2_max"].append(f"{D2_SHARE:g} x full load flow {s.Q_L_full[i]:.3g} m^2/s (u_max, mid-stroke)")
@@ -292,7 +304,7 @@ def derive_diarc(rig, beta_min_ratio: float = 0.7) -> TunedDiarc:
                                  "sampling allows")
     db, why["deadband_comp"] = derive_deadband_comp(rig)
     gains = DiarcGains(k1=_t(k1), k2=_t(k2), k3=_t(k3), gamma1=_t(gamma1), gamma2=_t(gamma2))
-    return TunedDiarc(gains, _t(d1), _t(d2), w_track, why, s, db)
+    return TunedDiarc(gains, _t(d1), _t(d2), w_track, why, s, db, tuple(bool(x) for x in free), bool(raise_free_zero))
 
 
 def derive_deadband_comp(rig) -> tuple[float | None, str]:
@@ -365,21 +377,23 @@ def _vec(x) -> str:
     return "[" + ", ".join(f"{float(v):.6g}" for v in x) + "]"
 
 
-def tuned_config_toml(rig, common: dict, pid: bool = True) -> str:
+def tuned_config_toml(rig, common: dict, pid: bool = True, raise_free_zero: bool = True, notes=()) -> str:
     """The text of a diarc.toml for ``rig``: the derived set ``[derived]``, its bounds in
     ``[common]`` (other common values as given), ``rig = rig.name`` so that the controller takes
     it as this rig's own set, a comment per number saying how it was derived; and, with ``pid``,
     the derived C1 gains as comments (their own file is pid.toml's form).
 
     ``common`` : the [common] values to keep (those of the default diarc.toml); its d1_max, d2_max and
-    velocity_bandwidth are replaced by the derived ones.
+    velocity_bandwidth are replaced by the derived ones.  ``raise_free_zero`` : as
+    :func:`derive_diarc`; ``notes`` : lines written as comments under the header (``hydrolog tune
+    --verify``'s figures).
     """
     beta_min_ratio = float(common.get("beta_min_ratio", 0.7))
-    g = derive_diarc(rig, beta_min_ratio)
+    g = derive_diarc(rig, beta_min_ratio, raise_free_zero)
     out = [f"# DIARC gains for rig '{rig.name}' ({rig.source or 'rig file'}), derived by `hydrolog tune`",
            "# from the rig file alone by the rule of docs/tuning.md (hydrolog.control.tuning).",
            "# Units as recipes/controllers/diarc.toml: k1, k3 1/s; k2 N m s/rad; gamma1 N m/rad;",
-           "# gamma2 m^2/(s^2 N); d1_max N m; d2_max m^2/s.", "",
+           "# gamma2 m^2/(s^2 N); d1_max N m; d2_max m^2/s.", *[f"# {x}" for x in notes], "",
            f'rig = "{rig.name}"        # the rig this set belongs to (used as is on it; derived again on any other)',
            'gains = "derived"', "", "[derived]"]
     for name in GAIN_NAMES:

@@ -37,6 +37,7 @@ from hydrolog.model.hydraulics import a_o
 from hydrolog.report.render import Section
 from hydrolog.rig import load_rig, rig_to_toml
 from hydrolog.sim import load_scenario, simulate
+from hydrolog.sim.verify import VERIFY_DURATION
 from hydrolog.studies.output import (figure_joint_errors_compare, fmt, recipe_value, series, table as _table,
                                      write_study)
 from hydrolog.studies.runs import run_all
@@ -378,6 +379,29 @@ def rigs_acceptance(table: dict, sat: dict) -> dict:
             "worst_saturation": sat}
 
 
+def verify_gain_sets(rigs, models: dict, out: Path, jobs: int, on_run=None, duration: float = VERIFY_DURATION) -> dict:
+    """Per rig: ``hydrolog tune --verify`` on the file C2's model is built on (the calibrated one when
+    there is one), its gains file written to ``out/rig_NAME/tuned_gains.toml``; {rig: {"path", "check"}}."""
+    from hydrolog.control.diarc import DEFAULT_CONFIG
+    from hydrolog.control.tuning import tuned_config_toml
+    from hydrolog.recipes import read_toml
+    from hydrolog.sim.verify import choose, run_verify_job, verify_jobs
+
+    files = {r: load_rig(models[r].get("model_rig", r)) for r in rigs}
+    per = {r: verify_jobs(files[r], duration=duration) for r in rigs}
+    flat = [j for r in rigs for j in per[r]]
+    results = iter(run_all(run_verify_job, flat, jobs, on_run))
+    common = dict(read_toml(DEFAULT_CONFIG, "controllers", "controller config")[0].get("common", {}))
+    found = {}
+    for r in rigs:
+        check = choose(per[r], [next(results) for _ in per[r]])
+        path = out / f"rig_{files[r].name}" / "tuned_gains.toml"
+        write_text_atomic(path, tuned_config_toml(files[r], common, raise_free_zero=check.raise_free_zero,
+                                                  notes=check.notes()))
+        found[r] = {"path": str(path), "check": check}
+    return found
+
+
 def c3_carries_payload(torque, d1_max) -> list[bool]:
     """Per joint: does the payload's gravity torque fit under the robust bound d1_max?
 
@@ -402,8 +426,11 @@ def run_controllers_rigs(recipe: dict, out: Path, jobs: int = 2, on_run=None) ->
     beside the derived one; and the joint-1 scenario's C2 vs C3 on every rig."""
     _known(recipe, {"kind", "description", "rigs", "scenario", "load_masses", "seeds", "duration",
                     "eval_from_s", "reference_rig", "joint1_scenario", "joint1_duration", "calibrate",
-                    "calibration_seed", "calibration_scenario", "calibration_duration", "rig_seed"})
+                    "calibration_seed", "calibration_scenario", "calibration_duration", "rig_seed", "verify_gains",
+                    "verify_duration"})
     rigs = _get(recipe, "rigs", ["lab4dof"], "str_list")
+    verify = _get(recipe, "verify_gains", False, bool)
+    verify_s = _get(recipe, "verify_duration", VERIFY_DURATION, float)
     rig_seed = _get(recipe, "rig_seed", None, int)  # the physical machine drawn from each rig file (None: the lab's)
     scenario = _get(recipe, "scenario", "paper_sim", str)
     masses = _get(recipe, "load_masses", [5.0, 10.0], "num_list")
@@ -421,7 +448,10 @@ def run_controllers_rigs(recipe: dict, out: Path, jobs: int = 2, on_run=None) ->
         sub.mkdir(exist_ok=True)
         cal = calibrate_rig(dict(recipe, rig=r), sub)
         models[r] = {"model_rig": cal["path"]} if cal else {}
-    diarc_opts = lambda r: {"gains": "derived", **models[r]}  # noqa: E731 - C2 / C3: the rule's set on every rig
+    # ``verify_gains``: each rig's set as ``hydrolog tune --verify`` writes it for the file C2's model is
+    # built on (the rule's raised d2_hat zero checked on that file's simulated machines), else the rule's
+    checks = verify_gain_sets(rigs, models, out, jobs, on_run, verify_s) if verify else {}
+    diarc_opts = lambda r: {"gains": "derived", **models[r], **({"config": checks[r]["path"]} if r in checks else {})}  # noqa: E731
     jl = []
     for r in rigs:
         base = {"scenario": scenario, "rig": r, "rig_seed": rig_seed, "duration": duration, "eval_from": eval_from,
@@ -485,6 +515,13 @@ def run_controllers_rigs(recipe: dict, out: Path, jobs: int = 2, on_run=None) ->
                     "not the payload compensation")
             entry["masses"][str(m)]["verdict"] = verdict
         texts = [entry["masses"][str(m)]["verdict"] for m in masses]
+        if r in checks:
+            c = checks[r]["check"]
+            entry["gain_check"] = {"joints": [j + 1 for j in c.joints], "raised_deg": list(c.raised_deg),
+                                   "slow_deg": list(c.slow_deg), "raise_free_zero": c.raise_free_zero,
+                                   "scenario": c.scenario, "rig_seeds": list(c.rig_seeds), "masses": list(c.masses),
+                                   "gains_file": checks[r]["path"]}
+            texts.insert(0, " ".join(c.notes()))
         tables = [_table(f"{name}: tracking per joint on {scenario} (Table 2's form), derived gains",
                          ["Mass kg", "Controller", "Angle", "Max error (deg)", "RMSE (deg)", "IAE (deg s)"], rows),
                   _table(f"{name}: reduction of C2's max error (%)",

@@ -64,3 +64,29 @@ def test_tune_derives_deadband_comp_and_warns_when_the_rig_states_no_overlap(tmp
     assert res.exit_code == 0, res.output
     assert "Warning:" in res.stderr and "states no valve overlap" in res.stderr
     assert "deadband_comp = 0.08  # as the default diarc.toml" in res.stdout
+
+
+def test_tune_verify_on_a_rig_with_nothing_to_check_writes_the_rules_set(tmp_path):
+    out = tmp_path / "diarc.toml"
+    res = CliRunner().invoke(cli, ["tune", "lab4dof", "--verify", "-o", str(out)])
+    assert res.exit_code == 0, res.output
+    assert "nothing to check" in res.stderr and "# hydrolog tune --verify: no joint" in out.read_text()
+    assert load_diarc_config(out).gains == derive_diarc(load_rig("lab4dof")).gains
+
+
+def test_tune_verify_writes_the_zero_the_check_chose(tmp_path, monkeypatch):
+    """The check's choice (here: the slow zero) is the set written, with its figures as comments."""
+    import hydrolog.sim.verify as verify
+
+    rig = load_rig("bench4dof")
+    jobs = verify.verify_jobs(rig, rig_seeds=(1,), masses=(6.0,))
+    monkeypatch.setattr(verify, "verify_free_zero",
+                        lambda r: verify.choose(jobs, [[0.2 if j["raise_free_zero"] else 0.1] * 4 for j in jobs]))
+    out = tmp_path / "diarc.toml"
+    res = CliRunner().invoke(cli, ["tune", "bench4dof", "--verify", "-o", str(out), "--json"])
+    assert res.exit_code == 0, res.output
+    assert json.loads(res.stdout)["verify"] == {"joints": [1], "raised_deg": [0.2], "slow_deg": [0.1],
+                                                 "raise_free_zero": False}
+    text = out.read_text()
+    assert "kept slow" in text and "0.200 deg with d2_hat's zero raised" in text
+    assert load_diarc_config(out).gains == derive_diarc(rig, raise_free_zero=False).gains

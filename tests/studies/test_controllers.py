@@ -5,7 +5,9 @@ import json
 import numpy as np
 import pytest
 
+from hydrolog.control.tuning import derive_diarc
 from hydrolog.errors import ConfigError
+from hydrolog.rig import load_rig
 from hydrolog.studies import run_study
 from hydrolog.studies.controllers import (c3_carries_payload, controllers_acceptance, handling_acceptance,
                                          rigs_acceptance, run_job)
@@ -123,6 +125,26 @@ def test_short_study_over_rigs(tmp_path):
     five = data["rigs"]["bench4dof"]["masses"]["5.0"]
     assert len(five["payload_torque_nm"]) == 4 and len(five["d1_max_nm"]) == 4
     assert five["c3_carries_payload"] == [a <= b for a, b in zip(five["payload_torque_nm"], five["d1_max_nm"])]
+
+
+def test_study_over_rigs_with_verified_gains(tmp_path):
+    """``verify_gains``: each rig's set is hydrolog tune --verify's, written beside the rig's runs, and
+    C2 / C3 run it; a rig with no raised zero gets the rule's set with nothing checked."""
+    rec = tmp_path / "r.toml"
+    rec.write_text('kind = "controllers_rigs"\nrigs = ["lab4dof", "bench4dof"]\nload_masses = [5.0]\nseeds = [0]\n'
+                   'duration = 0.5\ncalibrate = false\nverify_gains = true\nverify_duration = 2.0\n')
+    data = run_study(rec, tmp_path / "out", jobs=1)
+    lab, bench = (data["rigs"][k]["gain_check"] for k in ("lab4dof", "bench4dof"))
+    assert lab["joints"] == [] and lab["raise_free_zero"]
+    assert bench["joints"] == [1] and len(bench["raised_deg"]) == 1 and bench["masses"] == [6.0, 12.0]
+    from hydrolog.control.diarc import load_diarc_config
+
+    cfg = load_diarc_config(bench["gains_file"])
+    want = derive_diarc(load_rig("bench4dof"), raise_free_zero=bench["raise_free_zero"]).gains
+    assert cfg.gains == want and cfg.rig == "bench4dof"
+    assert bench["raise_free_zero"] == (bench["slow_deg"][0] >= bench["raised_deg"][0])
+    md = (tmp_path / "out" / "controllers_rigs.md").read_text()
+    assert "hydrolog tune --verify" in md
 
 
 def test_study_over_rigs_runs_the_machine_of_its_rig_seed(tmp_path):
