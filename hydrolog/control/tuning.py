@@ -192,8 +192,6 @@ class TunedDiarc:
     deadband_comp: float | None = None
     #: per joint: in the class whose d2_hat zero the rule raises (no gravity, omega_1 < omega_3 / N_GAMMA2_FREE)
     free: tuple[bool, ...] = (False,) * 4
-    #: whether the zero was raised on those joints (derive_diarc's ``raise_free_zero``)
-    free_zero_raised: bool = True
 
 
 def _t(x) -> tuple[float, ...]:
@@ -304,7 +302,7 @@ def derive_diarc(rig, beta_min_ratio: float = 0.7, raise_free_zero: bool = True)
                                  "sampling allows")
     db, why["deadband_comp"] = derive_deadband_comp(rig)
     gains = DiarcGains(k1=_t(k1), k2=_t(k2), k3=_t(k3), gamma1=_t(gamma1), gamma2=_t(gamma2))
-    return TunedDiarc(gains, _t(d1), _t(d2), w_track, why, s, db, tuple(bool(x) for x in free), bool(raise_free_zero))
+    return TunedDiarc(gains, _t(d1), _t(d2), w_track, why, s, db, tuple(bool(x) for x in free))
 
 
 def derive_deadband_comp(rig) -> tuple[float | None, str]:

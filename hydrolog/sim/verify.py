@@ -110,15 +110,13 @@ def choose(jobs: list[dict], results: list) -> ZeroCheck:
                      jobs[0]["duration"])
 
 
-def verify_free_zero(rig, runner=None, **kw) -> ZeroCheck:
+def verify_free_zero(rig, **kw) -> ZeroCheck:
     """Check the rule's raised d2_hat zero on ``rig``'s own simulated machines (see the module notes).
 
     Parameters
     ----------
     rig : hydrolog.rig.Rig
-    runner : ``runner(fn, jobs) -> list`` to run the jobs (default: one after the other)
     **kw : ``scenario``, ``rig_seeds``, ``masses`` (kg), ``duration`` (s) of :func:`verify_jobs`
     """
     jobs = verify_jobs(rig, **kw)
-    results = runner(run_verify_job, jobs) if runner is not None else [run_verify_job(j) for j in jobs]
-    return choose(jobs, results)
+    return choose(jobs, [run_verify_job(j) for j in jobs])

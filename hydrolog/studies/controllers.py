@@ -26,18 +26,19 @@ from pathlib import Path
 
 import numpy as np
 
-from hydrolog.control.diarc import load_diarc_config
-from hydrolog.control.tuning import derive_diarc
+from hydrolog.control.diarc import DEFAULT_CONFIG, load_diarc_config
+from hydrolog.control.tuning import derive_diarc, tuned_config_toml
 from hydrolog.errors import ConfigError
 from hydrolog.estimation import estimate_log, load_estimator_config
 from hydrolog.estimation.calibrate import calibrate
 from hydrolog.io.atomic import write_text_atomic
 from hydrolog.metrics.tracking import tracking_figures
 from hydrolog.model.hydraulics import a_o
+from hydrolog.recipes import read_toml
 from hydrolog.report.render import Section
 from hydrolog.rig import load_rig, rig_to_toml
 from hydrolog.sim import load_scenario, simulate
-from hydrolog.sim.verify import VERIFY_DURATION
+from hydrolog.sim.verify import VERIFY_DURATION, choose, run_verify_job, verify_jobs
 from hydrolog.studies.output import (figure_joint_errors_compare, fmt, recipe_value, series, table as _table,
                                      write_study)
 from hydrolog.studies.runs import run_all
@@ -382,11 +383,6 @@ def rigs_acceptance(table: dict, sat: dict) -> dict:
 def verify_gain_sets(rigs, models: dict, out: Path, jobs: int, on_run=None, duration: float = VERIFY_DURATION) -> dict:
     """Per rig: ``hydrolog tune --verify`` on the file C2's model is built on (the calibrated one when
     there is one), its gains file written to ``out/rig_NAME/tuned_gains.toml``; {rig: {"path", "check"}}."""
-    from hydrolog.control.diarc import DEFAULT_CONFIG
-    from hydrolog.control.tuning import tuned_config_toml
-    from hydrolog.recipes import read_toml
-    from hydrolog.sim.verify import choose, run_verify_job, verify_jobs
-
     files = {r: load_rig(models[r].get("model_rig", r)) for r in rigs}
     per = {r: verify_jobs(files[r], duration=duration) for r in rigs}
     flat = [j for r in rigs for j in per[r]]
