@@ -35,9 +35,11 @@ def tune(rig_file, output, as_json, verify):
     common, _ = read_toml(DEFAULT_CONFIG, "controllers", "controller config")
     check = None
     if verify:
+        from hydrolog.cli.progress import working
         from hydrolog.sim.verify import verify_free_zero
 
-        check = verify_free_zero(rig)
+        with working(f"tune --verify {rig.name}", quiet=as_json):
+            check = verify_free_zero(rig)
         for line in check.notes():
             click.echo(line, err=True)
     raise_zero = True if check is None else check.raise_free_zero
