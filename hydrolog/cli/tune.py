@@ -13,10 +13,10 @@ from hydrolog.cli.options import json_option, output_option
                metavar="FILE")
 @json_option("Print the derived gains and how each was found as one JSON object.")
 @click.option("--verify", is_flag=True,
-              help="Check the rule's one open choice (d2_hat's raised integral zero on a slew) on RIG's own "
-                   "simulated machines, drawn within its tolerances, and keep the zero that runs better "
-                   "(C2 on paper_p2p, half and full payload_max, 3 draws x 2 zeros x 2 payloads x 60 s: "
-                   "seconds to a minute).")
+              help="Run C2 with the derived set on RIG's own simulated machines, drawn within its "
+                   "tolerances (paper_p2p, half and full payload_max, 3 draws, 60 s each): keep the better of "
+                   "the rule's one open choice (d2_hat's raised integral zero on a slew), and report the set's "
+                   "worst error per joint, with a warning above 0.2 deg.  6-12 runs: seconds to a minute.")
 def tune(rig_file, output, as_json, verify):
     """Derive DIARC's k1, k2, k3, gamma1, gamma2, d1_max, d2_max and deadband_comp (and C1's PID gains, as
     comments) for RIG (a rig file or a name in recipes/rigs) from its sample time, valves, and
@@ -64,7 +64,8 @@ def tune(rig_file, output, as_json, verify):
                    "why": {**g.why, **{f"pid.{k}": v for k, v in p.why.items()}},
                    "verify": None if check is None else {
                        "joints": [j + 1 for j in check.joints], "raised_deg": list(check.raised_deg),
-                       "slow_deg": list(check.slow_deg), "raise_free_zero": check.raise_free_zero}})
+                       "slow_deg": list(check.slow_deg), "raise_free_zero": check.raise_free_zero,
+                       "worst_deg": list(check.worst_deg)}})
     elif output:
         click.echo(f"{output}: DIARC gains for rig {rig.name} (docs/tuning.md)")
     else:

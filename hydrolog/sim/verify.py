@@ -15,6 +15,11 @@ point-to-point moves of the calibration run; the study judges ``paper_sim``), wi
 the file's ``payload_max``, and keeps the raised zero unless the slow one gives a smaller worst max
 error on the joints in question.  Only the rig file is read: its nominal parameters, its tolerances and
 its payload range.
+
+On any rig, with or without such a slew, the same runs give the set it writes a figure on the file's own
+machines: the worst max error per joint (``ZeroCheck.worst_deg``), and a warning line where it is above
+``LIMIT_DEG`` (the study's 0.2 deg), so that a set the rule gets wrong for a machine is not written
+with nothing said.
 """
 
 from __future__ import annotations
@@ -31,16 +36,19 @@ VERIFY_SCENARIO = "paper_p2p"
 VERIFY_RIG_SEEDS = (101, 102, 103)
 #: s of each run
 VERIFY_DURATION = 60.0
+#: deg: a worst max error above this on the check's runs is reported (the study over machines' bound)
+LIMIT_DEG = 0.2
 
 
 @dataclass(frozen=True)
 class ZeroCheck:
     """What :func:`verify_free_zero` found.
 
-    joints : the joints (0-based) whose zero the rule raises; empty: nothing to check
+    joints : the joints (0-based) whose zero the rule raises; empty: nothing to choose
     raised_deg, slow_deg : per such joint, the worst max |q - q_ref| (deg, measured angle) over the
         runs, with the raised and with the slow zero
     raise_free_zero : the choice (True: the rule's raised zero)
+    worst_deg : per joint (all of them), the worst max error over the runs of the set chosen
     runs : the number of runs per variant (machines x payloads)
     """
 
@@ -52,6 +60,7 @@ class ZeroCheck:
     rig_seeds: tuple[int, ...]
     masses: tuple[float, ...]
     duration: float
+    worst_deg: tuple[float, ...] = ()
 
     @property
     def runs(self) -> int:
@@ -59,28 +68,37 @@ class ZeroCheck:
 
     def notes(self) -> list[str]:
         """One sentence per line, for the gains file's header and the command's output."""
-        if not self.joints:
-            return ["hydrolog tune --verify: no joint here is a slew whose d2_hat zero the rule raises; "
-                    "nothing to check."]
-        js = ", ".join(f"j{j + 1}" for j in self.joints)
         fig = lambda v: ", ".join(f"{x:.3f}" for x in v)  # noqa: E731
-        return [f"hydrolog tune --verify: C2 on {self.scenario}, {self.duration:g} s, payload "
-                f"{'/'.join(f'{m:g}' for m in self.masses)} kg, the file's machine drawn by rig seeds "
-                f"{', '.join(str(s) for s in self.rig_seeds)}: worst max error on {js} {fig(self.raised_deg)} deg "
-                f"with d2_hat's zero raised, {fig(self.slow_deg)} deg with it slow;",
-                "so the zero is " + ("raised (the rule)." if self.raise_free_zero else
-                                     "kept slow (the raised zero ran worse on this rig's own machine).")]
+        runs = (f"C2 on {self.scenario}, {self.duration:g} s, payload {'/'.join(f'{m:g}' for m in self.masses)} "
+                f"kg, the file's machine drawn by rig seeds {', '.join(str(s) for s in self.rig_seeds)}")
+        if not self.joints:
+            out = [f"hydrolog tune --verify: {runs}; no joint here is a slew whose d2_hat zero the rule "
+                   "raises, so there is nothing to choose."]
+        else:
+            js = ", ".join(f"j{j + 1}" for j in self.joints)
+            out = [f"hydrolog tune --verify: {runs}: worst max error on {js} {fig(self.raised_deg)} deg "
+                   f"with d2_hat's zero raised, {fig(self.slow_deg)} deg with it slow;",
+                   "so the zero is " + ("raised (the rule)." if self.raise_free_zero else
+                                        "kept slow (the raised zero ran worse on this rig's own machine).")]
+        if self.worst_deg:
+            out.append(f"With the set written, the worst max error per joint on those runs: {fig(self.worst_deg)} deg.")
+            over = [f"j{j + 1}" for j, x in enumerate(self.worst_deg) if not x <= LIMIT_DEG]
+            if over:
+                out.append(f"Warning: above {LIMIT_DEG:g} deg on {', '.join(over)}: the derived set does not track "
+                           "this rig file's own machine to that bound; check the rig file (calibrate it) and "
+                           "the joint's valve and sampling before trusting these gains.")
+        return out
 
 
 def verify_jobs(rig, scenario: str = VERIFY_SCENARIO, rig_seeds=VERIFY_RIG_SEEDS, masses=None,
                 duration: float = VERIFY_DURATION) -> list[dict]:
-    """The runs of the check (empty when no joint is in the class): one dict per (variant, machine,
-    payload) for :func:`run_verify_job`; ``masses`` default to half and all of ``rig.payload_max``."""
-    if not any(derive_diarc(rig).free):
-        return []
+    """The runs of the check: one dict per (variant, machine, payload) for :func:`run_verify_job`;
+    the slow zero's runs only where a joint is in the class; ``masses`` default to half and all of
+    ``rig.payload_max``."""
+    variants = (True, False) if any(derive_diarc(rig).free) else (True,)
     masses = tuple(masses) if masses is not None else (rig.payload_max / 2, rig.payload_max)
     return [{"rig": rig, "raise_free_zero": r, "rig_seed": int(s), "mass": float(m), "scenario": scenario,
-             "duration": float(duration)} for r in (True, False) for s in rig_seeds for m in masses]
+             "duration": float(duration)} for r in variants for s in rig_seeds for m in masses]
 
 
 def run_verify_job(job: dict) -> list[float]:
@@ -96,18 +114,18 @@ def run_verify_job(job: dict) -> list[float]:
 
 def choose(jobs: list[dict], results: list) -> ZeroCheck:
     """The choice from the runs of :func:`verify_jobs` and their :func:`run_verify_job` results."""
-    if not jobs:
-        return ZeroCheck((), (), (), True, VERIFY_SCENARIO, tuple(VERIFY_RIG_SEEDS), (), VERIFY_DURATION)
-    joints = tuple(int(j) for j in np.flatnonzero(derive_diarc(jobs[0]["rig"]).free))
-    worst = {}
+    joints = [int(j) for j in np.flatnonzero(derive_diarc(jobs[0]["rig"]).free)]
+    worst = {}  # per variant: the worst max error per joint over its runs
     for job, e in zip(jobs, results):
-        w = worst.setdefault(job["raise_free_zero"], np.zeros(len(joints)))
-        np.maximum(w, np.asarray(e)[list(joints)], out=w)
-    up, slow = worst[True], worst[False]
-    return ZeroCheck(joints, tuple(float(x) for x in up), tuple(float(x) for x in slow),
-                     bool(slow.max() >= up.max()), jobs[0]["scenario"],
-                     tuple(sorted({j["rig_seed"] for j in jobs})), tuple(sorted({j["mass"] for j in jobs})),
-                     jobs[0]["duration"])
+        w = worst.setdefault(job["raise_free_zero"], np.zeros(len(e)))
+        np.maximum(w, np.asarray(e, float), out=w)
+    up = worst[True][joints]
+    slow = worst[False][joints] if False in worst else up
+    keep = bool(not joints or slow.max() >= up.max())
+    return ZeroCheck(tuple(joints), tuple(float(x) for x in up), tuple(float(x) for x in slow) if joints else (),
+                     keep, jobs[0]["scenario"], tuple(sorted({j["rig_seed"] for j in jobs})),
+                     tuple(sorted({j["mass"] for j in jobs})), jobs[0]["duration"],
+                     tuple(float(x) for x in worst[keep]))
 
 
 def verify_free_zero(rig, **kw) -> ZeroCheck:

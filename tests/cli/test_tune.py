@@ -66,12 +66,19 @@ def test_tune_derives_deadband_comp_and_warns_when_the_rig_states_no_overlap(tmp
     assert "deadband_comp = 0.08  # as the default diarc.toml" in res.stdout
 
 
-def test_tune_verify_on_a_rig_with_nothing_to_check_writes_the_rules_set(tmp_path):
+def test_tune_verify_on_a_rig_with_nothing_to_choose_writes_the_rules_set(tmp_path, monkeypatch):
+    import hydrolog.sim.verify as verify
+
+    rig = load_rig("lab4dof")
+    jobs = verify.verify_jobs(rig, rig_seeds=(1,), masses=(6.0,))
+    monkeypatch.setattr(verify, "verify_free_zero", lambda r: verify.choose(jobs, [[0.05, 0.3, 0.05, 0.05]]))
     out = tmp_path / "diarc.toml"
     res = CliRunner().invoke(cli, ["tune", "lab4dof", "--verify", "-o", str(out)])
     assert res.exit_code == 0, res.output
-    assert "nothing to check" in res.stderr and "# hydrolog tune --verify: no joint" in out.read_text()
-    assert load_diarc_config(out).gains == derive_diarc(load_rig("lab4dof")).gains
+    assert "nothing to choose" in res.stderr and "Warning: above 0.2 deg on j2" in res.stderr
+    text = out.read_text()
+    assert "# hydrolog tune --verify: C2 on paper_p2p" in text and "# Warning: above 0.2 deg on j2" in text
+    assert load_diarc_config(out).gains == derive_diarc(rig).gains
 
 
 def test_tune_verify_writes_the_zero_the_check_chose(tmp_path, monkeypatch):
@@ -86,7 +93,7 @@ def test_tune_verify_writes_the_zero_the_check_chose(tmp_path, monkeypatch):
     res = CliRunner().invoke(cli, ["tune", "bench4dof", "--verify", "-o", str(out), "--json"])
     assert res.exit_code == 0, res.output
     assert json.loads(res.stdout)["verify"] == {"joints": [1], "raised_deg": [0.2], "slow_deg": [0.1],
-                                                 "raise_free_zero": False}
+                                                 "raise_free_zero": False, "worst_deg": [0.1] * 4}
     text = out.read_text()
     assert "kept slow" in text and "0.200 deg with d2_hat's zero raised" in text
     assert load_diarc_config(out).gains == derive_diarc(rig, raise_free_zero=False).gains

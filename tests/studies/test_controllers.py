@@ -135,7 +135,7 @@ def test_study_over_rigs_with_verified_gains(tmp_path):
                    'duration = 0.5\ncalibrate = false\nverify_gains = true\nverify_duration = 2.0\n')
     data = run_study(rec, tmp_path / "out", jobs=1)
     lab, bench = (data["rigs"][k]["gain_check"] for k in ("lab4dof", "bench4dof"))
-    assert lab["joints"] == [] and lab["raise_free_zero"]
+    assert lab["joints"] == [] and lab["raise_free_zero"] and len(lab["worst_deg"]) == 4
     assert bench["joints"] == [1] and len(bench["raised_deg"]) == 1 and bench["masses"] == [6.0, 12.0]
     from hydrolog.control.diarc import load_diarc_config
 
