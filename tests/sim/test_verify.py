@@ -26,6 +26,14 @@ def test_no_warning_when_every_joint_is_within_the_bound():
     assert not any("Warning" in x for x in choose(jobs, [[0.1, 0.2, 0.1, 0.1]]).notes())
 
 
+def test_the_jobs_cover_both_zeros_each_machine_and_payload():
+    rig = load_rig("bench4dof")
+    jobs = verify_jobs(rig, rig_seeds=(1, 2), masses=(3.0,))
+    assert len(jobs) == 4 and {(j["raise_free_zero"], j["rig_seed"]) for j in jobs} == {
+        (True, 1), (True, 2), (False, 1), (False, 2)}
+    assert [j["mass"] for j in verify_jobs(rig)][:2] == [rig.payload_max / 2, rig.payload_max]
+
+
 @pytest.mark.parametrize("raised, slow, keep", [(0.10, 0.08, False), (0.08, 0.10, True), (0.09, 0.09, True)])
 def test_the_slow_zero_is_kept_only_where_it_ran_better(raised, slow, keep):
     rig = load_rig("bench4dof")
