@@ -62,10 +62,7 @@ def tune(rig_file, output, as_json, verify):
                              "velocity_bandwidth": g.velocity_bandwidth, "deadband_comp": g.deadband_comp},
                    "pid": {k: list(getattr(p.gains, k)) for k in ("kp", "ki", "kd", "kff", "i_max")},
                    "why": {**g.why, **{f"pid.{k}": v for k, v in p.why.items()}},
-                   "verify": None if check is None else {
-                       "joints": [j + 1 for j in check.joints], "raised_deg": list(check.raised_deg),
-                       "slow_deg": list(check.slow_deg), "raise_free_zero": check.raise_free_zero,
-                       "worst_deg": list(check.worst_deg)}})
+                   "verify": None if check is None else check.to_dict()})
     elif output:
         click.echo(f"{output}: DIARC gains for rig {rig.name} (docs/tuning.md)")
     else:

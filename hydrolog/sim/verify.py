@@ -66,6 +66,13 @@ class ZeroCheck:
     def runs(self) -> int:
         return len(self.rig_seeds) * len(self.masses)
 
+    def to_dict(self) -> dict:
+        """The check as JSON takes it (joints 1-based), for ``tune --json`` and the study's ``gain_check``."""
+        return {"joints": [j + 1 for j in self.joints], "raised_deg": list(self.raised_deg),
+                "slow_deg": list(self.slow_deg), "raise_free_zero": self.raise_free_zero,
+                "worst_deg": list(self.worst_deg), "scenario": self.scenario, "rig_seeds": list(self.rig_seeds),
+                "masses": list(self.masses), "duration_s": self.duration}
+
     def notes(self) -> list[str]:
         """One sentence per line, for the gains file's header and the command's output."""
         fig = lambda v: ", ".join(f"{x:.3f}" for x in v)  # noqa: E731

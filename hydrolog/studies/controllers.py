@@ -513,11 +513,7 @@ def run_controllers_rigs(recipe: dict, out: Path, jobs: int = 2, on_run=None) ->
         texts = [entry["masses"][str(m)]["verdict"] for m in masses]
         if r in checks:
             c = checks[r]["check"]
-            entry["gain_check"] = {"joints": [j + 1 for j in c.joints], "raised_deg": list(c.raised_deg),
-                                   "slow_deg": list(c.slow_deg), "raise_free_zero": c.raise_free_zero,
-                                   "worst_deg": list(c.worst_deg),
-                                   "scenario": c.scenario, "rig_seeds": list(c.rig_seeds), "masses": list(c.masses),
-                                   "gains_file": checks[r]["path"]}
+            entry["gain_check"] = {**c.to_dict(), "gains_file": checks[r]["path"]}
             texts.insert(0, " ".join(c.notes()))
         tables = [_table(f"{name}: tracking per joint on {scenario} (Table 2's form), derived gains",
                          ["Mass kg", "Controller", "Angle", "Max error (deg)", "RMSE (deg)", "IAE (deg s)"], rows),

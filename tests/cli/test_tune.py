@@ -92,8 +92,10 @@ def test_tune_verify_writes_the_zero_the_check_chose(tmp_path, monkeypatch):
     out = tmp_path / "diarc.toml"
     res = CliRunner().invoke(cli, ["tune", "bench4dof", "--verify", "-o", str(out), "--json"])
     assert res.exit_code == 0, res.output
-    assert json.loads(res.stdout)["verify"] == {"joints": [1], "raised_deg": [0.2], "slow_deg": [0.1],
-                                                 "raise_free_zero": False, "worst_deg": [0.1] * 4}
+    v = json.loads(res.stdout)["verify"]
+    assert {k: v[k] for k in ("joints", "raised_deg", "slow_deg", "raise_free_zero", "worst_deg")} == {
+        "joints": [1], "raised_deg": [0.2], "slow_deg": [0.1], "raise_free_zero": False, "worst_deg": [0.1] * 4}
+    assert v["scenario"] == "paper_p2p" and v["rig_seeds"] == [1] and v["masses"] == [6.0]
     text = out.read_text()
     assert "kept slow" in text and "0.200 deg with d2_hat's zero raised" in text
     assert load_diarc_config(out).gains == derive_diarc(rig, raise_free_zero=False).gains
