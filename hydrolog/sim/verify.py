@@ -28,7 +28,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hydrolog.control.diarc import load_diarc_config
 from hydrolog.control.tuning import derive_diarc
+from hydrolog.metrics.tracking import RAD2DEG, error_figures
 
 #: the scenario the check runs (not paper_sim, which the study over machines judges by)
 VERIFY_SCENARIO = "paper_p2p"
@@ -101,27 +103,30 @@ def verify_jobs(rig, scenario: str = VERIFY_SCENARIO, rig_seeds=VERIFY_RIG_SEEDS
                 duration: float = VERIFY_DURATION) -> list[dict]:
     """The runs of the check: one dict per (variant, machine, payload) for :func:`run_verify_job`;
     the slow zero's runs only where a joint is in the class; ``masses`` default to half and all of
-    ``rig.payload_max``."""
-    variants = (True, False) if any(derive_diarc(rig).free) else (True,)
+    ``rig.payload_max``.  Each variant's controller config is derived here once (``config``), not
+    in every run."""
+    joints = tuple(int(j) for j in np.flatnonzero(derive_diarc(rig).free))
+    base = load_diarc_config()
+    configs = {r: base.with_derived(rig, raise_free_zero=r) for r in ((True, False) if joints else (True,))}
     masses = tuple(masses) if masses is not None else (rig.payload_max / 2, rig.payload_max)
-    return [{"rig": rig, "raise_free_zero": r, "rig_seed": int(s), "mass": float(m), "scenario": scenario,
-             "duration": float(duration)} for r in variants for s in rig_seeds for m in masses]
+    return [{"rig": rig, "raise_free_zero": r, "config": c, "joints": joints, "rig_seed": int(s), "mass": float(m),
+             "scenario": scenario, "duration": float(duration)}
+            for r, c in configs.items() for s in rig_seeds for m in masses]
 
 
 def run_verify_job(job: dict) -> list[float]:
     """One run of the check: C2 with the derived set (the zero as the job says); max error per joint, deg."""
     from hydrolog.sim import simulate
 
-    rig = job["rig"]
-    g = derive_diarc(rig, raise_free_zero=job["raise_free_zero"])
-    log = simulate(job["scenario"], rig=rig, controller="diarc", load_mass=job["mass"], duration=job["duration"],
-                   rig_seed=job["rig_seed"], controller_options={"gains": "derived", "gamma2": list(g.gains.gamma2)})
-    return np.degrees(np.nanmax(np.abs(log.block("q") - log.block("qref")), 0)).tolist()
+    log = simulate(job["scenario"], rig=job["rig"], controller="diarc", load_mass=job["mass"],
+                   duration=job["duration"], rig_seed=job["rig_seed"],
+                   controller_options={"config": job["config"], "gains": "derived"})
+    return (RAD2DEG * error_figures(log.t, log.block("q") - log.block("qref"))["max"]).tolist()
 
 
 def choose(jobs: list[dict], results: list) -> ZeroCheck:
     """The choice from the runs of :func:`verify_jobs` and their :func:`run_verify_job` results."""
-    joints = [int(j) for j in np.flatnonzero(derive_diarc(jobs[0]["rig"]).free)]
+    joints = list(jobs[0]["joints"])
     worst = {}  # per variant: the worst max error per joint over its runs
     for job, e in zip(jobs, results):
         w = worst.setdefault(job["raise_free_zero"], np.zeros(len(e)))
