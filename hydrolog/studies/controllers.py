@@ -380,10 +380,11 @@ def rigs_acceptance(table: dict, sat: dict) -> dict:
             "worst_saturation": sat}
 
 
-def verify_gain_sets(rigs, models: dict, out: Path, jobs: int, on_run=None, duration: float = VERIFY_DURATION) -> dict:
-    """Per rig: ``hydrolog tune --verify`` on the file C2's model is built on (the calibrated one when
-    there is one), its gains file written to ``out/rig_NAME/tuned_gains.toml``; {rig: {"path", "check"}}."""
-    files = {r: load_rig(models[r].get("model_rig", r)) for r in rigs}
+def verify_gain_sets(files: dict, out: Path, jobs: int, on_run=None, duration: float = VERIFY_DURATION) -> dict:
+    """Per rig: ``hydrolog tune --verify`` on ``files[rig]``, the file C2's model is built on (the
+    calibrated one when there is one), its gains file written to ``out/rig_NAME/tuned_gains.toml``;
+    {rig: {"path", "check"}}."""
+    rigs = list(files)
     per = {r: verify_jobs(files[r], duration=duration) for r in rigs}
     flat = [j for r in rigs for j in per[r]]
     results = iter(run_all(run_verify_job, flat, jobs, on_run))
@@ -446,7 +447,8 @@ def run_controllers_rigs(recipe: dict, out: Path, jobs: int = 2, on_run=None) ->
         models[r] = {"model_rig": cal["path"]} if cal else {}
     # ``verify_gains``: each rig's set as ``hydrolog tune --verify`` writes it for the file C2's model is
     # built on (the rule's raised d2_hat zero checked on that file's simulated machines), else the rule's
-    checks = verify_gain_sets(rigs, models, out, jobs, on_run, verify_s) if verify else {}
+    model_files = {r: load_rig(models[r].get("model_rig", r)) for r in rigs}  # what C2's model is built on
+    checks = verify_gain_sets(model_files, out, jobs, on_run, verify_s) if verify else {}
     diarc_opts = lambda r: {"gains": "derived", **models[r], **({"config": checks[r]["path"]} if r in checks else {})}  # noqa: E731
     jl = []
     for r in rigs:
@@ -470,7 +472,7 @@ def run_controllers_rigs(recipe: dict, out: Path, jobs: int = 2, on_run=None) ->
                                estimate=False))
     results = run_all(run_job, jl, jobs, on_run)
     # the bound d1_max C2 and C3 run with on each rig (derived from the file their model is built on)
-    d1_max = {r: derive_diarc(load_rig(models[r].get("model_rig", r))).d1_max for r in rigs}
+    d1_max = {r: derive_diarc(model_files[r]).d1_max for r in rigs}
 
     from hydrolog.report.render import Section
 
