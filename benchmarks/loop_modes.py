@@ -23,8 +23,9 @@ Each eigenvalue z of the map gives a mode s = ln(z) / Ts, its frequency |s| (rad
 -Re(s) / |s|; a mode belongs to the joint whose states carry most of its eigenvector.  Printed per
 joint: the least-damped oscillatory mode over the grid, in all and above omega_3 / 2 (the force
 loop's band, omega_3 = min(1/Ts, omega_v), docs/tuning.md), with its pose and payload.  ``--slow-zero``
-also runs joint 1 with d2_hat's integral zero at the gravity-loaded joints' min(omega_3 / 10,
-omega_1 / 2) where the rule raises it (a slew in N_GAMMA2_FREE's class).
+also runs the set with d2_hat's integral zero kept at the gravity-loaded joints' min(omega_3 / 10,
+omega_1 / 2) where the rule raises it (a slew in N_GAMMA2_FREE's class; derive_diarc's
+``raise_free_zero=False``, what ``hydrolog tune --verify`` writes when it keeps the slow zero).
 
 What it is for: docs/drawn-rigs.md, "fz602's limit cycle, linearized".  What it is not: a check of
 the loop as it runs.  Friction, the deadband and its inverse, the projections of eq. 25 and the
@@ -172,18 +173,12 @@ def main(argv=None):
     ap.add_argument("--slow-zero", action="store_true")
     a = ap.parse_args(argv)
     from hydrolog.control.diarc import load_diarc_config
-    from hydrolog.control.tuning import N_GAMMA2, N_GAMMA2_POSITION
 
     rig = _rig(a.rig)
-    cfg = load_diarc_config().with_derived(rig)
-    cases = [("rule", cfg)]
-    if a.slow_zero:
-        g = cfg.gains
-        w3 = min(1.0 / rig.sample_time, 1.0 / rig.joints[0].valve.time_constant)
-        k3_si = g.k3[0] / (cfg.beta_min_ratio * rig.hydraulics.bulk_modulus)  # k3 theta2max (control/diarc.py)
-        slow = min(w3 / N_GAMMA2, g.k1[0] / N_GAMMA2_POSITION) * k3_si
-        cases.append(("joint 1's zero slow", dataclasses.replace(cfg, gains=dataclasses.replace(
-            g, gamma2=(slow,) + tuple(g.gamma2[1:])))))
+    base = load_diarc_config()
+    cases = [("rule", base.with_derived(rig))]
+    if a.slow_zero:  # the set hydrolog tune --verify writes when it keeps the slow zero
+        cases.append(("the slew's zero slow", base.with_derived(rig, raise_free_zero=False)))
     for label, c in cases:
         rows = scan(rig, c, a.points)
         print(f"{rig.name}, {label}:")
