@@ -1,7 +1,7 @@
 """C1 / C2 / C3 with derived gains on drawn rigs (benchmarks/rig_draw.py): issue-style acceptance per rig.
 
     python benchmarks/heldout_rigs.py OUT_DIR --seeds 1-8 [--duration 60] [--joint1-duration 26.4]
-        [--calibration-duration S] [--rig-seed N] [--verify] [-j 2]
+        [--calibration-duration S] [--rig-seed N] [--sample-time S] [--verify] [-j 2]
 
 Draws one rig file per seed into OUT_DIR/rigs, writes a ``controllers_rigs`` study recipe over them
 (paper_sim with 5 and 10 kg, slew_heavy for joint 1, each rig file calibrated from an empty-arm C1
@@ -11,7 +11,8 @@ C3 (%), the worst valve saturation (%) and each check (C2 <= 0.2 deg, C2 < C1, C
 on joints 2-4, saturation <= 5 %), and the joint-1 scenario's C2 against C3.  The study's own
 report (controllers_rigs.md / .json) is in OUT_DIR/study.  ``--rig-seed N`` runs the machine drawn
 from each rig file by rig seed N (its valves' flow spread, masses, friction, overlap; default: the
-lab's rig seed, whose valve spread gives joint 4 the largest flow deficit on every rig).  ``--verify``
+lab's rig seed, whose valve spread gives joint 4 the largest flow deficit on every rig).  ``--sample-time S``
+samples every drawn arm's controller at S seconds instead of its drawn period.  ``--verify``
 gives each rig the set ``hydrolog tune --verify`` writes for its calibrated file (the rule's raised
 d2_hat zero on a slew checked on that file's own simulated machines, hydrolog.sim.verify).  Slow: 9 runs per rig (about 3 min of
 CPU per rig with 60 s runs at 10 ms sampling on the machine named in README).
@@ -69,6 +70,8 @@ def main(argv=None):
     ap.add_argument("--calibration-duration", type=float, default=None,
                     help="s of the empty-arm C1 run each rig file is calibrated on (default: paper_p2p's 120 s)")
     ap.add_argument("--rig-seed", type=int, default=None, help="physical machine drawn from each file (default: the lab's)")
+    ap.add_argument("--sample-time", type=float, default=None,
+                    help="s: the drawn arms with their controller sampled at this period (outside the draw's 5-30 ms)")
     ap.add_argument("--no-joint1", action="store_true")
     ap.add_argument("--verify", action="store_true",
                     help="each rig's set as `hydrolog tune --verify` writes it (the study's verify_gains)")
@@ -76,7 +79,7 @@ def main(argv=None):
     a = ap.parse_args(argv)
     from hydrolog.studies import run_study
 
-    paths = write_rigs(a.out / "rigs", parse_seeds(a.seeds), a.prefix)
+    paths = write_rigs(a.out / "rigs", parse_seeds(a.seeds), a.prefix, a.sample_time)
     rec = a.out / "study.toml"
     lines = ['kind = "controllers_rigs"', "rigs = [" + ", ".join(json.dumps(str(p)) for p in paths) + "]",
              'scenario = "paper_sim"', f"load_masses = [{a.masses}]", "seeds = [0]", f"duration = {a.duration}",

@@ -155,14 +155,21 @@ def draw_rig(seed: int, prefix: str = "gen") -> Rig:
     return rig.replace(hydraulics=dataclasses.replace(rig.hydraulics, valve_deadband=round(stated, 4)))
 
 
-def write_rigs(out: Path, seeds, prefix: str = "gen") -> list[Path]:
-    """Write one rig file per seed into ``out`` and load each back (the schema's own checks)."""
+def write_rigs(out: Path, seeds, prefix: str = "gen", sample_time: float | None = None) -> list[Path]:
+    """Write one rig file per seed into ``out`` and load each back (the schema's own checks).
+
+    ``sample_time`` (s): the same arms with their controller sampled at that period instead of the
+    drawn one (a QUARC target at 1 kHz is 0.001), for judging the rule outside the draw's 5-30 ms."""
     out.mkdir(parents=True, exist_ok=True)
     paths = []
     for s in seeds:
         rig = draw_rig(s, prefix)
+        note = f"Drawn by benchmarks/rig_draw.py, seed {s}: not a shipped rig."
+        if sample_time:
+            note += f" Sampled at {sample_time:g} s instead of the drawn {rig.sample_time:g} s."
+            rig = rig.replace(sample_time=float(sample_time))
         p = out / f"{rig.name}.toml"
-        p.write_text(rig_to_toml(rig, f"Drawn by benchmarks/rig_draw.py, seed {s}: not a shipped rig."))
+        p.write_text(rig_to_toml(rig, note))
         load_rig(p)
         paths.append(p)
     return paths
@@ -182,8 +189,9 @@ def main(argv=None):
     ap.add_argument("out", type=Path)
     ap.add_argument("--seeds", default="1-8")
     ap.add_argument("--prefix", default="gen")
+    ap.add_argument("--sample-time", type=float, default=None, help="s: sample every arm at this period")
     a = ap.parse_args(argv)
-    for p in write_rigs(a.out, parse_seeds(a.seeds), a.prefix):
+    for p in write_rigs(a.out, parse_seeds(a.seeds), a.prefix, a.sample_time):
         print(p)
 
 

@@ -24,7 +24,8 @@ each well below the hydraulic resonance), written per joint:
     d1_max  = Fc + tol_m max_q |G_links(q)|                            eq. 23, 25: friction + link-gravity error
                                                                        (tol_m: the file's tolerances.link_mass)
     d2_max  = r_2 Q_L,full                                             eq. 23, 25: a small share of the valve's load flow
-    velocity_bandwidth = 0.625 / Ts                                    the qd tracker: poles at exp(-0.625) per sample
+    velocity_bandwidth = min(0.625 / Ts, 3 max_j omega_2)              the qd tracker: poles at exp(-0.625) per sample,
+                                                                       within 3 velocity loops (10 deg of lag there)
     deadband_comp = u_db                                               the inverse of the valves' stated overlap
                                                                        (hydraulics.valve_deadband, V): the centre
                                                                        of the band the real valves lie in
@@ -92,6 +93,12 @@ D2_SHARE = 0.015
 #: at 25 ms).  A fixed 25 rad/s at 10 ms sampling sits on the velocity loop (omega_2 = 24.5 rad/s on
 #: bench4dof's joint 1) and its lag then costs the loop C2 runs as designed (docs/tuning.md, "Joint 1")
 TRACKER_PER_SAMPLE = 0.625
+#: but at most this many times the fastest velocity loop omega_2: there the tracker's velocity lags by 10 deg
+#: (gain 1.2, filters.velocity_response).  At fast sampling (1-2 ms) 0.625 / Ts puts the tracker a decade
+#: and more above every loop it serves, where all it adds is the angle sensor's noise (its velocity noise
+#: grows as bandwidth^1.5) and the hydraulic resonance it passes, which caps k2 (docs/tuning.md, "The
+#: velocity tracker at fast sampling")
+N_TRACKER = 3.0
 #: grid points per joint over its range for the workspace scan (4-D grid: GRID**4 poses)
 GRID = 7
 
@@ -238,7 +245,8 @@ def derive_diarc(rig, beta_min_ratio: float = 0.7, raise_free_zero: bool = True)
     # are faster and better damped
     w2 = N_VELOCITY * w1
     w3 = np.minimum(1.0 / Ts, s.omega_v)  # force loop: a flow into a locked piston integrates (eq. 4)
-    w_track = _sig(TRACKER_PER_SAMPLE / Ts)  # the velocity estimate: as fast as the sampling allows
+    # the velocity estimate: as fast as the sampling allows, up to N_TRACKER times the fastest velocity loop
+    w_track = _sig(min(TRACKER_PER_SAMPLE / Ts, N_TRACKER * w2.max()))
     # eq. 15: F_Lds1 = -k2 mu^-1 Z2.  k2 is set in the heaviest pose; in a pose of inertia M_ii the
     # velocity loop's gain at that pose's resonance omega_h is k2 / (M_ii omega_h) times what the
     # velocity estimate passes there (|T_v|, the tracker's response): it grows as 1 / sqrt(M_ii) in
@@ -297,9 +305,12 @@ def derive_diarc(rig, beta_min_ratio: float = 0.7, raise_free_zero: bool = True)
         why["d1_max"].append(f"Fc + tolerances.link_mass max|G_links| = {Fc[i]:.3g} + {tol_m:g} x "
                              f"{s.G_links_max[i]:.3g} N m (seal friction the model lacks, link gravity error)")
         why["d2_max"].append(f"{D2_SHARE:g} x full load flow {s.Q_L_full[i]:.3g} m^2/s (u_max, mid-stroke)")
-    why["velocity_bandwidth"] = (f"{TRACKER_PER_SAMPLE:g} / Ts = {w_track:.3g} rad/s: the tracker's poles at "
-                                 f"exp(-{TRACKER_PER_SAMPLE:g}) per sample, above the velocity loop where the "
-                                 "sampling allows")
+    why["velocity_bandwidth"] = (f"min({TRACKER_PER_SAMPLE:g} / Ts = {TRACKER_PER_SAMPLE / Ts:.3g}, {N_TRACKER:g} max "
+                                 f"omega_2 = {N_TRACKER * w2.max():.3g}) = {w_track:.3g} rad/s: the tracker's poles "
+                                 f"at exp(-{TRACKER_PER_SAMPLE:g}) per sample where the sampling sets it, above the "
+                                 f"velocity loop; no faster than {N_TRACKER:g} times the fastest velocity loop, where "
+                                 "its lag is 10 deg (a faster one adds only the angle sensor's noise and passes "
+                                 "the hydraulic resonance, which caps k2)")
     db, why["deadband_comp"] = derive_deadband_comp(rig)
     gains = DiarcGains(k1=_t(k1), k2=_t(k2), k3=_t(k3), gamma1=_t(gamma1), gamma2=_t(gamma2))
     return TunedDiarc(gains, _t(d1), _t(d2), w_track, why, s, db, tuple(bool(x) for x in free))

@@ -9,7 +9,8 @@ from numpy.testing import assert_allclose
 from hydrolog.control.diarc import load_diarc_config, make_diarc
 from hydrolog.control.gains import GAIN_NAMES, DiarcGains
 from hydrolog.control.pid import load_pid_gains, make_pid
-from hydrolog.control.tuning import C_SAMPLE, N_HYDRAULIC, N_VALVE, derive_diarc, derive_pid, scan_joints
+from hydrolog.control.tuning import (C_SAMPLE, N_HYDRAULIC, N_TRACKER, N_VALVE, TRACKER_PER_SAMPLE, derive_diarc,
+                                    derive_pid, scan_joints)
 from hydrolog.recipes import RECIPES
 from hydrolog.rig import load_rig
 
@@ -45,6 +46,25 @@ def test_a_faster_sample_time_and_a_heavier_arm_move_the_gains_the_right_way():
     h = derive_diarc(heavy)
     assert np.all(np.array(h.gains.k2) >= np.array(base.gains.k2))  # k2 scales with the heaviest inertia
     assert h.gains.k1[0] <= base.gains.k1[0]  # joint 1's oil column against a heavier payload: a lower omega_h
+
+
+def test_the_velocity_tracker_follows_the_sampling_but_stays_within_a_few_velocity_loops(monkeypatch):
+    rig = load_rig("lab4dof")
+    g = derive_diarc(rig)  # 25 ms: the sampling sets it (the lab set's 25 rad/s)
+    assert g.velocity_bandwidth == pytest.approx(TRACKER_PER_SAMPLE / rig.sample_time)
+    fast = rig.replace(sample_time=0.001)  # a 1 kHz target: 0.625 / Ts = 625 rad/s, a decade above every loop
+    f = derive_diarc(fast)
+    w2 = 2 * np.array(f.gains.k1)
+    assert f.velocity_bandwidth == pytest.approx(N_TRACKER * w2.max(), rel=5e-3)
+    assert f.velocity_bandwidth < TRACKER_PER_SAMPLE / fast.sample_time
+    assert "3 max omega_2" in f.why["velocity_bandwidth"]
+    # the slower tracker passes less of each pose's resonance, so k2's cap is higher than with the
+    # tracker at 0.625 / Ts (what the rule gave before the velocity loops bounded it)
+    monkeypatch.setattr("hydrolog.control.tuning.N_TRACKER", 1e9)
+    per_sample = derive_diarc(fast)
+    assert per_sample.velocity_bandwidth == pytest.approx(625.0)
+    assert np.all(np.array(f.gains.k2) >= np.array(per_sample.gains.k2))
+    assert np.any(np.array(f.gains.k2) > 1.5 * np.array(per_sample.gains.k2))
 
 
 def test_the_lab_rig_keeps_its_hand_tuned_set_and_others_get_derived_gains():
