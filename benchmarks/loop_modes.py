@@ -16,8 +16,9 @@ closed loop is differentiated numerically (central differences):
 - the reference is a slow ramp (0.02 rad/s on every joint) reached after 2 s, so that every valve's
   flow keeps one sign (the orifice law of eq. 5 and its inverse switch formula at zero flow: at rest a
   central difference across the switch mixes the two sides);
-- the state is the plant's (q, qd, pa, pb, spool, ps), the velocity tracker's (x, v, a) and eq. 25's
-  d1_hat, d2_hat: 41 numbers.
+- the state is the plant's (q, qd, pa, pb, spool, ps), the velocity tracker's (x, v, a), eq. 25's
+  d1_hat, d2_hat and the valve-lag compensation's predicted spool (hydrolog.control.valve_lag; held at 0
+  with a set that has none): 45 numbers.
 
 Each eigenvalue z of the map gives a mode s = ln(z) / Ts, its frequency |s| (rad/s) and damping
 -Re(s) / |s|; a mode belongs to the joint whose states carry most of its eigenvector.  Printed per
@@ -52,11 +53,13 @@ from joint_terms import _rig  # noqa: E402
 RAMP = 0.02
 #: s of closed loop before the map is differentiated
 SETTLE = 2.0
-#: central-difference steps per state: q, qd, pa, pb, spool, ps; tracker x, v, a; d1_hat, d2_hat
+#: central-difference steps per state: q, qd, pa, pb, spool, ps; tracker x, v, a; d1_hat, d2_hat;
+#: the compensation's predicted spool
 _STEPS = np.concatenate([np.full(4, 1e-6), np.full(4, 1e-5), np.full(8, 10.0), np.full(4, 1e-6), [10.0],
-                         np.full(4, 1e-6), np.full(4, 1e-5), np.full(4, 1e-4), np.full(4, 1e-3), np.full(4, 1e-10)])
+                         np.full(4, 1e-6), np.full(4, 1e-5), np.full(4, 1e-4), np.full(4, 1e-3), np.full(4, 1e-10),
+                         np.full(4, 1e-6)])
 #: the joint each state belongs to (-1: the supply pressure)
-_JOINT = np.concatenate([np.arange(4)] * 5 + [[-1]] + [np.arange(4)] * 5)
+_JOINT = np.concatenate([np.arange(4)] * 5 + [[-1]] + [np.arange(4)] * 6)
 
 
 class _Ramp:
@@ -102,7 +105,8 @@ def sample_step(plant, ctrl, qref, Ts):
 def state(plant, ctrl) -> np.ndarray:
     s = plant.state
     x, v, a = ctrl.tracker.state
-    return np.concatenate([s.q, s.qd, s.pa, s.pb, s.spool, [s.ps], x, v, a, ctrl.d1_hat, ctrl.d2_hat])
+    lag = np.zeros(4) if ctrl.valve_lag is None else ctrl.valve_lag.x
+    return np.concatenate([s.q, s.qd, s.pa, s.pb, s.spool, [s.ps], x, v, a, ctrl.d1_hat, ctrl.d2_hat, lag])
 
 
 def set_state(plant, ctrl, x, t, t_last) -> None:
@@ -113,6 +117,8 @@ def set_state(plant, ctrl, x, t, t_last) -> None:
     ctrl.tracker.state = (x[21:25].copy(), x[25:29].copy(), x[29:33].copy())
     ctrl.d1_hat[:] = x[33:37]
     ctrl.d2_hat[:] = x[37:41]
+    if ctrl.valve_lag is not None:
+        ctrl.valve_lag.x = x[41:45].copy()
     ctrl.t_last = t_last
 
 

@@ -68,6 +68,7 @@ from hydrolog.control.filters import FadingMemoryFilter, ReferenceDifferentiator
 from hydrolog.control.gains import GAIN_NAMES, DiarcGains
 from hydrolog.control.law import project_d, robust_gain, step_one, valve_command, virtual_flow, virtual_force
 from hydrolog.control.tuning import derive_diarc
+from hydrolog.control.valve_lag import ValveLagCompensator
 from hydrolog.errors import ConfigError, ControlError
 from hydrolog.estimation import PayloadEstimator, load_estimator_config
 from hydrolog.model import hydraulics as hyd
@@ -116,6 +117,10 @@ class DiarcConfig:
     c3_estimator: str = "paper"
     deadband_comp: float = 0.0
     deadband_width: float = 0.02
+    #: tau_v / tau_f of the valve-lag compensation (hydrolog.control.valve_lag: each spool driven as a
+    #: lag tau_f = tau_v / valve_lead would move, tau_v the rig file's valve.time_constant); 1: the
+    #: law's command is sent as it is (the paper's, and the hand-tuned sets').  Derived sets: tuning.N_LEAD
+    valve_lead: float = 1.0
     start_seed: bool = True
     project_theta: bool = True
     source: str = ""
@@ -134,7 +139,7 @@ class DiarcConfig:
         db = self.deadband_comp if g.deadband_comp is None else g.deadband_comp
         return dataclasses.replace(self, gain_set="derived", gains=g.gains, sets=sets, d1_max=g.d1_max,
                                    d2_max=g.d2_max, velocity_bandwidth=g.velocity_bandwidth, deadband_comp=db,
-                                   rig=rig.name)
+                                   valve_lead=g.valve_lead, rig=rig.name)
 
     def for_rig(self, rig, gain_set: str | None = None) -> "DiarcConfig":
         """The config the controller runs on ``rig``.
@@ -219,6 +224,10 @@ def load_diarc_config(path=None) -> DiarcConfig:
         elif k == "deadband_comp":
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 <= float(v) < 1:
                 raise ConfigError(f"{p}: 'common.deadband_comp' must be a voltage in [0, 1) V, got {v!r}")
+            kw[k] = float(v)
+        elif k == "valve_lead":
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not 1 <= float(v) < math.inf:
+                raise ConfigError(f"{p}: 'common.valve_lead' must be a number >= 1 (1: no compensation), got {v!r}")
             kw[k] = float(v)
         elif k == "reference_window":
             if isinstance(v, bool) or not isinstance(v, int) or v < 2:
@@ -373,6 +382,9 @@ class DiarcController:
         self._kc = self.arm.kernel.kw
         self._pj, self._sc = law.pack(self)
         self.u = np.zeros(N)
+        # the valve-lag compensation (valve_lag.py), from the rig file's spool lags
+        self.valve_lag = (ValveLagCompensator([j.valve.time_constant for j in self.rig.joints], c.valve_lead,
+                                              self.u_max) if c.valve_lead > 1.0 else None)
         self.t_last = None
         self._diag: dict = {}
         self.estimator.reset()
@@ -448,12 +460,15 @@ class DiarcController:
         law.diarc_law(self._kc, self._pj, self._sc, q, pa, pb, qref, qd_hat, qdd_hat, rd, theta,
                       float(ps), float(self.rig.hydraulics.tank_pressure), float(dt), self.d1_hat,
                       self.d2_hat, u, d)
+        u_law = u
+        if self.valve_lag is not None:
+            u = self.valve_lag.update(u_law, dt)
         self.u = u
         self._diag = {"Z1": d[law.D_Z1], "Z2": d[law.D_Z2], "Z3": d[law.D_Z3], "F_Ld": d[law.D_FLD],
                       "F_L": d[law.D_FL], "Q_Ld": d[law.D_QLD], "dF_Ldc": d[law.D_DF],
                       "d1_hat": self.d1_hat.copy(), "d2_hat": self.d2_hat.copy(), "qd_hat": qd_hat,
                       "qd_d": rd[0], "k2s1": d[law.D_K2S1], "k2s2": d[law.D_K2S2], "F_Lda1": d[law.D_FLDA1],
-                      "m_hat": float(theta[THETA.payload]) if self.payload else 0.0}
+                      "m_hat": float(theta[THETA.payload]) if self.payload else 0.0, "u_law": u_law}
         return u.copy()
 
     def diagnostics(self) -> dict:

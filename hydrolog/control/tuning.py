@@ -7,6 +7,8 @@ chamber volumes, the piston areas and the moment arm mu(q)).  It is the standard
 bandwidth separation (position loop < velocity loop, force loop below the sampling and the valve,
 each well below the hydraulic resonance), written per joint:
 
+    omega_v = N_LEAD / tau_v                                           the valve through the valve-lag compensation
+    valve_lead = N_LEAD = 3                                            (hydrolog.control.valve_lag): spool lag tau_v / 3
     omega_1 = min(c_s / Ts, omega_h,min / 4, omega_v / 3.5)            position loop, 1/s
     k1      = omega_1                                                  eq. 11: Z2 = Z1' + k1 Z1
     omega_2 = 2 omega_1, zeta_2 = 0.4                                  velocity loop with d1_hat's integral
@@ -99,6 +101,12 @@ TRACKER_PER_SAMPLE = 0.625
 #: grows as bandwidth^1.5) and the hydraulic resonance it passes, which caps k2 (docs/tuning.md, "The
 #: velocity tracker at fast sampling")
 N_TRACKER = 3.0
+#: the valve-lag compensation (hydrolog.control.valve_lag): each spool driven as a lag tau_v / N_LEAD
+#: would move, so the loops see a valve N_LEAD times faster (omega_v,eff = N_LEAD / tau_v in the k1 and
+#: omega_3 ceilings below; C1 keeps the valve as it is).  Its gain on a change of command is a_f / a_v
+#: (valve_lag.py): N_LEAD for a spool much slower than the sampling, 1 for one much faster; a stated
+#: spool lag off by 30-40 % keeps most of the gain (docs/drawn-rigs.md, "The valves' spool lag")
+N_LEAD = 3.0
 #: grid points per joint over its range for the workspace scan (4-D grid: GRID**4 poses)
 GRID = 7
 
@@ -199,6 +207,8 @@ class TunedDiarc:
     deadband_comp: float | None = None
     #: per joint: in the class whose d2_hat zero the rule raises (no gravity, omega_1 < omega_3 / N_GAMMA2_FREE)
     free: tuple[bool, ...] = (False,) * 4
+    #: tau_v / tau_f of the valve-lag compensation (DiarcConfig.valve_lead, hydrolog.control.valve_lag)
+    valve_lead: float = N_LEAD
 
 
 def _t(x) -> tuple[float, ...]:
@@ -235,7 +245,8 @@ def derive_diarc(rig, beta_min_ratio: float = 0.7, raise_free_zero: bool = True)
     beta = rig.hydraulics.bulk_modulus
     theta2max = 1.0 / (beta_min_ratio * beta)  # eq. 21
     # position loop omega_1: the slowest of three ceilings (bandwidth separation)
-    ceil = np.vstack([np.full(4, C_SAMPLE / Ts), s.omega_h_min / N_HYDRAULIC, s.omega_v / N_VALVE])
+    w_v = N_LEAD * s.omega_v  # the valve as the loops see it through the valve-lag compensation
+    ceil = np.vstack([np.full(4, C_SAMPLE / Ts), s.omega_h_min / N_HYDRAULIC, w_v / N_VALVE])
     which = np.argmin(ceil, 0)
     w1 = np.array([_sig(x) for x in ceil.min(0)])
     k1 = w1  # eq. 11: Z1 decays at k1 once Z2 = 0
@@ -244,7 +255,7 @@ def derive_diarc(rig, beta_min_ratio: float = 0.7, raise_free_zero: bool = True)
     # omega_2 = N_VELOCITY omega_1 (one step of bandwidth separation) and damping ZETA_2; lighter poses
     # are faster and better damped
     w2 = N_VELOCITY * w1
-    w3 = np.minimum(1.0 / Ts, s.omega_v)  # force loop: a flow into a locked piston integrates (eq. 4)
+    w3 = np.minimum(1.0 / Ts, w_v)  # force loop: a flow into a locked piston integrates (eq. 4)
     # the velocity estimate: as fast as the sampling allows, up to N_TRACKER times the fastest velocity loop
     w_track = _sig(min(TRACKER_PER_SAMPLE / Ts, N_TRACKER * w2.max()))
     # eq. 15: F_Lds1 = -k2 mu^-1 Z2.  k2 is set in the heaviest pose; in a pose of inertia M_ii the
@@ -277,7 +288,8 @@ def derive_diarc(rig, beta_min_ratio: float = 0.7, raise_free_zero: bool = True)
     for i in range(4):
         why["k1"].append(
             f"omega_1 = min({C_SAMPLE}/Ts = {ceil[0, i]:.3g}, omega_h,min/{N_HYDRAULIC:g} = {ceil[1, i]:.3g} "
-            f"(omega_h,min {s.omega_h_min[i]:.3g} rad/s), omega_v/{N_VALVE:g} = {ceil[2, i]:.3g}) 1/s: "
+            f"(omega_h,min {s.omega_h_min[i]:.3g} rad/s), omega_v/{N_VALVE:g} = {ceil[2, i]:.3g} (omega_v = "
+            f"{N_LEAD:g}/tau_v = {w_v[i]:.3g} rad/s with the valve-lag compensation)) 1/s: "
             f"set by the {names[which[i]]}")
         heavy = (f"2 zeta_2 omega_2 M_max = 2 x {ZETA_2:g} x {w2[i]:.3g} 1/s x {s.M_max[i]:.3g} kg m^2 = "
                  f"{k2_heavy[i]:.3g} (omega_2 = {N_VELOCITY:g} omega_1; M_ii {s.M_min[i]:.3g}..{s.M_max[i]:.3g} "
@@ -286,7 +298,7 @@ def derive_diarc(rig, beta_min_ratio: float = 0.7, raise_free_zero: bool = True)
                          "poses and payloads: the velocity loop's gain at each pose's hydraulic resonance, "
                          "through the velocity tracker's response T_v, at most 1/2)"
                          + ("" if k2_cap[i] < k2_heavy[i] else ": the heaviest pose sets it"))
-        why["k3"].append(f"beta_min_ratio min(1/Ts, omega_v) = {beta_min_ratio:g} x {w3[i]:.3g}: force-loop "
+        why["k3"].append(f"beta_min_ratio min(1/Ts, omega_v = {N_LEAD:g}/tau_v) = {beta_min_ratio:g} x {w3[i]:.3g}: force-loop "
                          f"rate omega_3 = {w3[i]:.3g} 1/s")
         why["gamma1"].append(f"omega_2^2 M_max = {w2[i]:.3g}^2 x {s.M_max[i]:.3g} (the velocity loop's "
                              f"integral, natural frequency omega_2, damping {ZETA_2:g} in the heaviest pose)")
@@ -311,9 +323,13 @@ def derive_diarc(rig, beta_min_ratio: float = 0.7, raise_free_zero: bool = True)
                                  f"velocity loop; no faster than {N_TRACKER:g} times the fastest velocity loop, where "
                                  "its lag is 10 deg (a faster one adds only the angle sensor's noise and passes "
                                  "the hydraulic resonance, which caps k2)")
+    why["valve_lead"] = (f"N_LEAD = {N_LEAD:g}: each spool driven as a lag tau_v/{N_LEAD:g} would move "
+                         "(hydrolog.control.valve_lag; tau_v = valve.time_constant "
+                         + ", ".join(f"{j.valve.time_constant:.3g}" for j in rig.joints)
+                         + " s), the valve the k1 and omega_3 ceilings above see")
     db, why["deadband_comp"] = derive_deadband_comp(rig)
     gains = DiarcGains(k1=_t(k1), k2=_t(k2), k3=_t(k3), gamma1=_t(gamma1), gamma2=_t(gamma2))
-    return TunedDiarc(gains, _t(d1), _t(d2), w_track, why, s, db, tuple(bool(x) for x in free))
+    return TunedDiarc(gains, _t(d1), _t(d2), w_track, why, s, db, tuple(bool(x) for x in free), N_LEAD)
 
 
 def derive_deadband_comp(rig) -> tuple[float | None, str]:
@@ -393,7 +409,7 @@ def tuned_config_toml(rig, common: dict, pid: bool = True, raise_free_zero: bool
     the derived C1 gains as comments (their own file is pid.toml's form).
 
     ``common`` : the [common] values to keep (those of the default diarc.toml); its d1_max, d2_max and
-    velocity_bandwidth are replaced by the derived ones.  ``raise_free_zero`` : as
+    velocity_bandwidth (and valve_lead) are replaced by the derived ones.  ``raise_free_zero`` : as
     :func:`derive_diarc`; ``notes`` : lines written as comments under the header (``hydrolog tune
     --verify``'s figures).
     """
@@ -414,7 +430,9 @@ def tuned_config_toml(rig, common: dict, pid: bool = True, raise_free_zero: bool
         out += [f"#   j{i + 1}: {w}" for i, w in enumerate(g.why[name])]
     out.append(f"velocity_bandwidth = {g.velocity_bandwidth!r}")
     out.append(f"#   {g.why['velocity_bandwidth']}")
-    derived = {"d1_max", "d2_max", "velocity_bandwidth"}
+    out.append(f"valve_lead = {g.valve_lead!r}")
+    out.append(f"#   {g.why['valve_lead']}")
+    derived = {"d1_max", "d2_max", "velocity_bandwidth", "valve_lead"}
     if g.deadband_comp is not None:
         out.append(f"deadband_comp = {g.deadband_comp!r}")
         out.append(f"#   V: {g.why['deadband_comp']}")

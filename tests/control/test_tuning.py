@@ -9,7 +9,7 @@ from numpy.testing import assert_allclose
 from hydrolog.control.diarc import load_diarc_config, make_diarc
 from hydrolog.control.gains import GAIN_NAMES, DiarcGains
 from hydrolog.control.pid import load_pid_gains, make_pid
-from hydrolog.control.tuning import (C_SAMPLE, N_HYDRAULIC, N_TRACKER, N_VALVE, TRACKER_PER_SAMPLE, derive_diarc,
+from hydrolog.control.tuning import (C_SAMPLE, N_HYDRAULIC, N_LEAD, N_TRACKER, N_VALVE, TRACKER_PER_SAMPLE, derive_diarc,
                                     derive_pid, scan_joints)
 from hydrolog.recipes import RECIPES
 from hydrolog.rig import load_rig
@@ -29,9 +29,12 @@ def test_derived_gains_obey_the_separation_rule(name):
     k1 = np.array(g.gains.k1)
     tol = 1 + 5e-3  # 3 significant digits
     assert np.all(k1 * rig.sample_time <= C_SAMPLE * tol)
-    assert np.all(k1 <= s.omega_h_min / N_HYDRAULIC * tol) and np.all(k1 <= s.omega_v / N_VALVE * tol)
+    # the valve as the loops see it through the valve-lag compensation (control/valve_lag.py)
+    w_v = N_LEAD * s.omega_v
+    assert g.valve_lead == N_LEAD
+    assert np.all(k1 <= s.omega_h_min / N_HYDRAULIC * tol) and np.all(k1 <= w_v / N_VALVE * tol)
     # force loop at most the sampling rate and the valve's bandwidth (k3 / beta_min_ratio)
-    assert np.all(np.array(g.gains.k3) / 0.7 <= np.minimum(1 / rig.sample_time, s.omega_v) * tol)
+    assert np.all(np.array(g.gains.k3) / 0.7 <= np.minimum(1 / rig.sample_time, w_v) * tol)
     assert np.all(s.M_min <= s.M_max) and np.all(s.omega_h_min <= s.omega_h_max)
     p = derive_pid(rig)
     assert np.all(np.array(p.gains.kp) > 0) and np.all(np.array(p.gains.kff) > 0)
