@@ -1,6 +1,6 @@
 """Which term carries a drawn rig's C2 error: each of the machine's departures from its file taken out in turn.
 
-    python benchmarks/joint_terms.py fy505 --rig-seed 2 [--joint 1] [--duration 30] [--mass 5]
+    python benchmarks/joint_terms.py fy505 --rig-seed 2 [--joint 1] [--duration 30] [--mass 5] [--spool-lag 1.4]
 
 The rig is drawn by benchmarks/rig_draw.py from its name (prefix and seed: ``fy505`` is seed 505 with
 prefix ``fy``) or read from a rig file or recipe name.  C2 runs ``paper_sim`` on the uncalibrated file
@@ -8,7 +8,8 @@ with its derived gains (docs/tuning.md), once as drawn, then with one departure 
 file removed at a time: exact valves (``tolerances.valve_flow`` 0: the plant's flow gains are the file's),
 the valve overlap's inverse at the plant's own overlap (what the controller cannot know: the file gives
 the band), no Stribeck breakaway (``plant.stribeck_ratio`` 1), every other tolerance 0, and the three
-first together.  It prints the joint's max error (deg) for each, then, for the run as drawn, the
+first together, and with ``--spool-lag F`` (repeatable) the machine's spools F times slower than the file
+states (the controller reads the file).  It prints the joint's max error (deg) for each, then, for the run as drawn, the
 largest error events with the law's quantities there (Z2, Z3 of eq. 11, 16; d1_hat, d2_hat of eq. 25
 against their bounds d1_max, d2_max): docs/drawn-rigs.md, "d2_hat's integral on a soft slew".
 """
@@ -72,6 +73,8 @@ def main(argv=None):
     ap.add_argument("--joint", type=int, default=1)
     ap.add_argument("--duration", type=float, default=30.0)
     ap.add_argument("--mass", type=float, default=5.0)
+    ap.add_argument("--spool-lag", type=float, action="append", default=[],
+                    help="also run the machine with its spools this many times slower than the file states")
     a = ap.parse_args(argv)
     from hydrolog.control.tuning import derive_diarc
     from hydrolog.sim.perturb import LAB_RIG_SEED
@@ -92,6 +95,12 @@ def main(argv=None):
          rig.replace(tolerances=dataclasses.replace(tol, **exact), plant=dataclasses.replace(plant, stribeck_ratio=1.0)),
          {"deadband_comp": plant.valve_deadband}),
     ]
+    # the other way: a departure the file does not allow for, the machine's spool lag off the stated
+    # valve.time_constant (the controller, its gains and its valve-lag compensation read the file)
+    for f in a.spool_lag:
+        slow = rig.replace(joints=tuple(dataclasses.replace(jt, valve=dataclasses.replace(
+            jt.valve, time_constant=f * jt.valve.time_constant)) for jt in rig.joints))
+        cases.append((f"spool lag {f:g} x the file's", slow, {"model_rig": rig}))
     for name, r, opts in cases:
         log, _ = _run(r, seed, a.mass, a.duration, opts)
         e = np.degrees(np.abs(log.block("q")[:, j] - log.block("qref")[:, j])).max()
