@@ -18,14 +18,19 @@ command is what the model integrates: no wind-up).  Its gain on a change of u is
 (``ratio`` -> inf: the one-step deadbeat inverse); ``ratio`` = 1 sends u unchanged.  A stated lag
 that is off by 30-40 % keeps most of the gain (docs/drawn-rigs.md, "The valves' spool lag").
 
-Plain function :func:`valve_lead_update` and a small class :class:`ValveLagCompensator` that keeps
-x_k and calls it (tests/control/test_valve_lag.py checks one against the other and against the
-spool's own lag).
+Plain function :func:`valve_lead_update` (the numpy form) and a small class
+:class:`ValveLagCompensator` that keeps x_k and runs the same step per joint, compiled by numba when
+it imports (:mod:`hydrolog.compiled`); tests/control/test_valve_lag.py checks one against the other
+and both against the spool's own lag.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+
+from hydrolog.compiled import jit
 
 
 def valve_lead_update(x, u, dt: float, tau_v, ratio: float, u_max):
@@ -52,6 +57,21 @@ def valve_lead_update(x, u, dt: float, tau_v, ratio: float, u_max):
     return c, x + a_v * (c - x)
 
 
+def _lead_step(x, u, dt, tau_v, ratio, u_max, c):
+    """:func:`valve_lead_update` per joint on floats, in place: ``c`` receives the command and ``x``
+    the spool at the step's end (compiled as ``lead_step_c``; the class's per-sample form)."""
+    for j in range(x.shape[0]):
+        a_v = -math.expm1(-dt / tau_v[j])
+        a_f = -math.expm1(-dt * ratio / tau_v[j])
+        cj = x[j] + (a_f / a_v) * (u[j] - x[j])
+        cj = min(max(cj, -u_max[j]), u_max[j])
+        c[j] = cj
+        x[j] = x[j] + a_v * (cj - x[j])
+
+
+lead_step_c = jit(_lead_step)
+
+
 class ValveLagCompensator:
     """Keeps the predicted spool positions and applies :func:`valve_lead_update` each sample.
 
@@ -61,9 +81,9 @@ class ValveLagCompensator:
     """
 
     def __init__(self, tau_v, ratio: float, u_max):
-        self.tau_v = np.asarray(tau_v, float)
+        self.tau_v = np.ascontiguousarray(tau_v, float)
         self.ratio = float(ratio)
-        self.u_max = np.asarray(u_max, float)
+        self.u_max = np.ascontiguousarray(np.broadcast_to(np.asarray(u_max, float), self.tau_v.shape))
         self.reset()
 
     def reset(self) -> None:
@@ -71,5 +91,6 @@ class ValveLagCompensator:
 
     def update(self, u, dt: float) -> np.ndarray:
         """The command for the law's ``u`` (V) over a step of ``dt`` (s)."""
-        c, self.x = valve_lead_update(self.x, u, dt, self.tau_v, self.ratio, self.u_max)
+        c = np.empty_like(self.x)
+        lead_step_c(self.x, np.ascontiguousarray(u, float), float(dt), self.tau_v, self.ratio, self.u_max, c)
         return c
