@@ -81,3 +81,18 @@ def test_missing_channels_and_unknown_controller(rig, diarc_log):
         replay_log(no_ref, rig, controller="pid")
     with pytest.raises(ControlError, match=r"unknown controller 'lqr'"):
         replay_log(diarc_log, rig, controller="lqr")
+
+
+def test_replay_of_a_derived_set_with_the_valve_lag_compensation_gives_back_its_commands():
+    from hydrolog.rig import load_rig
+
+    bench = load_rig("bench4dof")  # no hand-tuned set: derived, valve_lead = 3
+    sc = dataclasses.replace(load_scenario("paper_p2p"), dropout_rate=0.03)
+    log = simulate(sc, rig=bench, controller="diarc", load_mass=5.0, duration=3.0, seed=3)
+    assert np.isnan(log.frame["q1"]).any()  # held samples, through which the spool model follows
+    r = replay_log(log, bench, controller="diarc")
+    np.testing.assert_allclose(r.ucmd, log.block("u"), rtol=0, atol=1e-9)
+    # and the compensation was on in that run
+    from hydrolog.control.diarc import make_diarc
+
+    assert make_diarc(bench).valve_lag is not None

@@ -443,6 +443,8 @@ class DiarcController:
         if not (np.isfinite(q).all() and np.isfinite(pa).all() and np.isfinite(pb).all()
                 and np.isfinite(qref).all() and math.isfinite(t)):
             self._diag = {"held": 1.0}
+            if self.valve_lag is not None:  # the valve holds the last command; its model follows
+                self.valve_lag.hold(self.u, self.rig.sample_time)
             return self.u.copy()
         dt = self.rig.sample_time if self.t_last is None else t - self.t_last
         if not dt > 0:

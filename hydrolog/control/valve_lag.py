@@ -94,3 +94,8 @@ class ValveLagCompensator:
         c = np.empty_like(self.x)
         lead_step_c(self.x, np.ascontiguousarray(u, float), float(dt), self.tau_v, self.ratio, self.u_max, c)
         return c
+
+    def hold(self, c, dt: float) -> None:
+        """The spool model over a step in which command ``c`` (V) was held as it was (a sample the
+        controller could not use): the spool keeps moving towards it."""
+        self.x = self.x - np.expm1(-dt / self.tau_v) * (np.asarray(c, float) - self.x)

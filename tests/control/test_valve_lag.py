@@ -53,6 +53,11 @@ def test_the_class_calls_the_function():
         assert_allclose(comp.update(u, dt), c_ref)
     comp.reset()
     assert np.all(comp.x == 0)
+    # a held sample: the spool keeps moving towards the command it holds
+    c = comp.update(np.full(4, 2.0), 0.01)
+    x0 = comp.x.copy()
+    comp.hold(c, 0.01)
+    assert_allclose(comp.x, spool(TAU, [c], 0.01, x0)[0])
 
 
 @settings(max_examples=60, deadline=None)
