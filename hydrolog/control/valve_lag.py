@@ -98,4 +98,4 @@ class ValveLagCompensator:
     def hold(self, c, dt: float) -> None:
         """The spool model over a step in which command ``c`` (V) was held as it was (a sample the
         controller could not use): the spool keeps moving towards it."""
-        self.x = self.x - np.expm1(-dt / self.tau_v) * (np.asarray(c, float) - self.x)
+        _, self.x = valve_lead_update(self.x, c, dt, self.tau_v, 1.0, self.u_max)  # ratio 1: c as it is
