@@ -59,7 +59,8 @@ def tune(rig_file, output, as_json, verify):
         echo_json({"rig": rig.name, "output": output,
                    "diarc": {**{k: list(v) for k, v in dataclasses.asdict(g.gains).items()},
                              "d1_max": list(g.d1_max), "d2_max": list(g.d2_max),
-                             "velocity_bandwidth": g.velocity_bandwidth, "deadband_comp": g.deadband_comp},
+                             "velocity_bandwidth": g.velocity_bandwidth, "valve_lead": g.valve_lead,
+                             "deadband_comp": g.deadband_comp},
                    "pid": {k: list(getattr(p.gains, k)) for k in ("kp", "ki", "kd", "kff", "i_max")},
                    "why": {**g.why, **{f"pid.{k}": v for k, v in p.why.items()}},
                    "verify": None if check is None else check.to_dict()})

@@ -34,8 +34,9 @@ def test_tune_json_and_stdout():
     assert res.exit_code == 0, res.output
     d = json.loads(res.output)
     assert d["rig"] == "lab4dof" and len(d["diarc"]["k2"]) == 4 and len(d["why"]["k1"]) == 4
+    assert d["diarc"]["valve_lead"] == 3.0 and "valve_lead" in d["why"]  # as the file below states it
     res = CliRunner().invoke(cli, ["tune", "lab4dof"])
-    assert res.exit_code == 0 and 'rig = "lab4dof"' in res.output
+    assert res.exit_code == 0 and 'rig = "lab4dof"' in res.output and "\nvalve_lead = 3.0\n" in res.output
 
 
 def test_tune_never_overwrites_its_input(tmp_path):
