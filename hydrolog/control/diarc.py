@@ -129,12 +129,14 @@ class DiarcConfig:
     #: (:func:`for_rig`, docs/tuning.md)
     rig: str = ""
 
-    def with_derived(self, rig, raise_free_zero: bool = True) -> "DiarcConfig":
-        """The same config with the gains, the bounds, the velocity tracker's bandwidth and the
-        valve-deadband inverse derived from ``rig``'s file (gain set ``derived``:
+    def with_derived(self, rig, raise_free_zero: bool = True, tuned=None) -> "DiarcConfig":
+        """The same config with the gains, the bounds, the velocity tracker's bandwidth, the valve-lag
+        compensation and the valve-deadband inverse derived from ``rig``'s file (gain set ``derived``:
         hydrolog.control.tuning.derive_diarc, docs/tuning.md; a file that states no valve overlap
-        keeps this config's ``deadband_comp``); ``raise_free_zero`` as derive_diarc's."""
-        g = derive_diarc(rig, self.beta_min_ratio, raise_free_zero)
+        keeps this config's ``deadband_comp``); ``raise_free_zero`` as derive_diarc's.  ``tuned``: that
+        derivation already made (``derive_diarc(rig, self.beta_min_ratio, raise_free_zero)``), so
+        that a caller that needs it too does not derive twice."""
+        g = tuned if tuned is not None else derive_diarc(rig, self.beta_min_ratio, raise_free_zero)
         sets = tuple((k, v) for k, v in self.sets if k != "derived") + (("derived", g.gains),)
         db = self.deadband_comp if g.deadband_comp is None else g.deadband_comp
         return dataclasses.replace(self, gain_set="derived", gains=g.gains, sets=sets, d1_max=g.d1_max,

@@ -105,9 +105,12 @@ def verify_jobs(rig, scenario: str = VERIFY_SCENARIO, rig_seeds=VERIFY_RIG_SEEDS
     the slow zero's runs only where a joint is in the class; ``masses`` default to half and all of
     ``rig.payload_max``.  Each variant's controller config is derived here once (``config``), not
     in every run."""
-    joints = tuple(int(j) for j in np.flatnonzero(derive_diarc(rig).free))
     base = load_diarc_config()
-    configs = {r: base.with_derived(rig, raise_free_zero=r) for r in ((True, False) if joints else (True,))}
+    raised = derive_diarc(rig, base.beta_min_ratio)  # the rule's set; its ``free`` says which joints to check
+    joints = tuple(int(j) for j in np.flatnonzero(raised.free))
+    configs = {True: base.with_derived(rig, tuned=raised)}
+    if joints:
+        configs[False] = base.with_derived(rig, raise_free_zero=False)
     masses = tuple(masses) if masses is not None else (rig.payload_max / 2, rig.payload_max)
     return [{"rig": rig, "raise_free_zero": r, "config": c, "joints": joints, "rig_seed": int(s), "mass": float(m),
              "scenario": scenario, "duration": float(duration)}
