@@ -69,8 +69,10 @@ def calibrate(log_file, rig_file, channel_map, config_file, output, offsets, as_
     else:
         click.echo(f"{output}: calibrated from {log_file} ({rep['samples']} samples)")
         for k, v in rep["identified"].items():
+            se, sd = rep["standard_error"].get(k), rep["prior_sd"].get(k)
+            held = f" (+- {se:.3g}; the rig file's tolerance +- {sd:.3g})" if se and sd else ""
             flag = {"at_bound": "   at its bound: this log does not tell it",
-                    "poorly_determined": "   poorly determined by this log",
+                    "poorly_determined": "   poorly determined by this log" + held,
                     "kept": "   kept from the starting rig file"}.get(rep["status"][k], "")
             click.echo(f"  {k:6s} {v:10.3f}   (was {rep['nominal'][k]:.3f}){flag}")
         click.echo(f"  residual RMS per joint: {rms} N m")

@@ -22,7 +22,14 @@ def calibrate(log, rig, config=None, offsets: bool = False):
     Batch least squares with bounds (scipy.optimize.lsq_linear, BVLS) on the filtered
     regressors of the estimator (same filters, same weights): link masses within [0.5, 2] x
     the starting rig's, friction >= 0, and with ``offsets=True`` the constant torque offsets
-    too.  Offsets are off by default: over point-to-point motion they are nearly collinear
+    too.  The rig file's own ``[tolerances]`` are the prior (a maximum a posteriori fit): each
+    link mass N(file, (link_mass x file)^2), each Coulomb and viscous coefficient
+    N(file, (friction x file)^2), weighed against the log's rows at their residual variance
+    times its integrated autocorrelation time (batch means over ``ci_block``, as the
+    estimator's interval).  Over point-to-point moves the links' gravity columns are nearly
+    collinear along the chain (m_2 down, m_3 up, m_4 down leaves every joint's torque nearly
+    as it was), and the log alone moved the lab rig's masses by 50 % along that direction, to
+    their bounds, from a machine within 10 % of its file (docs/verdicts.md, "Calibration").  Offsets are off by default: over point-to-point motion they are nearly collinear
     with the links' gravity torques (as with the payload's, docs/design.md), and identifying them
     made the calibrated rig transfer worse to other trajectories on the simulated lab rig
     (load_switch, 2.5 kg: 2.31 kg with offsets, 2.37 kg without).
@@ -74,9 +81,28 @@ def calibrate(log, rig, config=None, offsets: bool = False):
     # scale columns so the solver sees comparable magnitudes
     sc = np.linalg.norm(A, axis=0)
     sc[sc == 0] = 1.0
-    res = lsq_linear(A / sc, b, bounds=(lo * sc, hi * sc), method="bvls")
-    theta = res.x / sc
     free = hi > lo + 1e-9
+    theta_log = lsq_linear(A / sc, b, bounds=(lo * sc, hi * sc), method="bvls").x / sc  # the log alone
+    # the prior: the rig file's values, spread by its own tolerances (nothing where the file gives none)
+    tol = rig.tolerances
+    sd_f = np.full(L.size, np.inf)
+    sd_f[L.link_masses] = tol.link_mass * np.abs(nom[L.link_masses])
+    sd_f[L.coulomb] = tol.friction * np.abs(nom[L.coulomb])
+    sd_f[L.viscous] = tol.friction * np.abs(nom[L.viscous])
+    sd = sd_f[cols]
+    prior = free & np.isfinite(sd) & (sd > 0)
+    # a row's variance: the log-alone fit's residual variance times its autocorrelation time
+    block = max(2, int(round(est.cfg.ci_block / rig.sample_time)))
+    s2 = float(residual_scale((b - A @ theta_log).reshape(-1, 4), block))
+    if prior.any() and s2 > 0:
+        k = np.sqrt(s2)
+        Aa = np.vstack([A / k, np.eye(len(cols))[prior] / sd[prior, None]])
+        ba = np.concatenate([b / k, nominal[prior] / sd[prior]])
+    else:
+        Aa, ba = A, b
+    sa = np.linalg.norm(Aa, axis=0)
+    sa[sa == 0] = 1.0
+    theta = lsq_linear(Aa / sa, ba, bounds=(lo * sa, hi * sa), method="bvls").x / sa
     theta[~free] = nominal[~free]  # kept: exactly the starting rig file's values
     r = (b - A @ theta).reshape(-1, 4) / np.where(w > 0, w, np.inf)
     names = [rig.arm.param_names[i] for i in cols]
@@ -96,15 +122,15 @@ def calibrate(log, rig, config=None, offsets: bool = False):
         return np.isfinite(bound) & (np.abs(theta - bound) <= 1e-9 * np.maximum(1.0, np.abs(bound)))
 
     on_bound = free & (near(lo) | near(hi))
-    # standard errors of the values the log determined (inside their bounds), s^2 (A^T A)^-1
+    # standard errors of the values inside their bounds: the posterior's, (A^T A / s^2 + diag(1/sd^2))^-1,
+    # with s^2 the rows' variance times their autocorrelation time (white rows would claim ~50x more)
     inner = free & ~on_bound
     se = np.full(len(theta), np.nan)
-    if inner.any():
+    if inner.any() and s2 > 0:
         Ai = A[:, inner]
-        dof = max(A.shape[0] - int(inner.sum()), 1)
-        s2 = float(np.sum((b - A @ theta) ** 2)) / dof
+        info = Ai.T @ Ai / s2 + np.diag(np.where(prior[inner], 1.0 / np.where(prior, sd, 1.0)[inner] ** 2, 0.0))
         try:
-            se[inner] = np.sqrt(np.diag(np.linalg.inv(Ai.T @ Ai)) * s2)
+            se[inner] = np.sqrt(np.diag(np.linalg.inv(info)))
         except np.linalg.LinAlgError:
             pass
     status = {}
@@ -113,8 +139,8 @@ def calibrate(log, rig, config=None, offsets: bool = False):
             status[nm] = "kept"  # not identified: the starting rig file's value
         elif on_bound[k]:
             status[nm] = "at_bound"
-        elif np.isfinite(se[k]) and se[k] > 0.5 * max(abs(theta[k]), 1e-12):
-            status[nm] = "poorly_determined"
+        elif np.isfinite(se[k]) and se[k] > 0.5 * (sd[k] if prior[k] else max(abs(theta[k]), 1e-12)):
+            status[nm] = "poorly_determined"  # the log did not halve the file's uncertainty
         else:
             status[nm] = "determined"
     rms = np.sqrt(np.mean(r**2, 0))
@@ -124,11 +150,30 @@ def calibrate(log, rig, config=None, offsets: bool = False):
               "status": status,
               "standard_error": {nm: (float(v) if np.isfinite(v) else None) for nm, v in zip(names, se)},
               "nominal": dict(zip(names, map(float, nominal))),
+              "prior_sd": {nm: (float(v) if p else None) for nm, v, p in zip(names, sd, prior)},
+              "log_alone": dict(zip(names, map(float, np.where(free, theta_log, nominal)))),
+              "row_sd_autocorrelated": float(np.sqrt(s2)),
               "residual_rms_Nm": [float(v) for v in rms],
               "model_fit": fit,
               "samples": int(learnable.sum()), "log": str(log.meta.source or ""),
               "findings": [f.to_dict() for f in plaus.findings]}
     return rig_out, report
+
+
+def residual_scale(r, block: int) -> float:
+    """The variance of one row of weighted residuals ``r`` (n, 4) as a least-squares fit should
+    count it: the per-joint variance times the integrated autocorrelation time by batch means
+    (blocks of ``block`` samples: the block means' variance times ``block`` over the variance,
+    at least 1), averaged over the joints.  Filtered regressors and a seal's slow friction make
+    neighbouring rows far from independent."""
+    r = np.asarray(r, float)
+    n = r.shape[0] // block
+    if n < 4:
+        return float(np.mean(r**2))
+    v = r.var(0)
+    means = r[: n * block].reshape(n, block, -1).mean(1)
+    tau = np.where(v > 0, block * means.var(0) / np.where(v > 0, v, 1.0), 1.0)
+    return float(np.mean(np.mean(r**2, 0) * np.maximum(tau, 1.0)))
 
 
 #: parameter name prefix -> (joint sub-table, key) in the rig file
@@ -144,7 +189,8 @@ def calibration_notes(report: dict) -> dict[str, str]:
         table, key = _RIG_KEYS[prefix]
         se = report["standard_error"].get(nm)
         text = {"determined": "determined by the log" + (f" (+- {se:.3g})" if se else ""),
-                "poorly_determined": "poorly determined by the log" + (f" (+- {se:.3g})" if se else ""),
+                "poorly_determined": "poorly determined by the log, held near the starting file's value by its "
+                                     "tolerance" + (f" (+- {se:.3g})" if se else ""),
                 "at_bound": "NOT determined: the fit left it at its bound",
                 "kept": "NOT identified: the starting rig file's value"}[st]
         notes[f"joints[{int(i) - 1}].{table}.{key}"] = text
