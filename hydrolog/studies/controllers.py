@@ -411,6 +411,16 @@ def c3_carries_payload(torque, d1_max) -> list[bool]:
     return [bool(a <= b) for a, b in zip(torque, d1_max)]
 
 
+def c3_payload_share(torque, d1_max) -> list[float]:
+    """Per joint: the share (0..1) of the payload's worst gravity torque that fits under d1_max,
+    ``min(1, d1_max / torque)`` (1 where the payload puts no torque on the joint): how much of it
+    C3's d1_hat may take up (eq. 25), the rest left to its feedback.
+
+    torque : shape (4,), N m;  d1_max : shape (4,), N m
+    """
+    return [1.0 if not a > 0 else float(min(1.0, b / a)) for a, b in zip(torque, d1_max)]
+
+
 def _rig_name(rig) -> str:
     from hydrolog.rig import load_rig
 
@@ -490,8 +500,10 @@ def run_controllers_rigs(recipe: dict, out: Path, jobs: int = 2, on_run=None) ->
             acc = rigs_acceptance(table, sat)
             torque = np.max([x["payload_torque_nm"] for x in runs if x["controller"] == "diarc-noload"], 0)
             carried = c3_carries_payload(torque, d1_max[r])
+            share = c3_payload_share(torque, d1_max[r])
             entry["masses"][str(m)] = {"table2": table, "acceptance": acc, "payload_torque_nm": torque.tolist(),
-                                       "d1_max_nm": list(d1_max[r]), "c3_carries_payload": carried}
+                                       "d1_max_nm": list(d1_max[r]), "c3_carries_payload": carried,
+                                       "c3_payload_share_under_d1_max": share}
             for lab in ("C1", "C2", "C3"):
                 d = table[lab]
                 for j in range(4):
@@ -505,6 +517,13 @@ def run_controllers_rigs(recipe: dict, out: Path, jobs: int = 2, on_run=None) ->
                        f"{'yes' if acc['saturation_le_5pct'] else 'NO'} (worst "
                        + ", ".join(f"{k} {100 * v:.1f} %" for k, v in sat.items()) + ")")
             short = [j for j in (1, 2, 3) if acc["reduction_vs_c3_pct"][j] < 25.0 and carried[j]]
+            partly = [j for j in (1, 2, 3) if acc["reduction_vs_c3_pct"][j] < 25.0 and not carried[j]]
+            if partly:
+                verdict += ("; where the cut falls short (" + ", ".join(
+                    f"joint {j + 1}: payload torque at most {_f(torque[j], '.1f')} N m, d1_max {_f(d1_max[r][j], '.1f')} N m, "
+                    f"{100 * share[j]:.0f} % of it under the bound" for j in partly)
+                    + ") C3's robust integral d1_hat (eq. 25) may take up that share of the payload's torque and its "
+                    "feedback the rest")
             if short:
                 verdict += ("; where the cut falls short (" + ", ".join(
                     f"joint {j + 1}: payload torque at most {_f(torque[j], '.1f')} N m, d1_max {_f(d1_max[r][j], '.1f')} N m"

@@ -9,8 +9,8 @@ from hydrolog.control.tuning import derive_diarc
 from hydrolog.errors import ConfigError
 from hydrolog.rig import load_rig
 from hydrolog.studies import run_study
-from hydrolog.studies.controllers import (c3_carries_payload, controllers_acceptance, handling_acceptance,
-                                         rigs_acceptance, run_job)
+from hydrolog.studies.controllers import (c3_carries_payload, c3_payload_share, controllers_acceptance,
+                                          handling_acceptance, rigs_acceptance, run_job)
 
 
 def _table(c1, c2, c3):
@@ -86,6 +86,8 @@ def test_rigs_acceptance_checks_each_figure():
 
 def test_c3_carries_the_payload_where_its_torque_fits_under_d1_max():
     assert c3_carries_payload([0.0, 80.0, 12.0, 16.2], [10.0, 30.0, 20.0, 16.2]) == [True, False, True, True]
+    np.testing.assert_allclose(c3_payload_share([0.0, 80.0, 12.0, 16.2], [10.0, 30.0, 20.0, 16.2]),
+                               [1.0, 0.375, 1.0, 1.0])
 
 
 def test_run_job_gives_the_payload_torque_over_the_run():
@@ -125,6 +127,7 @@ def test_short_study_over_rigs(tmp_path):
     five = data["rigs"]["bench4dof"]["masses"]["5.0"]
     assert len(five["payload_torque_nm"]) == 4 and len(five["d1_max_nm"]) == 4
     assert five["c3_carries_payload"] == [a <= b for a, b in zip(five["payload_torque_nm"], five["d1_max_nm"])]
+    assert five["c3_payload_share_under_d1_max"] == c3_payload_share(five["payload_torque_nm"], five["d1_max_nm"])
 
 
 def test_study_over_rigs_with_verified_gains(tmp_path):
