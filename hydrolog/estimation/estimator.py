@@ -1109,6 +1109,7 @@ def estimate_log(log, rig, config: EstimatorConfig | None = None,
         stats["excitation"] = float(out["excitation"][-1])
     stats["events"] = list(est.events)
     stats["model_fit"] = fit or None
+    stats["payload_max_kg"] = est.m_max  # eq. 36's upper bound, the verdict's "payload_bound"
     verdict, findings = judge(plaus, stats, fit, rig)
     stats["verdict"] = verdict
     if verdict == "unusable":  # no figure from it, and nothing "converged" (docs/verdicts.md)

@@ -157,6 +157,10 @@ def fit_finding(fit: dict, rig) -> Finding | None:
                    f"empty-arm run (hydrolog calibrate)", (f"q{k + 1}",))
 
 
+#: an estimate within this share of payload_max is on eq. 36's bound (the projection clips it there)
+BOUND_SHARE = 1e-3
+
+
 def judge(plaus, stats: dict, fit: dict, rig) -> tuple[str, list[Finding]]:
     """The verdict and every finding (plausibility first, then the estimate's own)."""
     findings = list(plaus.findings)
@@ -178,6 +182,12 @@ def judge(plaus, stats: dict, fit: dict, rig) -> tuple[str, list[Finding]]:
         findings.append(Finding("excitation", "doubtful",
                                 f"the motion hardly tells the payload apart from the other parameters "
                                 f"(excitation {exc:.3f}, {msg})"))
+    m, m_max = stats.get("mass_kg"), stats.get("payload_max_kg")
+    if m is not None and m_max and np.isfinite(m) and m >= m_max * (1.0 - BOUND_SHARE):
+        findings.append(Finding("payload_bound", "doubtful",
+                                f"the estimate sits at the payload's upper bound, {m_max:g} kg (eq. 36's "
+                                f"projection: the rig file's payload_max or the estimator config's): the payload "
+                                f"may be heavier; raise payload_max if it can be"))
     segs = stats.get("segments") or []
     if segs and not segs[-1].get("settled"):
         s = segs[-1]

@@ -216,3 +216,15 @@ def test_tolerances_add_to_the_allowance(rig):
     plain = verdict.fit_allowance(est, q)
     np.testing.assert_array_equal(verdict.fit_allowance(est, mu_ms=mu_ms), plain)
     assert (verdict.fit_allowance(est, q, tol_ms=sq.mean(0)) > plain).all()
+
+
+def test_an_estimate_on_the_payload_bound_is_doubtful(rig):
+    """5 kg estimated with a rig file whose payload_max is 2 kg: eq. 36 clips the estimate at 2 kg,
+    which must not read as a 2 kg payload."""
+    log = read_log(SAMPLES / "p2p_5kg.csv")
+    res = estimate_log(log, dataclasses.replace(rig, payload_max=2.0))
+    assert res.stats["mass_kg"] == pytest.approx(2.0) and res.stats["payload_max_kg"] == 2.0
+    found = {f["check"]: f for f in res.stats["findings"]}
+    assert found["payload_bound"]["level"] == "doubtful" and res.stats["verdict"] != "ok"
+    assert "upper bound, 2 kg" in found["payload_bound"]["message"]
+    assert "payload_bound" not in {f["check"] for f in estimate_log(log, rig).stats["findings"]}
