@@ -52,3 +52,20 @@ def test_the_lab_machine_is_found_within_its_files_tolerance():
         assert rep["standard_error"][f"m_{i}"] == pytest.approx(rep["prior_sd"][f"m_{i}"], rel=0.5)
         assert rep["status"][f"m_{i}"] == "poorly_determined"
     assert rep["prior_sd"]["m_2"] == pytest.approx(0.1 * 5.0) and rep["prior_sd"]["off_1"] is None
+
+
+def test_a_file_off_by_twice_its_tolerance_is_still_corrected_where_the_log_tells(rig):
+    """Link masses 20 % above the file (two of its 10 % tolerances), a noisy synthetic log: the prior
+    costs a little (within 5 %), it does not hold the file's values."""
+    import dataclasses
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from synth import synth_log
+
+    f = [1.0, 1.2, 1.2, 1.2]
+    phys = dataclasses.replace(rig, joints=tuple(
+        dataclasses.replace(j, link=dataclasses.replace(j.link, mass=j.link.mass * f[i])) for i, j in enumerate(rig.joints)))
+    out, rep = calibrate(synth_log(phys, 0.0, duration=20, seed=21, noise=True), rig)
+    np.testing.assert_allclose([j.link.mass for j in out.joints[1:]], [j.link.mass for j in phys.joints[1:]], rtol=0.05)
+    assert all(rep["status"][f"m_{i}"] == "determined" for i in (2, 3, 4))
