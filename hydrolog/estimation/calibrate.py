@@ -29,7 +29,8 @@ def calibrate(log, rig, config=None, offsets: bool = False):
     estimator's interval).  Over point-to-point moves the links' gravity columns are nearly
     collinear along the chain (m_2 down, m_3 up, m_4 down leaves every joint's torque nearly
     as it was), and the log alone moved the lab rig's masses by 50 % along that direction, to
-    their bounds, from a machine within 10 % of its file (docs/verdicts.md, "Calibration").  Offsets are off by default: over point-to-point motion they are nearly collinear
+    their bounds, from a machine within 10 % of its file (docs/verdicts.md, "`hydrolog
+    calibrate`").  Offsets are off by default: over point-to-point motion they are nearly collinear
     with the links' gravity torques (as with the payload's, docs/design.md), and identifying them
     made the calibrated rig transfer worse to other trajectories on the simulated lab rig
     (load_switch, 2.5 kg: 2.31 kg with offsets, 2.37 kg without).
@@ -128,7 +129,8 @@ def calibrate(log, rig, config=None, offsets: bool = False):
     se = np.full(len(theta), np.nan)
     if inner.any() and s2 > 0:
         Ai = A[:, inner]
-        info = Ai.T @ Ai / s2 + np.diag(np.where(prior[inner], 1.0 / np.where(prior, sd, 1.0)[inner] ** 2, 0.0))
+        precision = np.where(prior, 1.0 / np.where(prior, sd, 1.0) ** 2, 0.0)  # the prior's, 0 where none
+        info = Ai.T @ Ai / s2 + np.diag(precision[inner])
         try:
             se[inner] = np.sqrt(np.diag(np.linalg.inv(info)))
         except np.linalg.LinAlgError:
