@@ -38,8 +38,9 @@ def calibrate(log, rig, config=None, offsets: bool = False):
     Returns
     -------
     rig_out : Rig with the identified link masses, friction (Coulomb, viscous) and offsets
-    report : dict with the nominal and identified values, the residual RMS per joint (N m),
-        the number of samples, and the payload mass that the log itself suggests (should be 0)
+    report : dict with the nominal and identified values, each value's status and posterior standard
+        error, the prior's standard deviation (``prior_sd``), the log-alone fit (``log_alone``), the
+        residual RMS per joint (N m), the model-fit figures and the number of samples
     """
     from scipy.optimize import lsq_linear
 
