@@ -125,7 +125,7 @@ def calibrate(log, rig, config=None, offsets: bool = False):
 
     on_bound = free & (near(lo) | near(hi))
     # standard errors of the values inside their bounds: the posterior's, (A^T A / s^2 + diag(1/sd^2))^-1,
-    # with s^2 the rows' variance times their autocorrelation time (white rows would claim ~50x more)
+    # with s^2 the rows' variance times their autocorrelation time (counted as white: ~4x smaller errors)
     inner = free & ~on_bound
     se = np.full(len(theta), np.nan)
     if inner.any() and s2 > 0:
