@@ -142,12 +142,17 @@ class Plant:
         files pin it at their stated ``hydraulics.valve_deadband``, so that their simulated logs
         stay as they were).  None: the simulator draws it per rig seed within
         ``tolerances.valve_deadband`` of the stated figure (hydrolog.sim.perturb).
+    spool_lag_scale : the simulated spools' lag over the stated ``valve.time_constant``, every valve
+        and rig seed (the shipped rig files pin it at 1, so that their simulated logs stay as they
+        were).  None: the simulator draws each valve's per rig seed within
+        ``tolerances.valve_time_constant``.
     """
 
     stribeck_ratio: float  # static / Coulomb friction
     stribeck_velocity: float  # m/s at the cylinder
     stiction_velocity: float  # m/s, smoothing width of sign(v)
     valve_deadband: float | None = None  # V
+    spool_lag_scale: float | None = None
 
 
 @dataclass(frozen=True)
@@ -168,6 +173,8 @@ class Tolerances:
     bulk_modulus : oil bulk modulus
     valve_flow : valve flow gains (rated flow)
     valve_deadband : the valves' spool overlap (``hydraulics.valve_deadband``)
+    valve_time_constant : the valves' spool lags (``valve.time_constant``): a datasheet's bandwidth
+        holds at one amplitude, supply pressure and oil temperature
     offset : N m, absolute half-width of the constant torque offsets D1c (0: the file's
         offsets are exact; pressure sensors with an uncalibrated zero need a figure here)
     """
@@ -180,6 +187,8 @@ class Tolerances:
     offset: float = 0.0
     #: +-20 %: a proportional valve's overlap from its datasheet (machining and spool-centring spread)
     valve_deadband: float = 0.20
+    #: +-20 %: a proportional valve's spool lag against its datasheet's (amplitude, pressure, temperature)
+    valve_time_constant: float = 0.20
 
 
 @dataclass(frozen=True)
@@ -310,7 +319,8 @@ def _validate(rig: Rig, path: str) -> None:
         for k in ("rated_flow", "rated_dp", "u_max", "time_constant"):
             if getattr(j.valve, k) <= 0:
                 bad(f"{w}.valve.{k}", "must be positive")
-    for k in ("link_mass", "link_inertia", "friction", "bulk_modulus", "valve_flow", "offset", "valve_deadband"):
+    for k in ("link_mass", "link_inertia", "friction", "bulk_modulus", "valve_flow", "offset", "valve_deadband",
+              "valve_time_constant"):
         v = getattr(rig.tolerances, k)
         if not (0 <= v < (float("inf") if k == "offset" else 1.0)):
             bad(f"tolerances.{k}", "must be >= 0" + ("" if k == "offset" else " and below 1 (a relative half-width)"))
@@ -324,6 +334,9 @@ def _validate(rig: Rig, path: str) -> None:
     for key, v in (("hydraulics.valve_deadband", h.valve_deadband), ("plant.valve_deadband", rig.plant.valve_deadband)):
         if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 <= v < u_max):
             bad(key, f"must be a voltage in [0, u_max = {u_max:g}) V, got {v!r}")
+    sl = rig.plant.spool_lag_scale
+    if sl is not None and (isinstance(sl, bool) or not isinstance(sl, (int, float)) or not 0 < sl < math.inf):
+        bad("plant.spool_lag_scale", f"must be a positive number, got {sl!r}")
     # every joint's range must fit in its actuator's stroke
     acts = ActuatorSet.from_rig(rig)
     import numpy as np

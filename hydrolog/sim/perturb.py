@@ -82,7 +82,12 @@ def perturb_rig(rig: Rig, seed: int = LAB_RIG_SEED) -> PhysicalRig:
     f_coulomb, f_viscous = draw(tol.friction, n), draw(tol.friction, n)
     f_valve = draw(tol.valve_flow, n)
     f_bulk = draw(tol.bulk_modulus)
-    f_deadband = draw(tol.valve_deadband)  # the last draw: the ones above are those of every earlier version
+    f_deadband = draw(tol.valve_deadband)  # the draws above are those of every earlier version
+    # the spools' lags, drawn after every other figure so that each seed's machine is otherwise the one
+    # it was before they were drawn; a file that pins them (``[plant] spool_lag_scale``) keeps that
+    f_spool = draw(tol.valve_time_constant, n)
+    if rig.plant.spool_lag_scale is not None:
+        f_spool = np.full(n, float(rig.plant.spool_lag_scale))
     joints = []
     for i, j in enumerate(rig.joints):
         joints.append(dataclasses.replace(
@@ -90,7 +95,8 @@ def perturb_rig(rig: Rig, seed: int = LAB_RIG_SEED) -> PhysicalRig:
             link=dataclasses.replace(j.link, mass=j.link.mass * f_mass[i]),
             friction=dataclasses.replace(j.friction, coulomb=j.friction.coulomb * f_coulomb[i],
                                          viscous=j.friction.viscous * f_viscous[i]),
-            valve=dataclasses.replace(j.valve, rated_flow=j.valve.rated_flow * f_valve[i]),
+            valve=dataclasses.replace(j.valve, rated_flow=j.valve.rated_flow * f_valve[i],
+                                      time_constant=j.valve.time_constant * f_spool[i]),
         ))
     hyd = dataclasses.replace(rig.hydraulics, bulk_modulus=rig.hydraulics.bulk_modulus * f_bulk)
     physical = dataclasses.replace(_with_deadband(rig, f_deadband), joints=tuple(joints), hydraulics=hyd,
