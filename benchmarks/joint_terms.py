@@ -97,9 +97,9 @@ def main(argv=None):
     ]
     # the other way: a departure the file does not allow for, the machine's spool lag off the stated
     # valve.time_constant (the controller, its gains and its valve-lag compensation read the file)
+    # (pinned at f x the file's on every valve: [plant] spool_lag_scale, so no drawn spread on top)
     for f in a.spool_lag:
-        slow = rig.replace(joints=tuple(dataclasses.replace(jt, valve=dataclasses.replace(
-            jt.valve, time_constant=f * jt.valve.time_constant)) for jt in rig.joints))
+        slow = rig.replace(plant=dataclasses.replace(plant, spool_lag_scale=f))
         cases.append((f"spool lag {f:g} x the file's", slow, {"model_rig": rig}))
     for name, r, opts in cases:
         log, _ = _run(r, seed, a.mass, a.duration, opts)
