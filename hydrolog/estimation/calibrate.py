@@ -42,8 +42,6 @@ def calibrate(log, rig, config=None, offsets: bool = False):
         error, the prior's standard deviation (``prior_sd``), the log-alone fit (``log_alone``), the
         residual RMS per joint (N m), the model-fit figures and the number of samples
     """
-    from scipy.optimize import lsq_linear
-
     t, q, pa, pb = log_arrays(log)
     plaus = check_log(log, rig)  # the same checks as an estimate's (docs/verdicts.md)
     hard = [f for f in plaus.findings if f.level == "unusable"]
@@ -80,11 +78,8 @@ def calibrate(log, rig, config=None, offsets: bool = False):
     if not offsets:  # keep the rig file's offsets: identify masses and friction only
         lo_f[L.offsets], hi_f[L.offsets] = nom[L.offsets] - 1e-12, nom[L.offsets] + 1e-12
     lo, hi, nominal = lo_f[cols], hi_f[cols], nom[cols]
-    # scale columns so the solver sees comparable magnitudes
-    sc = np.linalg.norm(A, axis=0)
-    sc[sc == 0] = 1.0
     free = hi > lo + 1e-9
-    theta_log = lsq_linear(A / sc, b, bounds=(lo * sc, hi * sc), method="bvls").x / sc  # the log alone
+    theta_log = _bvls(A, b, lo, hi)  # the log alone
     # the prior: the rig file's values, spread by its own tolerances (nothing where the file gives none)
     tol = rig.tolerances
     sd_f = np.full(L.size, np.inf)
@@ -94,17 +89,14 @@ def calibrate(log, rig, config=None, offsets: bool = False):
     sd = sd_f[cols]
     prior = free & np.isfinite(sd) & (sd > 0)
     # a row's variance: the log-alone fit's residual variance times its autocorrelation time
-    block = max(2, int(round(est.cfg.ci_block / rig.sample_time)))
-    s2 = float(residual_scale((b - A @ theta_log).reshape(-1, 4), block))
+    s2 = float(residual_scale((b - A @ theta_log).reshape(-1, 4), est._block))  # the interval's ci_block
     if prior.any() and s2 > 0:
         k = np.sqrt(s2)
         Aa = np.vstack([A / k, np.eye(len(cols))[prior] / sd[prior, None]])
         ba = np.concatenate([b / k, nominal[prior] / sd[prior]])
     else:
         Aa, ba = A, b
-    sa = np.linalg.norm(Aa, axis=0)
-    sa[sa == 0] = 1.0
-    theta = lsq_linear(Aa / sa, ba, bounds=(lo * sa, hi * sa), method="bvls").x / sa
+    theta = _bvls(Aa, ba, lo, hi)
     theta[~free] = nominal[~free]  # kept: exactly the starting rig file's values
     r = (b - A @ theta).reshape(-1, 4) / np.where(w > 0, w, np.inf)
     names = [rig.arm.param_names[i] for i in cols]
@@ -161,6 +153,16 @@ def calibrate(log, rig, config=None, offsets: bool = False):
               "samples": int(learnable.sum()), "log": str(log.meta.source or ""),
               "findings": [f.to_dict() for f in plaus.findings]}
     return rig_out, report
+
+
+def _bvls(A, b, lo, hi) -> np.ndarray:
+    """Bounded least squares (scipy.optimize.lsq_linear, BVLS) of ``A x = b`` with ``lo <= x <= hi``,
+    the columns scaled to unit norm so that the solver sees comparable magnitudes."""
+    from scipy.optimize import lsq_linear
+
+    sc = np.linalg.norm(A, axis=0)
+    sc[sc == 0] = 1.0
+    return lsq_linear(A / sc, b, bounds=(lo * sc, hi * sc), method="bvls").x / sc
 
 
 def residual_scale(r, block: int) -> float:
