@@ -421,6 +421,14 @@ def c3_payload_share(torque, d1_max) -> list[float]:
     return [1.0 if not a > 0 else float(min(1.0, b / a)) for a, b in zip(torque, d1_max)]
 
 
+def _short_cuts(joints, torque, d1_max, extra, why: str) -> str:
+    """The verdict's clause for the joints (0-based) whose C2-vs-C3 cut falls short: each one's payload
+    torque and bound (N m) with ``extra[j]`` after it, then ``why``."""
+    return ("; where the cut falls short (" + ", ".join(
+        f"joint {j + 1}: payload torque at most {_f(torque[j], '.1f')} N m, d1_max {_f(d1_max[j], '.1f')} N m{extra[j]}"
+        for j in joints) + ") " + why)
+
+
 def _rig_name(rig) -> str:
     from hydrolog.rig import load_rig
 
@@ -516,20 +524,19 @@ def run_controllers_rigs(recipe: dict, out: Path, jobs: int = 2, on_run=None) ->
                        f"{'yes' if acc['c2_cuts_c3_25pct_j2_4'] else 'NO'}; valves at +-u_max <= 5 % "
                        f"{'yes' if acc['saturation_le_5pct'] else 'NO'} (worst "
                        + ", ".join(f"{k} {100 * v:.1f} %" for k, v in sat.items()) + ")")
-            short = [j for j in (1, 2, 3) if acc["reduction_vs_c3_pct"][j] < 25.0 and carried[j]]
-            partly = [j for j in (1, 2, 3) if acc["reduction_vs_c3_pct"][j] < 25.0 and not carried[j]]
+            low = [j for j in (1, 2, 3) if acc["reduction_vs_c3_pct"][j] < 25.0]
+            partly = [j for j in low if not carried[j]]
             if partly:
-                verdict += ("; where the cut falls short (" + ", ".join(
-                    f"joint {j + 1}: payload torque at most {_f(torque[j], '.1f')} N m, d1_max {_f(d1_max[r][j], '.1f')} N m, "
-                    f"{100 * share[j]:.0f} % of it under the bound" for j in partly)
-                    + ") C3's robust integral d1_hat (eq. 25) may take up that share of the payload's torque and its "
-                    "feedback the rest")
+                under = [f", {100 * x:.0f} % of it under the bound" for x in share]
+                verdict += _short_cuts(partly, torque, d1_max[r], under,
+                                       "C3's robust integral d1_hat (eq. 25) may take up that share of the payload's "
+                                       "torque and its feedback the rest")
+            short = [j for j in low if carried[j]]
             if short:
-                verdict += ("; where the cut falls short (" + ", ".join(
-                    f"joint {j + 1}: payload torque at most {_f(torque[j], '.1f')} N m, d1_max {_f(d1_max[r][j], '.1f')} N m"
-                    for j in short) + ") the payload's gravity torque fits under d1_max, so C3's robust integral "
-                    "d1_hat (eq. 25) carries the payload there and the cut measures the rest (friction, valves), "
-                    "not the payload compensation")
+                verdict += _short_cuts(short, torque, d1_max[r], [""] * 4,
+                                       "the payload's gravity torque fits under d1_max, so C3's robust integral d1_hat "
+                                       "(eq. 25) carries the payload there and the cut measures the rest (friction, "
+                                       "valves), not the payload compensation")
             entry["masses"][str(m)]["verdict"] = verdict
         texts = [entry["masses"][str(m)]["verdict"] for m in masses]
         if r in checks:
