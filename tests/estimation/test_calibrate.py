@@ -1,5 +1,7 @@
 """hydrolog.estimation.calibrate: the rig file's tolerances as the prior, rows counted at their autocorrelation."""
 
+import dataclasses
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +13,9 @@ from hydrolog.estimation.calibrate import calibrate, residual_scale
 from hydrolog.io import read_log
 from hydrolog.rig import load_rig
 from hydrolog.sim.perturb import LAB_RIG_SEED, perturb_rig
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from synth import synth_log  # noqa: E402
 
 SAMPLES = Path(__file__).resolve().parents[2] / "sample_logs"
 
@@ -57,12 +62,6 @@ def test_the_lab_machine_is_found_within_its_files_tolerance():
 def test_a_file_off_by_twice_its_tolerance_is_still_corrected_where_the_log_tells(rig):
     """Link masses 20 % above the file (two of its 10 % tolerances), a noisy synthetic log: the prior
     costs a little (within 5 %), it does not hold the file's values."""
-    import dataclasses
-    import sys
-
-    sys.path.insert(0, str(Path(__file__).resolve().parent))
-    from synth import synth_log
-
     f = [1.0, 1.2, 1.2, 1.2]
     phys = dataclasses.replace(rig, joints=tuple(
         dataclasses.replace(j, link=dataclasses.replace(j.link, mass=j.link.mass * f[i])) for i, j in enumerate(rig.joints)))

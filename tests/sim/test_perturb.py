@@ -1,9 +1,11 @@
 """hydrolog.sim.perturb: the valves' overlap of the physical rig (docs/tuning.md, "The valve deadband")."""
 
 import dataclasses
+from pathlib import Path
 
 import pytest
 
+from hydrolog.errors import ConfigError
 from hydrolog.rig import load_rig
 from hydrolog.sim.perturb import LAB_RIG_SEED, nominal_rig, perturb_rig
 
@@ -70,9 +72,7 @@ def test_unpinned_spools_are_drawn_within_the_tolerance_and_move_no_other_draw(s
 
 
 def test_a_bad_spool_pin_is_named(tmp_path):
-    from hydrolog.errors import ConfigError
-
-    text = (load_rig("lab4dof").source and open(load_rig("lab4dof").source).read())
+    text = Path(load_rig("lab4dof").source).read_text()
     p = tmp_path / "bad.toml"
     p.write_text(text.replace("spool_lag_scale = 1.0", "spool_lag_scale = -1.0"))
     with pytest.raises(ConfigError, match="plant.spool_lag_scale"):
