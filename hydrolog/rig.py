@@ -376,8 +376,8 @@ def load_rig(path: str | Path) -> Rig:
 def rig_to_toml(rig: Rig, header: str = "", notes: dict[str, str] | None = None) -> str:
     """Serialise a rig back to TOML (used by ``hydrolog calibrate``).
 
-    notes : comments put after values, keyed by the value's path (``"joints[1].link.mass"``),
-        e.g. whether a calibration determined it
+    notes : comments put after values, keyed by the value's path (``"joints[1].link.mass"``,
+        ``"hydraulics.valve_deadband"``), e.g. whether a calibration determined it
     """
     notes = notes or {}
     lines = [f"# {ln}" for ln in header.splitlines()] if header else []
@@ -400,7 +400,8 @@ def rig_to_toml(rig: Rig, header: str = "", notes: dict[str, str] | None = None)
             lines.append(f"{k} = {val(v)}")
     for k, v in tables.items():
         lines.append(f"\n[{k}]")
-        lines += [f"{kk} = {val(vv)}" for kk, vv in v.items() if vv is not None]  # None: not stated
+        lines += [f"{kk} = {val(vv)}" + (f"  # {notes[k + '.' + kk]}" if f"{k}.{kk}" in notes else "")
+                  for kk, vv in v.items() if vv is not None]  # None: not stated
     for i, j in enumerate(joints):
         lines.append("\n[[joints]]")
         subs = {k: v for k, v in j.items() if isinstance(v, dict)}

@@ -1,4 +1,4 @@
-"""``hydrolog calibrate``: link masses, friction and offsets from an empty-arm log -> rig file."""
+"""``hydrolog calibrate``: link masses, friction, offsets and the valves from an empty-arm log -> rig file."""
 
 from __future__ import annotations
 
@@ -23,6 +23,8 @@ from hydrolog.cli.options import check_output, json_option, map_option, output_o
 def calibrate(log_file, rig_file, channel_map, config_file, output, offsets, as_json, force):
     """Identify link masses, friction and torque offsets from an empty-arm LOG (no payload)
     by batch least squares on the estimator's filtered regressors, and write a rig file.
+    Where the log has the valve commands (u1..u4), each valve's flow gain (its rated flow)
+    and the spools' overlap come from the chambers' flows (docs/verdicts.md).
 
     The rig file written marks each identified value: determined by the log, poorly
     determined, at its bound or kept from the starting file.  When the fitted model still
@@ -52,11 +54,15 @@ def calibrate(log_file, rig_file, channel_map, config_file, output, offsets, as_
     if misfit and not force:
         raise VerdictError(f"{misfit}; nothing written: use the rig file of the machine that recorded the log "
                            f"(or --force to write it anyway)")
+    valves = ("" if rep["valves"]["status"] is None else
+              "; each valve's rated flow (its flow gain, eq. 5) and the spools' overlap, from the log's "
+              "commands, angles and pressures")
     header = (f"Calibrated by `hydrolog calibrate` on {datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC\n"
               f"from the empty-arm log {log_file} ({rep['samples']} samples), starting from rig "
               f"{rig.source or rig.name}.\n"
               f"Identified (batch LS on the filtered regressors, m_t = 0): link masses, Coulomb and "
-              f"viscous friction{', torque offsets' if offsets else ''}.\nEverything else is copied from the starting rig. "
+              f"viscous friction{', torque offsets' if offsets else ''}{valves}.\n"
+              "Everything else is copied from the starting rig. "
               f"Residual RMS per joint: {rms} N m.\n"
               f"Each identified value says after it whether the log determined it (docs/verdicts.md).")
     if misfit:
@@ -76,3 +82,36 @@ def calibrate(log_file, rig_file, channel_map, config_file, output, offsets, as_
                     "kept": "   kept from the starting rig file"}.get(rep["status"][k], "")
             click.echo(f"  {k:6s} {v:10.3f}   (was {rep['nominal'][k]:.3f}){flag}")
         click.echo(f"  residual RMS per joint: {rms} N m")
+        for line in valve_lines(rep["valves"], rig):
+            click.echo(line)
+
+
+#: how each valve status reads in the summary
+_VALVE_STATUS = {"poorly_determined": "poorly determined by this log",
+                 "implausible": "NOT identified: the fit is outside 0.5..2 x the file's (a command in other "
+                                "units or of the other sign?); kept",
+                 "not_excited": "NOT identified: the valve barely opened; kept",
+                 "kept": "kept: the rig file states its valves exact (tolerances.valve_flow = 0)"}
+
+
+def valve_lines(valves: dict, rig) -> list[str]:
+    """The summary's lines for the valves' flow gains (hydrolog.estimation.valves)."""
+    if valves["status"] is None:
+        return [f"  valves: {valves['reason']}"]
+    out = []
+    for i, (st, r) in enumerate(zip(valves["status"], valves["ratio"])):
+        j = rig.joints[i].valve
+        se = valves["standard_error"][i]
+        rated = j.rated_flow * r * 6e4  # L/min
+        flag = _VALVE_STATUS.get(st, "")
+        out.append(f"  valve_{i + 1} {rated:8.2f} L/min rated (was {j.rated_flow * 6e4:.2f}; x {r:.4f}"
+                   + (f" +- {se:.4f}" if se is not None else "") + ")" + (f"   {flag}" if flag else ""))
+    ov = valves["overlap"]
+    was = "none stated" if ov["nominal"] is None else f"was {ov['nominal']:.3f}"
+    se = f" +- {ov['standard_error']:.2g}" if ov["standard_error"] else ""
+    text = {"determined": "", "poorly_determined": "   poorly determined by this log",
+            "at_bound": "   NOT identified: the scan's best lies on its edge; the file's kept",
+            "not_excited": "   NOT identified: no valve opened; the file's kept",
+            "kept": "   the file's"}[ov["status"]]
+    out.append(f"  overlap {ov['value']:8.3f} V{se} ({was}){text}")
+    return out

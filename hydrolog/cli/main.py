@@ -26,7 +26,7 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "live": ("hydrolog.cli.live", "live", "Run the controller and the payload estimator live on the rig's CAN bus."),
     "sim-rig": ("hydrolog.cli.sim_rig", "sim_rig", "Emulate the rig on a CAN bus (the simulated plant speaking the DBC)."),
     "estimate": ("hydrolog.cli.estimate", "estimate", "Payload mass with its 95 % interval and load-change events."),
-    "calibrate": ("hydrolog.cli.calibrate", "calibrate", "Identify link masses, friction and offsets from an empty-arm log."),
+    "calibrate": ("hydrolog.cli.calibrate", "calibrate", "Identify link masses, friction, offsets and the valves from an empty-arm log."),
     "study": ("hydrolog.cli.study", "study", "Run a paper experiment (recipes/studies/*.toml)."),
     "replay": ("hydrolog.cli.replay", "replay", "Open-loop replay: what a controller and the estimator would have done."),
     "tune": ("hydrolog.cli.tune", "tune", "Derive DIARC (and PID) gains from a rig file, with how each was found."),

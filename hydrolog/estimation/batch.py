@@ -155,3 +155,19 @@ def hac_payload_variance(A, r, Hinv, lags: int) -> float:
     for L in range(1, min(lags, K - 1) + 1):
         v += 2.0 * (1.0 - L / (lags + 1)) * float(s[L:] @ s[:-L])
     return v
+
+
+def residual_scale(r, block: int) -> float:
+    """The variance of one row of weighted residuals ``r`` (n, m) as a least-squares fit should
+    count it: the per-joint variance times the integrated autocorrelation time by batch means
+    (blocks of ``block`` samples: the block means' variance times ``block`` over the variance,
+    at least 1), averaged over the m columns (joints, chambers).  Filtered regressors and a
+    seal's slow friction make neighbouring rows far from independent."""
+    r = np.asarray(r, float)
+    n = r.shape[0] // block
+    if n < 4:
+        return float(np.mean(r**2))
+    v = r.var(0)
+    means = r[: n * block].reshape(n, block, -1).mean(1)
+    tau = np.where(v > 0, block * means.var(0) / np.where(v > 0, v, 1.0), 1.0)
+    return float(np.mean(np.mean(r**2, 0) * np.maximum(tau, 1.0)))

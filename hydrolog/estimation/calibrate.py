@@ -10,8 +10,11 @@ import dataclasses
 import numpy as np
 
 from hydrolog.errors import EstimationError
+from hydrolog.estimation.batch import residual_scale
 from hydrolog.estimation.estimator import PayloadEstimator, log_arrays, log_regressors
+from hydrolog.estimation.valves import fit_valve_gains, with_valve_gains
 from hydrolog.estimation.verdict import fit_allowance, fit_figures
+from hydrolog.io.log import joint_columns
 from hydrolog.io.plausibility import check_log
 from hydrolog.model.kernel import THETA
 
@@ -110,6 +113,12 @@ def calibrate(log, rig, config=None, offsets: bool = False):
         joints.append(dataclasses.replace(j, link=link, friction=fr))
     src = str(log.meta.source or "a log")
     rig_out = dataclasses.replace(rig, joints=tuple(joints), calibration=src)
+    valves = _valves(log, rig, t, q, pa, pb)
+    if valves["status"] is not None:
+        rig_out = with_valve_gains(rig_out, valves["kq"])
+        if valves["overlap"]["status"] in ("determined", "poorly_determined"):
+            rig_out = dataclasses.replace(rig_out, hydraulics=dataclasses.replace(
+                rig_out.hydraulics, valve_deadband=float(valves["overlap"]["value"])))
     # a value on its bound was not told by this log (e.g. a light link's gravity under seal friction)
 
     def near(bound):
@@ -151,8 +160,20 @@ def calibrate(log, rig, config=None, offsets: bool = False):
               "residual_rms_Nm": [float(v) for v in rms],
               "model_fit": fit,
               "samples": int(learnable.sum()), "log": str(log.meta.source or ""),
+              "valves": valves,
               "findings": [f.to_dict() for f in plaus.findings]}
     return rig_out, report
+
+
+def _valves(log, rig, t, q, pa, pb) -> dict:
+    """The valves' flow gains (hydrolog.estimation.valves) where the log has the valve commands;
+    else ``status`` None and ``reason`` why they were kept."""
+    cols = joint_columns("u", rig.n)
+    if not log.has(*cols) or not np.isfinite(log.frame[cols].to_numpy(float)).any():
+        return {"status": None, "reason": "the log has no valve commands (u1..u4): the valves' flow gains "
+                                          "are kept from the rig file"}
+    ps = log.frame["ps"].to_numpy(float) if log.has("ps") else np.full(len(t), np.nan)
+    return fit_valve_gains(t, q, pa, pb, ps, log.frame[cols].to_numpy(float), rig)
 
 
 def _bvls(A, b, lo, hi) -> np.ndarray:
@@ -163,22 +184,6 @@ def _bvls(A, b, lo, hi) -> np.ndarray:
     sc = np.linalg.norm(A, axis=0)
     sc[sc == 0] = 1.0
     return lsq_linear(A / sc, b, bounds=(lo * sc, hi * sc), method="bvls").x / sc
-
-
-def residual_scale(r, block: int) -> float:
-    """The variance of one row of weighted residuals ``r`` (n, 4) as a least-squares fit should
-    count it: the per-joint variance times the integrated autocorrelation time by batch means
-    (blocks of ``block`` samples: the block means' variance times ``block`` over the variance,
-    at least 1), averaged over the joints.  Filtered regressors and a seal's slow friction make
-    neighbouring rows far from independent."""
-    r = np.asarray(r, float)
-    n = r.shape[0] // block
-    if n < 4:
-        return float(np.mean(r**2))
-    v = r.var(0)
-    means = r[: n * block].reshape(n, block, -1).mean(1)
-    tau = np.where(v > 0, block * means.var(0) / np.where(v > 0, v, 1.0), 1.0)
-    return float(np.mean(np.mean(r**2, 0) * np.maximum(tau, 1.0)))
 
 
 #: parameter name prefix -> (joint sub-table, key) in the rig file
@@ -199,4 +204,21 @@ def calibration_notes(report: dict) -> dict[str, str]:
                 "at_bound": "NOT determined: the fit left it at its bound",
                 "kept": "NOT identified: the starting rig file's value"}[st]
         notes[f"joints[{int(i) - 1}].{table}.{key}"] = text
+    valves = report.get("valves") or {}
+    for i, st in enumerate(valves.get("status") or ()):
+        se = valves["standard_error"][i]
+        notes[f"joints[{i}].valve.rated_flow"] = {
+            "determined": f"x {valves['ratio'][i]:.4f} of the starting file's, determined by the log's commands "
+                          "and pressures" + (f" (+- {se:.2g})" if se else ""),
+            "poorly_determined": f"x {valves['ratio'][i]:.4f} of the starting file's, poorly determined by the log"
+                                 + (f" (+- {se:.2g})" if se else ""),
+            "implausible": "NOT identified: the fit lay outside 0.5..2 x this value; the starting file's",
+            "not_excited": "NOT identified: the valve barely opened in the log; the starting file's",
+            "kept": "the starting file's (it states its valves exact)"}[st]
+    ov = valves.get("overlap")
+    if ov and ov["status"] in ("determined", "poorly_determined"):
+        was = "none stated" if ov["nominal"] is None else f"{ov['nominal']:g} V"
+        se = f" (+- {ov['standard_error']:.2g} V)" if ov["standard_error"] else ""
+        notes["hydraulics.valve_deadband"] = (f"the spools' overlap from the log's flows{se}; the starting file's: "
+                                              f"{was}" + ("; poorly determined" if ov["status"] != "determined" else ""))
     return notes

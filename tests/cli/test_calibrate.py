@@ -82,3 +82,29 @@ def test_calibrate_refuses_a_loaded_log(tmp_path, rig):
 def test_calibrate_needs_an_output():
     r = CliRunner().invoke(cli, ["calibrate", "x.csv"])
     assert r.exit_code == 2 and "-o" in r.output
+
+
+def test_calibrate_reads_the_valves_from_a_log_with_their_commands(tmp_path):
+    """The sample empty-arm log has the valve commands: the summary gives each valve's rated flow and
+    the spools' overlap, and the rig file written carries them, marked; a log without commands
+    keeps the file's valves and says so."""
+    samples = Path(__file__).resolve().parents[2] / "sample_logs"
+    out = tmp_path / "cal.toml"
+    r = CliRunner().invoke(cli, ["calibrate", str(samples / "p2p_empty.mcap"), "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    valve_lines = [ln for ln in r.output.splitlines() if ln.strip().startswith("valve_")]
+    assert len(valve_lines) == 4 and all("L/min rated (was" in ln for ln in valve_lines)
+    assert "overlap" in r.output
+    cal, nominal = load_rig(out), load_rig("lab4dof")
+    ratios = [a.valve.kq / b.valve.kq for a, b in zip(cal.joints, nominal.joints)]
+    np.testing.assert_allclose(ratios, [1.048, 1.041, 0.952, 0.918], atol=0.003)  # the lab machine's valves
+    assert cal.hydraulics.valve_deadband == pytest.approx(0.1, abs=0.002)
+    text = out.read_text()
+    assert text.count("determined by the log's commands and pressures") == 4
+    assert "the spools' overlap from the log's flows" in text and "the valves rated" not in text
+    bare = tmp_path / "bare.csv"
+    write_log(synth_log(nominal, 0.0, duration=10, seed=5), bare)  # angles and pressures only
+    r = CliRunner().invoke(cli, ["calibrate", str(bare), "-o", str(tmp_path / "b.toml"), "--json"])
+    assert r.exit_code == 0, r.output
+    assert json.loads(r.stdout)["valves"]["status"] is None
+    assert [j.valve.kq for j in load_rig(tmp_path / "b.toml").joints] == [j.valve.kq for j in nominal.joints]

@@ -9,7 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hydrolog.estimation.calibrate import calibrate, residual_scale
+from hydrolog.estimation.batch import residual_scale
+from hydrolog.estimation.calibrate import calibrate
 from hydrolog.io import read_log
 from hydrolog.rig import load_rig
 from hydrolog.sim.perturb import LAB_RIG_SEED, perturb_rig

@@ -1,0 +1,114 @@
+"""hydrolog.estimation.valves: the valves' flow gains from a log's commands, angles and pressures."""
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from scipy.integrate import trapezoid
+from hypothesis import strategies as st
+
+from hydrolog.estimation.calibrate import calibrate, calibration_notes
+from hydrolog.estimation.valves import fit_valve_gains, spool_mean, with_valve_gains
+from hydrolog.io import read_log
+from hydrolog.io.log import Log
+from hydrolog.rig import load_rig, rig_to_toml
+from hydrolog.sim import simulate
+from hydrolog.sim.perturb import LAB_RIG_SEED, perturb_rig
+
+SAMPLES = Path(__file__).resolve().parents[2] / "sample_logs"
+ARM2 = Path(__file__).resolve().parents[1] / "data" / "arm2.toml"
+
+
+def _kq(rig):
+    return np.array([j.valve.kq for j in rig.joints])
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.floats(0.002, 0.2), st.floats(0.001, 0.05), st.floats(-10.0, 10.0), st.floats(-10.0, 10.0))
+def test_spool_mean_is_the_lags_mean_over_each_held_interval(tau, dt, u0, u1):
+    """Against the lag integrated finely: the spool from u0 moving toward the held u1."""
+    u = np.array([[u0], [u1], [u1]])
+    got = spool_mean(u, np.array([dt, dt]), np.array([tau]))
+    fine = np.linspace(0.0, dt, 20001)
+    s = u1 + (u0 - u1) * np.exp(-fine / tau)  # the spool over the second interval, from s_1 = u0
+    # the first interval holds u0 from u0: the spool stays; the second starts at u0 and moves to u1
+    assert got[0, 0] == pytest.approx(u0, abs=1e-12)
+    assert got[1, 0] == pytest.approx(trapezoid(s, fine) / dt, rel=1e-6, abs=1e-9)
+
+
+def test_the_lab_machines_valves_are_found_from_the_sample_log():
+    """The sample empty-arm log is the lab machine, whose valves give 0.92..1.05 x the file's flow."""
+    rig = load_rig("lab4dof")
+    true = _kq(perturb_rig(rig, LAB_RIG_SEED).rig)
+    out, rep = calibrate(read_log(SAMPLES / "p2p_empty.mcap"), rig)
+    v = rep["valves"]
+    assert max(abs(true / _kq(rig) - 1)) > 0.05  # the file is that far off
+    np.testing.assert_allclose(_kq(out), true, rtol=0.005)
+    assert v["status"] == ["determined"] * 4
+    np.testing.assert_allclose(v["kq"], _kq(out))
+    assert all(0 < s < 0.01 for s in v["standard_error"]) and v["prior_sd"] == rig.tolerances.valve_flow
+    assert all(share < 0.05 for share in v["residual_share"])
+    # the rig file written says so beside each rated flow, and reads back with the same gains
+    text = rig_to_toml(out, "x", calibration_notes(rep))
+    assert text.count("determined by the log's commands and pressures") == 4
+
+
+def test_a_machine_with_drawn_overlap_and_spool_lags_within_one_percent(tmp_path):
+    """tests/data/arm2.toml pins neither the valves' overlap nor their spool lags, so its simulated
+    machine differs from the file's valve model beyond the flow gain; the gains still land within 1 %."""
+    rig = load_rig(ARM2)
+    log = simulate("paper_p2p", rig=rig, controller="pid", load_mass=0.0, rig_seed=9, seed=3, duration=40.0)
+    true = _kq(perturb_rig(rig, 9).rig)
+    v = fit_valve_gains(log.t, log.block("q"), log.block("pa"), log.block("pb"), log.frame["ps"].to_numpy(),
+                        log.block("u"), rig)
+    np.testing.assert_allclose(v["kq"], true, rtol=0.01)
+
+
+def test_without_commands_the_valves_are_kept():
+    rig = load_rig("lab4dof")
+    log = read_log(SAMPLES / "p2p_empty.mcap")
+    bare = Log(log.frame.drop(columns=[f"u{i}" for i in range(1, 5)]), log.meta)
+    out, rep = calibrate(bare, rig)
+    assert rep["valves"]["status"] is None and "no valve commands" in rep["valves"]["reason"]
+    np.testing.assert_array_equal(_kq(out), _kq(rig))
+    assert "valve.rated_flow" not in " ".join(calibration_notes(rep))
+
+
+def test_commands_of_the_other_sign_are_not_taken_as_a_valve():
+    """A command channel logged with its sign reversed fits a negative gain: kept, and said so."""
+    rig = load_rig("lab4dof")
+    log = read_log(SAMPLES / "p2p_empty.mcap")
+    fr = log.frame.copy()
+    fr["u2"] = -fr["u2"]
+    v = fit_valve_gains(log.t, log.block("q"), log.block("pa"), log.block("pb"), fr["ps"].to_numpy(),
+                        fr[[f"u{i}" for i in range(1, 5)]].to_numpy(float), rig)
+    assert v["status"][1] == "implausible" and v["ratio"][1] == 1.0 and v["standard_error"][1] is None
+    assert v["status"][0] == "determined"
+
+
+def test_a_file_that_states_its_valves_exact_keeps_them():
+    rig = load_rig("lab4dof")
+    exact = dataclasses.replace(rig, tolerances=dataclasses.replace(rig.tolerances, valve_flow=0.0))
+    log = read_log(SAMPLES / "p2p_empty.mcap")
+    v = fit_valve_gains(log.t, log.block("q"), log.block("pa"), log.block("pb"), log.frame["ps"].to_numpy(),
+                        log.block("u"), exact)
+    assert v["status"] == ["kept"] * 4 and v["kq"] == pytest.approx(list(_kq(rig)))
+    assert v["log_alone"][3] == pytest.approx(0.918, abs=0.005)  # what the log alone says is still reported
+
+
+def test_a_valve_that_never_opens_is_not_excited():
+    rig = load_rig("lab4dof")
+    log = read_log(SAMPLES / "p2p_empty.mcap")
+    u = log.block("u").copy()
+    u[:, 2] = 0.0
+    v = fit_valve_gains(log.t, log.block("q"), log.block("pa"), log.block("pb"), log.frame["ps"].to_numpy(),
+                        u, rig)
+    assert v["status"][2] == "not_excited" and v["ratio"][2] == 1.0
+
+
+def test_with_valve_gains_sets_the_rated_flow():
+    rig = load_rig("lab4dof")
+    kq = _kq(rig) * np.array([1.0, 1.1, 0.9, 1.05])
+    np.testing.assert_allclose(_kq(with_valve_gains(rig, kq)), kq)
