@@ -106,8 +106,9 @@ class CalibrationResult:
 
 
 def calibrate(log, rig="lab4dof", config=None, offsets: bool = False) -> CalibrationResult:
-    """Identify link masses and friction (and with ``offsets`` the torque offsets) from an
-    empty-arm log; arguments as :func:`estimate`."""
+    """Identify link masses and friction (and with ``offsets`` the torque offsets), and where the
+    log has the valve commands the valves' flow gains and overlap, from an empty-arm log;
+    arguments as :func:`estimate`."""
     from hydrolog.estimation.calibrate import calibrate as _identify
 
     rig_out, rep = _identify(_log(log), load_rig(rig), _estimator_config(config), offsets=offsets)

@@ -163,8 +163,8 @@ class Tolerances:
     file's): what the estimator cannot take from the file as exact.  An uncalibrated file's
     payload interval includes the payload error these imply (docs/verdicts.md), and the model
     fit check allows the torque error they imply.  A calibrated file (``calibration`` set)
-    has had the link masses and friction identified on the machine; its tolerances are then
-    not propagated.  The defaults are docs/design.md's spread of a lab arm around its drawings
+    has had the link masses and friction (and, from a log with the valve commands, the valves'
+    flow gains and overlap) identified on the machine; its tolerances are then not propagated.  The defaults are docs/design.md's spread of a lab arm around its drawings
     (the simulator draws its physical rig from the same figures: hydrolog.sim.perturb).
 
     link_mass : link masses (and so their gravity and inertia columns)

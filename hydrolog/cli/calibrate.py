@@ -21,10 +21,10 @@ from hydrolog.cli.options import check_output, json_option, map_option, output_o
               help="Write the rig file even when the starting rig file cannot explain the log (the warning "
                    "goes into its header).")
 def calibrate(log_file, rig_file, channel_map, config_file, output, offsets, as_json, force):
-    """Identify link masses, friction and torque offsets from an empty-arm LOG (no payload)
-    by batch least squares on the estimator's filtered regressors, and write a rig file.
-    Where the log has the valve commands (u1..u4), each valve's flow gain (its rated flow)
-    and the spools' overlap come from the chambers' flows (docs/verdicts.md).
+    """Identify link masses, friction, torque offsets and the valves from an empty-arm LOG (no
+    payload) by batch least squares on the estimator's filtered regressors, and write a rig
+    file.  Where the log has the valve commands (u1..u4), each valve's flow gain (its rated
+    flow) and the spools' overlap come from the chambers' flows (docs/verdicts.md).
 
     The rig file written marks each identified value: determined by the log, poorly
     determined, at its bound or kept from the starting file.  When the fitted model still

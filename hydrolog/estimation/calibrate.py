@@ -1,6 +1,8 @@
 """The identification behind ``hydrolog calibrate``: link masses, friction and offsets from an
 empty-arm log, by bounded least squares on the estimator's own filtered regressors
-(:func:`hydrolog.estimation.estimator.log_regressors`) and the verdict's model-fit figures.
+(:func:`hydrolog.estimation.estimator.log_regressors`) and the verdict's model-fit figures; and,
+where the log has the valve commands, the valves' flow gains and the spools' overlap
+(:mod:`hydrolog.estimation.valves`).
 """
 
 from __future__ import annotations
@@ -36,14 +38,19 @@ def calibrate(log, rig, config=None, offsets: bool = False):
     calibrate`").  Offsets are off by default: over point-to-point motion they are nearly collinear
     with the links' gravity torques (as with the payload's, docs/design.md), and identifying them
     made the calibrated rig transfer worse to other trajectories on the simulated lab rig
-    (load_switch, 2.5 kg: 2.31 kg with offsets, 2.37 kg without).
+    (load_switch, 2.5 kg: 2.31 kg with offsets, 2.37 kg without).  Where the log has the valve
+    commands (u1..u4), each valve's flow gain and the spools' overlap are identified from the
+    chambers' flows (:func:`hydrolog.estimation.valves.fit_valve_gains`), the file's
+    ``tolerances.valve_flow`` and ``valve_deadband`` their priors.
 
     Returns
     -------
-    rig_out : Rig with the identified link masses, friction (Coulomb, viscous) and offsets
+    rig_out : Rig with the identified link masses, friction (Coulomb, viscous) and offsets, and
+        the valves' rated flows and ``hydraulics.valve_deadband`` where the log told them
     report : dict with the nominal and identified values, each value's status and posterior standard
         error, the prior's standard deviation (``prior_sd``), the log-alone fit (``log_alone``), the
-        residual RMS per joint (N m), the model-fit figures and the number of samples
+        residual RMS per joint (N m), the model-fit figures, the number of samples, and ``valves``
+        (fit_valve_gains' dict, or ``status`` None and the ``reason`` they were kept)
     """
     t, q, pa, pb = log_arrays(log)
     plaus = check_log(log, rig)  # the same checks as an estimate's (docs/verdicts.md)
@@ -219,6 +226,6 @@ def calibration_notes(report: dict) -> dict[str, str]:
     if ov and ov["status"] in ("determined", "poorly_determined"):
         was = "none stated" if ov["nominal"] is None else f"{ov['nominal']:g} V"
         se = f" (+- {ov['standard_error']:.2g} V)" if ov["standard_error"] else ""
-        notes["hydraulics.valve_deadband"] = (f"the spools' overlap from the log's flows{se}; the starting file's: "
-                                              f"{was}" + ("; poorly determined" if ov["status"] != "determined" else ""))
+        poor = "; poorly determined" if ov["status"] != "determined" else ""
+        notes["hydraulics.valve_deadband"] = f"the spools' overlap from the log's flows{se}; the starting file's: {was}{poor}"
     return notes

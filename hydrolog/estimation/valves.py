@@ -169,7 +169,9 @@ def fit_overlap(rows: "_Rows", rig, kq0, window: float = WINDOW):
     if sd:
         cost = cost + ((grid - stated) / sd) ** 2
     k = int(np.argmin(cost))
-    if k == 0 or k == len(grid) - 1 or not np.isfinite(cost[k - 1:k + 2]).all():
+    if k == 0 and np.isfinite(cost[:2]).all():
+        return 0.0, None, "determined"  # no overlap: a spool that opens at once (0 V is a bound of physics)
+    if k == len(grid) - 1 or not np.isfinite(cost[k - 1:k + 2]).all():
         return float(grid[k]), None, "at_bound"
     c0, c1, c2 = cost[k - 1:k + 2]
     step = grid[1] - grid[0]

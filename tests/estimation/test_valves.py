@@ -55,15 +55,26 @@ def test_the_lab_machines_valves_are_found_from_the_sample_log():
     assert text.count("determined by the log's commands and pressures") == 4
 
 
-def test_a_machine_with_drawn_overlap_and_spool_lags_within_one_percent(tmp_path):
-    """tests/data/arm2.toml pins neither the valves' overlap nor their spool lags, so its simulated
-    machine differs from the file's valve model beyond the flow gain; the gains still land within 1 %."""
-    rig = load_rig(ARM2)
+@pytest.mark.parametrize("overlap", [0.1, 0.0])
+def test_an_overlap_the_file_does_not_state_is_found_and_the_gains_with_it(tmp_path, overlap):
+    """tests/data/arm2.toml states no overlap for valves with 0.1 V ([plant] valve_deadband), and its
+    spool lags are drawn: the machine differs from the file's valve model beyond the flow gain.
+    Taken as 0 the overlap made the gains 4-8 % low; scanned, it is found, and so are the gains."""
+    text = ARM2.read_text()
+    assert "valve_deadband = 0.1 " in text
+    path = tmp_path / "arm2.toml"
+    path.write_text(text.replace("valve_deadband = 0.1 ", f"valve_deadband = {overlap} ", 1))
+    rig = load_rig(path)
+    assert rig.hydraulics.valve_deadband is None and rig.plant.valve_deadband == overlap
     log = simulate("paper_p2p", rig=rig, controller="pid", load_mass=0.0, rig_seed=9, seed=3, duration=40.0)
     true = _kq(perturb_rig(rig, 9).rig)
-    v = fit_valve_gains(log.t, log.block("q"), log.block("pa"), log.block("pb"), log.frame["ps"].to_numpy(),
-                        log.block("u"), rig)
-    np.testing.assert_allclose(v["kq"], true, rtol=0.01)
+    args = (log.t, log.block("q"), log.block("pa"), log.block("pb"), log.frame["ps"].to_numpy(), log.block("u"), rig)
+    v = fit_valve_gains(*args)
+    np.testing.assert_allclose(v["kq"], true, rtol=0.005)
+    assert v["overlap"]["status"] == "determined" and v["overlap"]["value"] == pytest.approx(overlap, abs=0.005)
+    if overlap:
+        off = fit_valve_gains(*args, overlap=False)  # the overlap taken as the file's (none)
+        assert all(r < 0.97 for r in np.array(off["kq"]) / true)
 
 
 def test_without_commands_the_valves_are_kept():
