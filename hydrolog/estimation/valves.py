@@ -46,6 +46,46 @@ STOP_MARGIN = 0.01
 OVERLAP_MAX = 0.1
 #: points of that scan (its minimum refined by a parabola)
 OVERLAP_GRID = 41
+#: samples: a run of at most this many dropped samples (an angle or a pressure) is bridged by a
+#: straight line; a longer one leaves its window out
+MAX_GAP = 3
+
+
+def held_intervals(t):
+    """How long each logged command was held, shape (N - 1,), s.  A controller holds its command for
+    its period; a log's stamps jitter about that (a receive time, a busy logger), and a flow summed
+    over the stamps' own intervals carried the jitter in as a bias (0.4 % low at 4 ms of jitter on
+    25 ms).  Where every stamp lies within 0.45 of a period of a uniform grid from the first stamp
+    to the last (no row missing), each interval is that grid's period; else (rows missing, a clock
+    that drifts, irregular logging) the stamps' own intervals."""
+    t = np.asarray(t, float)
+    d = np.diff(t)
+    if len(t) < 3 or not np.isfinite(t).all() or not t[-1] > t[0]:
+        return d
+    T = (t[-1] - t[0]) / (len(t) - 1)
+    if np.max(np.abs(t - t[0] - np.arange(len(t)) * T)) < 0.45 * T:
+        return np.full(len(d), T)
+    return d
+
+
+def bridge_gaps(z, longest: int = MAX_GAP):
+    """``z`` (N, n) with each run of at most ``longest`` non-finite samples filled by a straight
+    line between its neighbours (a dropped sample of an angle or a pressure); longer runs stay
+    NaN, and the windows that hold them are left out."""
+    z = np.array(z, float)
+    for j in range(z.shape[1]):
+        bad = ~np.isfinite(z[:, j])
+        if not bad.any() or bad.all():
+            continue
+        idx = np.arange(len(z))
+        filled = np.interp(idx, idx[~bad], z[~bad, j])
+        # the length of the run each bad sample belongs to
+        edges = np.diff(np.concatenate([[0], bad.astype(int), [0]]))
+        starts, ends = np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0]
+        for a, b in zip(starts, ends):
+            if b - a <= longest and a > 0 and b < len(z):
+                z[a:b, j] = filled[a:b]
+    return z
 
 
 def spool_mean(u, dt, tau):
@@ -77,10 +117,11 @@ class _Rows:
         acts = ActuatorSet.from_rig(rig)
         tau = np.array([j.valve.time_constant for j in rig.joints])
         u_max = np.array([j.valve.u_max for j in rig.joints])
-        self.dt = dt = np.diff(t)
+        self.dt = dt = held_intervals(t)
+        q, pa, pb = (bridge_gaps(z) for z in (q, pa, pb))
         ps = np.where(np.isfinite(ps), ps, h.supply_pressure)
         uc = np.clip(np.nan_to_num(np.asarray(u, float)), -u_max, u_max)
-        self.sm = spool_mean(uc, np.where(dt > 0, dt, np.inf), tau)
+        self.sm = spool_mean(uc, np.where(dt > 0, dt, np.inf), tau)  # NaN dt: that interval's window is out
         x = acts.piston_position(q)
         Va, Vb = acts.chamber_volumes(x)
         mid = lambda z: (z[:-1] + z[1:]) / 2  # noqa: E731  (the interval's mean, trapezoid)
@@ -97,7 +138,7 @@ class _Rows:
         self.bad = bad
 
     def sums(self, z, window):
-        n_win = max(1, int(round(window / np.median(self.dt))))
+        n_win = max(1, int(round(window / np.nanmedian(self.dt))))
         K = len(self.dt) // n_win
         z = np.where(self.bad, np.nan, z)[: K * n_win]
         return z.reshape(K, n_win, -1).sum(1)

@@ -10,7 +10,7 @@ from scipy.integrate import trapezoid
 from hypothesis import strategies as st
 
 from hydrolog.estimation.calibrate import calibrate, calibration_notes
-from hydrolog.estimation.valves import fit_valve_gains, spool_mean, with_valve_gains
+from hydrolog.estimation.valves import bridge_gaps, fit_valve_gains, held_intervals, spool_mean, with_valve_gains
 from hydrolog.io import read_log
 from hydrolog.io.log import Log
 from hydrolog.rig import load_rig, rig_to_toml
@@ -123,3 +123,47 @@ def test_with_valve_gains_sets_the_rated_flow():
     rig = load_rig("lab4dof")
     kq = _kq(rig) * np.array([1.0, 1.1, 0.9, 1.05])
     np.testing.assert_allclose(_kq(with_valve_gains(rig, kq)), kq)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.floats(0.001, 0.05), st.floats(0.0, 0.4), st.integers(0, 2**31 - 1))
+def test_held_intervals_are_the_period_under_jitter(T, jitter, seed):
+    rng = np.random.default_rng(seed)
+    t = 5.0 + np.arange(2000) * T + rng.uniform(-jitter, jitter, 2000) * T
+    t[0], t[-1] = 5.0, 5.0 + 1999 * T  # the grid's ends on their slots, as the test's reference
+    np.testing.assert_allclose(held_intervals(t), T, rtol=1e-9)
+
+
+def test_held_intervals_with_rows_missing_are_the_stamps_own():
+    t = np.cumsum(np.r_[0.0, np.full(50, 0.025), 0.05, np.full(50, 0.025)])  # one row missing
+    np.testing.assert_allclose(held_intervals(t), np.diff(t))
+
+
+def test_held_intervals_keep_a_drifting_clocks_own_stamps():
+    t = np.cumsum(np.full(4000, 0.025) * np.linspace(1.0, 1.3, 4000))  # a period that drifts by 30 %
+    np.testing.assert_allclose(held_intervals(t), np.diff(t))
+
+
+def test_bridge_gaps_fills_short_runs_only():
+    z = np.arange(12.0)[:, None].repeat(2, 1)
+    z[2, 0] = z[5:8, 0] = np.nan  # runs of 1 and 3: bridged
+    z[3:7, 1] = np.nan  # a run of 4: left out
+    out = bridge_gaps(z)
+    np.testing.assert_allclose(out[:, 0], np.arange(12.0))
+    assert np.isnan(out[3:7, 1]).all() and np.isfinite(np.delete(out[:, 1], range(3, 7))).all()
+
+
+def test_dropped_samples_and_jittered_stamps_leave_the_gains():
+    """5 % of the angle and pressure samples dropped (NaN), then the stamps jittered by up to 0.4 of a
+    period: the gains stay within 0.3 % of the machine's."""
+    rig = load_rig("lab4dof")
+    true = _kq(perturb_rig(rig, LAB_RIG_SEED).rig)
+    log = read_log(SAMPLES / "p2p_empty.mcap")
+    rng = np.random.default_rng(0)
+    q, pa = log.block("q").copy(), log.block("pa").copy()
+    drop = rng.uniform(size=len(q)) < 0.05
+    q[drop] = pa[drop] = np.nan
+    t = log.t + rng.uniform(-0.4, 0.4, len(q)) * rig.sample_time
+    v = fit_valve_gains(t, q, pa, log.block("pb"), log.frame["ps"].to_numpy(), log.block("u"), rig)
+    np.testing.assert_allclose(v["kq"], true, rtol=0.003)
+    assert v["status"] == ["determined"] * 4
