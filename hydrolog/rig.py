@@ -164,8 +164,9 @@ class Tolerances:
     payload interval includes the payload error these imply (docs/verdicts.md), and the model
     fit check allows the torque error they imply.  A calibrated file (``calibration`` set)
     has had the link masses and friction (and, from a log with the valve commands, the valves'
-    flow gains and overlap) identified on the machine; its tolerances are then not propagated.  The defaults are docs/design.md's spread of a lab arm around its drawings
-    (the simulator draws its physical rig from the same figures: hydrolog.sim.perturb).
+    flow gains and overlap) identified on the machine; its tolerances are then not propagated.
+    The defaults are docs/design.md's spread of a lab arm around its drawings (the simulator
+    draws its physical rig from the same figures: hydrolog.sim.perturb).
 
     link_mass : link masses (and so their gravity and inertia columns)
     link_inertia : link rotational inertias about their centroids

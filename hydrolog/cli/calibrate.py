@@ -90,6 +90,8 @@ def calibrate(log_file, rig_file, channel_map, config_file, output, offsets, as_
 _VALVE_STATUS = {"poorly_determined": "poorly determined by this log",
                  "implausible": "NOT identified: the fit is outside 0.5..2 x the file's (a command in other "
                                 "units or of the other sign?); kept",
+                 "misfit": "NOT identified: the valve law leaves over 10 % of its chambers' flows unexplained "
+                           "(chambers or ports swapped in the channel map?); kept",
                  "not_excited": "NOT identified: the valve barely opened; kept",
                  "kept": "kept: the rig file states its valves exact (tolerances.valve_flow = 0)"}
 

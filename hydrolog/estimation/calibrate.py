@@ -220,6 +220,7 @@ def calibration_notes(report: dict) -> dict[str, str]:
             "poorly_determined": f"x {valves['ratio'][i]:.4f} of the starting file's, poorly determined by the log"
                                  + (f" (+- {se:.2g})" if se else ""),
             "implausible": "NOT identified: the fit lay outside 0.5..2 x this value; the starting file's",
+            "misfit": "NOT identified: the valve law did not explain the log's flows; the starting file's",
             "not_excited": "NOT identified: the valve barely opened in the log; the starting file's",
             "kept": "the starting file's (it states its valves exact)"}[st]
     ov = valves.get("overlap")

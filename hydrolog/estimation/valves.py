@@ -46,6 +46,10 @@ STOP_MARGIN = 0.01
 OVERLAP_MAX = 0.1
 #: points of that scan (its minimum refined by a parabola)
 OVERLAP_GRID = 41
+#: a valve whose rows the fitted law leaves more than this share unexplained (residual RMS over the
+#: rows' RMS; 0.3-0.9 % on the simulated rigs) is not the valve the model describes (chambers swapped
+#: in the channel map, a pressure sensor on the wrong port, a valve of another kind): its gain is kept
+MISFIT_SHARE = 0.10
 #: samples: a run of at most this many dropped samples (an angle or a pressure) is bridged by a
 #: straight line; a longer one leaves its window out
 MAX_GAP = 3
@@ -235,8 +239,9 @@ def fit_valve_gains(t, q, pa, pb, ps, u, rig, window: float = WINDOW, overlap: b
     ratio's (posterior, the rows counted at their residual variance; None where not
     identified); ``log_alone`` (n,) the ratio from the log alone; ``status`` per joint:
     "determined", "poorly_determined" (the log did not halve the file's spread), "implausible"
-    (outside PLAUSIBLE x the file's: kept), "not_excited" (the valve barely opened: kept) or
-    "kept" (the file states its valves exact: tolerances.valve_flow = 0); ``residual_share`` (n,)
+    (outside PLAUSIBLE x the file's: kept), "misfit" (the law leaves more than MISFIT_SHARE of
+    the rows unexplained: kept), "not_excited" (the valve barely opened: kept) or "kept" (the
+    file states its valves exact: tolerances.valve_flow = 0); ``residual_share`` (n,)
     the rows' residual RMS over their RMS; ``windows`` (n,) rows used; ``overlap`` the spools'
     overlap (V, nominal, standard error, status) the gains were fitted at.
     """
@@ -267,13 +272,16 @@ def fit_valve_gains(t, q, pa, pb, ps, u, rig, window: float = WINDOW, overlap: b
         if tol <= 0:
             status.append("kept")
             continue
+        if not PLAUSIBLE[0] <= r_log <= PLAUSIBLE[1]:
+            status.append("implausible")  # what the log alone says: a command in other units or sign
+            continue
+        if share[j] > MISFIT_SHARE:
+            status.append("misfit")  # the valve law does not explain this chamber's flows: no gain from it
+            continue
         s2 = residual_scale(res, 4)  # a row's variance, its neighbours' correlation counted
         aa = float(np.sum(a * a))
         prec = aa / s2 + 1.0 / tol**2 if s2 > 0 else np.inf
         r = (float(np.sum(a * y)) / s2 + 1.0 / tol**2) / prec if s2 > 0 else r_log
-        if not PLAUSIBLE[0] <= r <= PLAUSIBLE[1]:
-            status.append("implausible")
-            continue
         ratio[j] = r
         se[j] = float(np.sqrt(1.0 / prec)) if np.isfinite(prec) else 0.0
         status.append("poorly_determined" if se[j] > 0.5 * tol else "determined")

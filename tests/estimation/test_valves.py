@@ -167,3 +167,15 @@ def test_dropped_samples_and_jittered_stamps_leave_the_gains():
     v = fit_valve_gains(t, q, pa, log.block("pb"), log.frame["ps"].to_numpy(), log.block("u"), rig)
     np.testing.assert_allclose(v["kq"], true, rtol=0.003)
     assert v["status"] == ["determined"] * 4
+
+
+def test_chambers_swapped_in_the_log_are_a_misfit_not_a_gain():
+    """Valve 2's chamber pressures swapped (a channel map's mistake): the law leaves 13 % of its
+    rows unexplained, so its gain is kept and said so; the other valves are found as before."""
+    rig = load_rig("lab4dof")
+    log = read_log(SAMPLES / "p2p_empty.mcap")
+    pa, pb = log.block("pa").copy(), log.block("pb").copy()
+    pa[:, 1], pb[:, 1] = pb[:, 1].copy(), pa[:, 1].copy()
+    v = fit_valve_gains(log.t, log.block("q"), pa, pb, log.frame["ps"].to_numpy(), log.block("u"), rig)
+    assert v["status"] == ["determined", "misfit", "determined", "determined"]
+    assert v["ratio"][1] == 1.0 and v["residual_share"][1] > 0.1 > 10 * v["residual_share"][0]
