@@ -10,15 +10,16 @@ integrated over a window of the log, with eq. 5's orifice flow (``Q = kq u_s sqr
 is one row ``a kq = y`` per chamber and window: linear in the valve's flow gain kq, with no
 derivative of a measured signal (the piston's travel dx and the pressure steps sum over the
 window).  The spool follows the logged command through the file's first-order lag (``valve.
-time_constant``) held over each sample, less the file's stated overlap (``hydraulics.
-valve_deadband``), clipped at ``u_max``, as the controller's inverse of eq. 5 assumes.  The
-fit is a least-squares one with the rig file's ``tolerances.valve_flow`` as its prior, as the
-link masses' (:mod:`hydrolog.estimation.calibrate`).
+time_constant``) held over each sample, less the spools' overlap, clipped at ``u_max``, as the
+controller's inverse of eq. 5 assumes.  The overlap (one for all valves, as ``hydraulics.
+valve_deadband``) comes first, from a scan of the valves' summed residual (:func:`fit_overlap`);
+then each gain by least squares with the rig file's ``tolerances.valve_flow`` as its prior, as
+the link masses' (:mod:`hydrolog.estimation.calibrate`).
 
 Why: the valves' flow gains lie within +-10 % of their datasheet (``tolerances.valve_flow``), and
 the flow a valve gives short of what the controller's inverse expects is a velocity error of
 that share of the joint's speed, which no term of the law removes during a fast move
-(docs/drawn-rigs.md, "The valves' flow-gain spread and k1"; "The valves' flow gains").
+(docs/drawn-rigs.md, "The valves' flow-gain spread and k1" and "The valves calibrated").
 
 Pure numerics: arrays and a rig in, numbers out.
 """
