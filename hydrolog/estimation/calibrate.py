@@ -176,11 +176,12 @@ def _valves(log, rig, t, q, pa, pb) -> dict:
     """The valves' flow gains (hydrolog.estimation.valves) where the log has the valve commands;
     else ``status`` None and ``reason`` why they were kept."""
     cols = joint_columns("u", rig.n)
-    if not log.has(*cols) or not np.isfinite(log.frame[cols].to_numpy(float)).any():
+    u = log.frame[cols].to_numpy(float) if log.has(*cols) else None
+    if u is None or not np.isfinite(u).any():
         return {"status": None, "reason": "the log has no valve commands (u1..u4): the valves' flow gains "
                                           "are kept from the rig file"}
     ps = log.frame["ps"].to_numpy(float) if log.has("ps") else np.full(len(t), np.nan)
-    return fit_valve_gains(t, q, pa, pb, ps, log.frame[cols].to_numpy(float), rig)
+    return fit_valve_gains(t, q, pa, pb, ps, u, rig)
 
 
 def _bvls(A, b, lo, hi) -> np.ndarray:

@@ -32,7 +32,7 @@ import numpy as np
 
 from hydrolog.estimation.batch import residual_scale  # the masses' row variance, batch means
 from hydrolog.model.actuators import ActuatorSet
-from hydrolog.model.hydraulics import land_drops, orifice_flow
+from hydrolog.model.hydraulics import land_drops, orifice_flow, spool_opening
 
 #: s: the window each row integrates over (long against the spool lag and the sampling, so that the
 #: lag's and the pressure noise's share of a row is small; short against a move)
@@ -112,11 +112,17 @@ def spool_mean(u, dt, tau):
 
 
 class _Rows:
-    """What the rows of :func:`valve_rows` need that does not depend on the overlap: the spool's
-    mean over each interval, the land drops' pressures, the right-hand sides (per interval), and
-    the intervals left out."""
+    """The windowed rows ``a kq = y`` of every chamber (module docstring) for one log, at any overlap.
 
-    def __init__(self, t, q, pa, pb, ps, u, rig):
+    t : (N,) s; q : (N, n) rad; pa, pb : (N, n) Pa; ps : (N,) Pa (NaN: the file's supply);
+    u : (N, n) V, the logged valve commands; window : s.  What does not depend on the overlap (the
+    spool's mean over each interval, the land drops' pressures, the right-hand sides ``Y`` summed
+    per window, the intervals left out) is computed once here; :meth:`rows` gives the flows at an
+    overlap.  A window with a non-finite sample, or whose piston comes within STOP_MARGIN of an end
+    stop, is NaN.
+    """
+
+    def __init__(self, t, q, pa, pb, ps, u, rig, window: float = WINDOW):
         t = np.asarray(t, float)
         h = rig.hydraulics
         acts = ActuatorSet.from_rig(rig)
@@ -134,44 +140,28 @@ class _Rows:
         dx = np.diff(x, axis=0)
         leak = acts.leakage * (self.pam - self.pbm) * dt[:, None]
         beta = h.bulk_modulus
-        self.ya = acts.area_a * dx + leak + mid(Va) * np.diff(pa, axis=0) / beta  # eq. 4, chamber a
-        self.yb = acts.area_b * dx + leak - mid(Vb) * np.diff(pb, axis=0) / beta  # eq. 4, chamber b
-        bad = ~(np.isfinite(self.ya) & np.isfinite(self.yb) & np.isfinite(self.pam) & np.isfinite(self.pbm))
+        ya = acts.area_a * dx + leak + mid(Va) * np.diff(pa, axis=0) / beta  # eq. 4, chamber a
+        yb = acts.area_b * dx + leak - mid(Vb) * np.diff(pb, axis=0) / beta  # eq. 4, chamber b
+        bad = ~(np.isfinite(ya) & np.isfinite(yb) & np.isfinite(self.pam) & np.isfinite(self.pbm))
         bad |= ~np.isfinite(np.asarray(u, float)[:-1])
         margin = STOP_MARGIN * acts.stroke
         bad |= ~((x[:-1] >= margin) & (x[:-1] <= acts.stroke - margin))
         self.bad = bad
+        self.n_win = max(1, int(round(window / np.nanmedian(dt))))
+        self.Y = np.stack([self._sums(ya), self._sums(yb)], 1)  # (K, 2, n), m^3
 
-    def sums(self, z, window):
-        n_win = max(1, int(round(window / np.nanmedian(self.dt))))
-        K = len(self.dt) // n_win
-        z = np.where(self.bad, np.nan, z)[: K * n_win]
-        return z.reshape(K, n_win, -1).sum(1)
+    def _sums(self, z):
+        K = len(self.dt) // self.n_win
+        z = np.where(self.bad, np.nan, z)[: K * self.n_win]
+        return z.reshape(K, self.n_win, -1).sum(1)
 
-    def rows(self, db, window):
-        """(A, Y), each shape (K, 2, n), with the spool's overlap ``db`` V."""
-        sm = self.sm
-        se = np.where(sm > db, sm - db, np.where(sm < -db, sm + db, 0.0))  # the overlap: no flow inside it
+    def rows(self, db):
+        """(A, Y), each shape (K, 2, n), with the spools' overlap ``db`` V: A in m^3 / kq, Y in m^3."""
+        se = spool_opening(self.sm, db)  # the overlap: no flow inside it
         dp1, dp2 = land_drops(se, self.pam, self.pbm, self.psm, self.pt)  # eq. 5's two lands
         ga = orifice_flow(se, dp1)[0] * self.dt[:, None]  # the flow into chamber a over the interval, per kq
         gb = orifice_flow(se, dp2)[0] * self.dt[:, None]  # and out of chamber b
-        A = np.stack([self.sums(ga, window), self.sums(gb, window)], 1)
-        Y = np.stack([self.sums(self.ya, window), self.sums(self.yb, window)], 1)
-        return A, Y
-
-
-def valve_rows(t, q, pa, pb, ps, u, rig, window: float = WINDOW, db: float | None = None):
-    """The windowed rows ``a kq = y`` of every chamber, shape (K, 2, n) each: a in m^3 / kq
-    (m^3 / (m^3 / (s V sqrt(Pa)))), y in m^3, K windows, [chamber a, chamber b].
-
-    t : (N,) s; q : (N, n) rad; pa, pb : (N, n) Pa; ps : (N,) Pa (NaN: the file's supply);
-    u : (N, n) V, the logged valve commands; db : V, the spools' overlap (None: the file's
-    ``hydraulics.valve_deadband``, 0 where it states none).  A window with a non-finite sample,
-    or whose piston comes within STOP_MARGIN of an end stop, is NaN.
-    """
-    if db is None:
-        db = float(rig.hydraulics.valve_deadband or 0.0)
-    return _Rows(t, q, pa, pb, ps, u, rig).rows(db, window)
+        return np.stack([self._sums(ga), self._sums(gb)], 1), self.Y
 
 
 def _ratios(A, Y, kq0):
@@ -191,7 +181,7 @@ def _ratios(A, Y, kq0):
     return out
 
 
-def fit_overlap(rows: "_Rows", rig, kq0, window: float = WINDOW):
+def fit_overlap(rows: _Rows, rig, kq0):
     """The spools' overlap (one for every valve, as ``hydraulics.valve_deadband``) that explains the
     log's flows best: a scan of the valves' summed residual, each valve's gain fitted at each
     overlap, with the file's stated overlap and ``tolerances.valve_deadband`` as the prior (none
@@ -201,14 +191,14 @@ def fit_overlap(rows: "_Rows", rig, kq0, window: float = WINDOW):
     tol = float(rig.tolerances.valve_deadband)
     hi = OVERLAP_MAX * u_max if stated is None else max(2.0 * stated, OVERLAP_MAX * u_max / 4)
     grid = np.linspace(0.0, hi, OVERLAP_GRID)
-    base = _ratios(*rows.rows(float(stated or 0.0), window), kq0)
+    base = _ratios(*rows.rows(float(stated or 0.0)), kq0)
     if all(b is None for b in base):
         return float(stated or 0.0), None, "not_excited"
     # each valve's residual counted at its variance under the stated overlap
     s2 = [None if b is None else max(float(np.mean(b[3] ** 2)), 1e-300) for b in base]
     cost = np.zeros(len(grid))
     for g, db in enumerate(grid):
-        for b, v in zip(_ratios(*rows.rows(float(db), window), kq0), s2):
+        for b, v in zip(_ratios(*rows.rows(float(db)), kq0), s2):
             if v is not None:
                 cost[g] += np.inf if b is None else float(np.sum(b[3] ** 2)) / v
     sd = tol * stated if stated else None
@@ -246,14 +236,14 @@ def fit_valve_gains(t, q, pa, pb, ps, u, rig, window: float = WINDOW, overlap: b
     the rows' residual RMS over their RMS; ``windows`` (n,) rows used; ``overlap`` the spools'
     overlap (V, nominal, standard error, status) the gains were fitted at.
     """
-    rows = _Rows(t, q, pa, pb, ps, u, rig)
+    rows = _Rows(t, q, pa, pb, ps, u, rig, window)
     kq0 = np.array([j.valve.kq for j in rig.joints])
     stated = rig.hydraulics.valve_deadband
     if overlap:
-        db, db_se, db_status = fit_overlap(rows, rig, kq0, window)
+        db, db_se, db_status = fit_overlap(rows, rig, kq0)
     else:
         db, db_se, db_status = float(stated or 0.0), None, "kept"
-    A, Y = rows.rows(db, window)
+    A, Y = rows.rows(db)
     tol = float(rig.tolerances.valve_flow)
     n = rig.n
     ratio = np.ones(n)

@@ -49,6 +49,15 @@ def land_drops(u, pa, pb, ps, pt):
     return pos * (ps - pa) + neg * (pa - pt), pos * (pb - pt) + neg * (ps - pb)
 
 
+@jitable
+def spool_opening(s, db):
+    """The spool's opening past its residual overlap ``db`` (V, >= 0): ``s - db`` above it,
+    ``s + db`` below ``-db``, 0 inside (the lands still covered: no flow), V.  Works elementwise
+    on arrays and on floats (the select written as arithmetic, as :func:`land_drops`, so that
+    the plant's compiled substep calls it on floats)."""
+    return (s > db) * (s - db) + (s < -db) * (s + db)
+
+
 def valve_flows(u, pa, pb, ps, pt, kq):
     """Orifice flows of the valve (eq. 5 before the load-flow lumping), m^3/s.
 

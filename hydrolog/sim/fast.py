@@ -20,7 +20,8 @@ import numpy as np
 
 from hydrolog.compiled import jit
 from hydrolog.model.actuators import GEOMETRY_ARGS, cylinder_geometry
-from hydrolog.model.hydraulics import P_LAMINAR, chamber_step, chamber_volumes, land_drops, orifice_flow
+from hydrolog.model.hydraulics import (P_LAMINAR, chamber_step, chamber_volumes, land_drops, orifice_flow,
+                                       spool_opening)
 from hydrolog.model.scalar import O_COL, O_J1, O_X, OUT, WANT_COLUMNS, terms
 
 #: rad/s: in ``ideal`` mode, s(qd) of the model friction is linear inside this band
@@ -69,6 +70,7 @@ def friction_secant(qd, mu, stribeck, Fc_cyl, Fs_cyl, Fv_cyl, v_s, v_st, Fc, Fv,
 _geometry = jit(cylinder_geometry)
 _orifice = jit(orifice_flow)
 _drops = jit(land_drops)
+_opening = jit(spool_opening)
 _chamber = jit(chamber_step)
 _volumes = jit(chamber_volumes)
 _friction = jit(friction_secant)
@@ -111,10 +113,7 @@ def run_substeps(pj, ps_, kw, x, u, alpha, dt, n, diag, info):
             # valve spool: first-order lag, exact over the step; deadband = residual spool overlap
             sp = x[16 + i] + alpha[i] * (u[i] - x[16 + i])
             x[16 + i] = sp
-            if db > 0.0:
-                uf = sp - db if sp > db else (sp + db if sp < -db else 0.0)
-            else:
-                uf = sp
+            uf = _opening(sp, db)
             qi = x[i]
             mui, xi = _geometry(qi, pj[J_ROT, i], pj[J_PHI0, i], pj[J_AB, i], pj[J_AB2, i],
                                 pj[J_2AB, i], pj[J_LEVER, i], pj[J_X0, i], pj[J_LRET, i])
